@@ -1,0 +1,207 @@
+"""The `ncsbdd` command: a thin layer over the library."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+import warnings
+from pathlib import Path
+
+from .errors import NcsbddError
+
+__all__ = ["main"]
+
+
+def _emit(data: dict, as_json: bool, title: str) -> None:
+    if as_json:
+        print(json.dumps(data, indent=1, default=_jsonable))
+        return
+    print(title)
+    width = max(map(len, data), default=0)
+    for key, value in data.items():
+        if isinstance(value, float):
+            value = f"{value:.6g}"
+        elif isinstance(value, int) and not isinstance(value, bool):
+            value = f"{value:,}"
+        print(f"  {key:<{width}}  {value}")
+
+
+def _jsonable(value):
+    import numpy as np
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"{type(value).__name__} is not JSON serializable")
+
+
+def _refuse_overwrite(path: Path, force: bool, what: str) -> None:
+    if path.exists() and not force:
+        raise NcsbddError(f"{path} exists; not overwriting the {what} (pass --force to replace it)")
+
+
+def _certificate(problem, args):
+    from .stability import certify
+    metric = "identity" if getattr(args, "metric", None) == "identity" else None
+    return certify(problem.plant, problem.tau, float(max(problem.grid_x.mu)),
+                   epsilon=getattr(args, "epsilon", None), metric=metric)
+
+
+def cmd_check(args) -> int:
+    from .problem import load
+    problem = load(args.file)
+    data = problem.summary()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        acc = problem.plant.flow_accuracy(problem.tau, problem.grid_x.mu)
+    data.update({"flow_error": acc.error, "flow_error_ratio": acc.ratio, "substeps": acc.substeps,
+                 "specs": list(problem.specs)})
+    for w in caught:
+        print(f"warning: {w.message}", file=sys.stderr)
+    if args.certify:
+        data.update(_certificate(problem, args).to_dict())
+    _emit(data, args.json, f"{args.file}: OK")
+    return 0
+
+
+def _model(args, problem):
+    from .model import abstract
+    return abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet)
+
+
+def cmd_abstract(args) -> int:
+    from .problem import load
+    problem = load(args.file)
+    if args.save:
+        _refuse_overwrite(Path(args.save), args.force, "saved model")
+    model = _model(args, problem)
+    data = model.summary()
+    if args.save:
+        model.save(args.save)
+        data["saved"] = str(args.save)
+    _emit(data, args.json, f"{args.file}: symbolic model")
+    return 0
+
+
+def cmd_synth(args) -> int:
+    from .problem import load
+    from .synthesis import synthesize
+    problem = load(args.file)
+    out = Path(args.out)
+    _refuse_overwrite(out / "controller.json", args.force, "controller")
+    if args.winning_out:
+        _refuse_overwrite(Path(args.winning_out), args.force, "winning set")
+    model = _model(args, problem)
+    ctrl = synthesize(model, args.spec, spec_precision=args.spec_precision, quiet=args.quiet)
+    certified = None
+    try:
+        cert = _certificate(problem, argparse.Namespace(metric=None, epsilon=None))
+        certified, theta = cert.certified, cert.theta
+    except ImportError:
+        theta = None
+    ctrl.info.update({"certified": certified, "theta": theta,
+                      "guarantee": None if theta is None else theta + ctrl.theta_s})
+    ctrl.save(out)
+    data = model.summary()
+    data.update({"spec": ctrl.spec_name, "game": ctrl.kind, "spec_precision": ctrl.theta_s,
+                 "winning": ctrl.winning, "initial_winning": ctrl.initial_winning,
+                 "synthesis_seconds": ctrl.info["synthesis_seconds"],
+                 "iterations": ctrl.info["iterations"], "controller_bdd_nodes": ctrl.bdd_nodes,
+                 "certified": certified, "theta": theta, "guarantee": ctrl.info["guarantee"],
+                 "controller": str(out)})
+    if args.winning_out:
+        data["winning_out"] = str(ctrl.export_winning(args.winning_out))
+    _emit(data, args.json, f"{args.file}: controller for {ctrl.spec_name}")
+    if not certified:
+        print("note: the plant is not certified delta-GAS (ncsbdd check --certify): the controller is "
+              "correct for the symbolic model, but no real-plant guarantee is established", file=sys.stderr)
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from .controller import Controller
+    from .problem import load
+    from .simulate import simulate
+    problem = load(args.file)
+    ctrl = Controller.load(args.controller)
+    if args.plot:
+        _refuse_overwrite(Path(args.plot), args.force, "plot")
+    report = simulate(problem, ctrl, runs=args.runs, seed=args.seed, x0=args.x0,
+                      mode=args.mode, quiet=args.quiet)
+    data = report.summary()
+    if args.plot:
+        from .plot import plot_report
+        plot_report(report, args.plot)
+        data["plot"] = str(args.plot)
+    _emit(data, args.json, f"{args.file}: {args.runs} closed-loop runs")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ncsbdd", description="Symbolic controllers for networked control systems.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    check = sub.add_parser("check", help="parse a problem file and print its sizes and timing")
+    check.add_argument("file")
+    check.add_argument("--json", action="store_true")
+    check.add_argument("--certify", action="store_true", help="check delta-GAS and the Thm 5.4 bound")
+    check.add_argument("--epsilon", type=float, default=None)
+    check.add_argument("--metric", choices=["identity"], default=None,
+                       help="check V = |x - y|^2/2 only (default: search a metric)")
+    check.set_defaults(run=cmd_check)
+
+    def model_options(p):
+        p.add_argument("file")
+        p.add_argument("--backend", choices=["bdd", "explicit"], default="bdd")
+        p.add_argument("--order", choices=["interleaved", "blocked"], default="interleaved")
+        p.add_argument("--json", action="store_true")
+        p.add_argument("--quiet", action="store_true", help="no progress bars")
+        p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+
+    abstract = sub.add_parser("abstract", help="build the symbolic model")
+    model_options(abstract)
+    abstract.add_argument("--save", default=None, help="folder to save the model to")
+    abstract.set_defaults(run=cmd_abstract)
+
+    synth = sub.add_parser("synth", help="synthesize the maximal robust controller")
+    model_options(synth)
+    synth.add_argument("--spec", default=None)
+    synth.add_argument("--spec-precision", type=float, default=None)
+    synth.add_argument("--out", default="controller")
+    synth.add_argument("--winning-out", default=None)
+    synth.set_defaults(run=cmd_synth)
+
+    sim = sub.add_parser("simulate", help="closed-loop simulation over a random network")
+    sim.add_argument("file")
+    sim.add_argument("--controller", required=True)
+    sim.add_argument("--runs", type=int, default=100)
+    sim.add_argument("--seed", type=int, default=0)
+    sim.add_argument("--x0", type=float, nargs="+", default=None)
+    sim.add_argument("--mode", choices=["symbolic", "requantize"], default="symbolic")
+    sim.add_argument("--plot", default=None)
+    sim.add_argument("--json", action="store_true")
+    sim.add_argument("--quiet", action="store_true")
+    sim.add_argument("--force", action="store_true")
+    sim.set_defaults(run=cmd_simulate)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point of the `ncsbdd` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except NcsbddError as exc:
+        print(f"ncsbdd {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,47 @@
+"""The error hierarchy: every error ncsbdd raises on purpose derives from `NcsbddError`."""
+
+from __future__ import annotations
+
+__all__ = ["NcsbddError", "ParameterError", "ProblemFileError", "ModelTooLargeError", "SpecError"]
+
+
+class NcsbddError(Exception):
+    """Root of the errors ncsbdd raises for bad input or impossible requests."""
+
+
+class ParameterError(NcsbddError, ValueError):
+    """An impossible parameter: says which parameter and why."""
+
+    def __init__(self, owner: str, parameter: str, why: str):
+        self.owner, self.parameter, self.why = owner, parameter, why
+        super().__init__(f"{owner}: {parameter}: {why}")
+
+
+class ProblemFileError(NcsbddError):
+    """A malformed problem file, located at a line and column.
+
+    The message names the file, line and column, shows the line with a caret
+    under the column, and says what was expected.
+    """
+
+    def __init__(self, message: str, filename: str = "<string>", line: int = 0,
+                 column: int = 0, source: str | None = None):
+        self.message, self.filename, self.line, self.column = message, filename, line, column
+        text = f"{filename}:{line}:{column}: {message}"
+        if source is not None and line >= 1:
+            lines = source.splitlines()
+            if line <= len(lines):
+                shown = lines[line - 1].expandtabs(1)
+                text += f"\n    {shown}\n    {' ' * max(column - 1, 0)}^"
+        super().__init__(text)
+
+
+class SpecError(NcsbddError, ValueError):
+    """An inconsistent specification (unknown state, wrong dimension, ...)."""
+
+
+class ModelTooLargeError(NcsbddError, MemoryError):
+    """The model would not fit in memory; raised before the work starts.
+
+    The message gives the estimate and which knob (`mu_x`, `mu_u`, the domain) to turn.
+    """

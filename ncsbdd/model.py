@@ -1,0 +1,233 @@
+"""`SymbolicModel`: the concise model S*(Sigma) on the BDD or the explicit backend."""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .abstraction import ConciseArrays, compute_arrays, estimate_bytes, tubes_from_step
+from .bdd import BitVector, Manager
+from .errors import NcsbddError, ParameterError
+from .memory import guard
+from .problem import Problem
+
+__all__ = ["SymbolicModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
+
+BACKENDS = ("bdd", "explicit")
+#: "interleaved": each state dimension's current and next bits alternate; "blocked": all
+#: current bits above all next bits
+ORDERS = ("interleaved", "blocked")
+MODEL_FORMAT_VERSION = 1
+#: rows handed to `Manager.from_tuples` per call
+ROWS_PER_CALL = 1 << 22
+
+
+@dataclass(frozen=True)
+class ModelVars:
+    """The model's bit vectors: per state dimension `x`, inputs held `a`, `b`, hold count `n`."""
+
+    x: tuple[BitVector, ...]
+    x_next: tuple[BitVector, ...]
+    a: BitVector
+    a_next: BitVector
+    b: BitVector
+    b_next: BitVector
+    n: BitVector
+    n_next: BitVector
+
+    @property
+    def state(self) -> tuple[BitVector, ...]:
+        return (*self.x, self.a, self.b, self.n)
+
+    @property
+    def state_next(self) -> tuple[BitVector, ...]:
+        return (*self.x_next, self.a_next, self.b_next, self.n_next)
+
+    def prime(self) -> dict:
+        return dict(zip(self.state, self.state_next))
+
+
+def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelVars:
+    shape, n_u, n_max = problem.grid_x.shape, problem.grid_u.size, problem.n_max
+    names = [f"x{d}" for d in range(len(shape))]
+    if order == "interleaved":
+        groups = [[(nm, s), (nm + "'", s)] for nm, s in zip(names, shape)]
+    else:
+        groups = [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
+    groups += [[("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)], [("N", n_max + 1), ("N'", n_max + 1)]]
+    manager.declare(groups)
+    v = manager.vector
+    return ModelVars(tuple(v(nm) for nm in names), tuple(v(nm + "'") for nm in names), v("a"), v("a'"),
+                     v("b"), v("b'"), v("N"), v("N'"))
+
+
+class SymbolicModel:
+    """The concise symbolic model of a problem, on one backend.
+
+    Attributes
+    ----------
+    states, transitions : int
+        Exact counts over `N` in `[N_min..N_max]` (DESIGN.md Sec. 4).
+    bdd_nodes : int or None
+        Nodes of the transition relation `xi' = G(s)` (BDD backend).
+    """
+
+    def __init__(self, problem: Problem, arrays: ConciseArrays, backend: str = "bdd",
+                 order: str = "interleaved", reordering: bool = False):
+        if backend not in BACKENDS:
+            raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
+        if order not in ORDERS:
+            raise ParameterError("abstract", "order", f"expected one of {ORDERS}, got {order!r}")
+        self.problem, self.arrays, self.backend, self.order = problem, arrays, backend, order
+        self.flow_seconds, self.abstraction_seconds = arrays.flow_seconds, arrays.seconds
+        self.manager = self.vars = self.valid = self.relation = None
+        t0 = time.perf_counter()
+        if backend == "bdd":
+            self.manager = Manager(reordering=reordering)
+            self.vars = declare_model_vars(self.manager, problem, order)
+            self.valid, self.relation = self._build_bdds()
+            self.states = self.manager.count(self.valid, self.vars.state)
+            self.transitions = self.manager.count(self.transition_bdd(), (*self.vars.state, *self.vars.state_next))
+        else:
+            self.states, self.transitions = arrays.counts()
+        self.backend_seconds = time.perf_counter() - t0
+        self.abstraction_seconds += self.backend_seconds
+
+    @property
+    def n_min(self) -> int:
+        return self.arrays.n_min
+
+    @property
+    def n_max(self) -> int:
+        return self.arrays.n_max
+
+    @property
+    def bdd_nodes(self) -> int | None:
+        return None if self.relation is None else self.manager.node_count(self.relation)
+
+    @property
+    def var_order(self) -> list[str] | None:
+        return None if self.manager is None else self.manager.var_order()
+
+    def state_rows(self, n: int, with_successor: bool):
+        """Rows `(x per dim, a, b, N[, x' per dim])` of the valid states of hold count `n`, in chunks."""
+        arr, gx = self.arrays, self.problem.grid_x
+        valid = arr.valid(n)
+        if with_successor:
+            valid = valid & (arr.succ[n] >= 0)
+        xi, a, b = np.nonzero(valid)
+        for start in range(0, xi.size, ROWS_PER_CALL):
+            sl = slice(start, start + ROWS_PER_CALL)
+            cols = [gx.unflat(xi[sl]) - gx.k_lo, a[sl, None], b[sl, None], np.full((xi[sl].size, 1), n)]
+            if with_successor:
+                cols.append(gx.unflat(arr.succ[n][xi[sl], a[sl], b[sl]]) - gx.k_lo)
+            yield np.hstack(cols)
+
+    def rows_to_bdd(self, n_values, with_successor: bool):
+        mgr, v = self.manager, self.vars
+        vectors = (*v.state, *v.x_next) if with_successor else v.state
+        u = mgr.false
+        for n in n_values:
+            for rows in self.state_rows(n, with_successor):
+                u |= mgr.from_tuples(vectors, rows)
+        return u
+
+    def _build_bdds(self):
+        valid = self.rows_to_bdd(self.arrays.n_range, with_successor=False)
+        relation = self.rows_to_bdd(self.arrays.n_range, with_successor=True)
+        return valid, relation
+
+    def transition_bdd(self):
+        """`T(s, s') = Valid(s) and xi' = G(s) and a' = b and Valid(s')`; `b'` is the input `u`."""
+        mgr, v = self.manager, self.vars
+        valid_next = mgr.rename(self.valid, v.prime())
+        return self.relation & mgr.equal(v.a_next, v.b) & valid_next
+
+    def summary(self) -> dict:
+        return {
+            "n_min": self.n_min, "n_max": self.n_max, "states": self.states,
+            "transitions": self.transitions, "bdd_nodes": self.bdd_nodes,
+            "flow_seconds": self.flow_seconds, "abstraction_seconds": self.abstraction_seconds,
+            "backend": self.backend, "variable_order": self.order,
+            "states_grid": self.problem.grid_x.size, "inputs_grid": self.problem.grid_u.size,
+        }
+
+    # ---- persistence ---------------------------------------------------------------------------
+
+    def save(self, path: str | Path) -> Path:
+        """Write the model to a folder: `model.json`, `arrays.npz` and, for BDDs, `bdds.npz`."""
+        path = Path(path)
+        path.mkdir(parents=True, exist_ok=True)
+        arr = self.arrays
+        meta = {"format_version": MODEL_FORMAT_VERSION, "backend": self.backend, "order": self.order,
+                "n_min": arr.n_min, "n_max": arr.n_max, "states": self.states,
+                "transitions": self.transitions, "grid_x_shape": list(arr.grid_x.shape),
+                "grid_u_shape": list(arr.grid_u.shape), "flow_seconds": arr.flow_seconds,
+                "seconds": arr.seconds}
+        (path / "model.json").write_text(json.dumps(meta, indent=1))
+        np.savez_compressed(path / "arrays.npz", step=arr.step)
+        if self.manager is not None:
+            self.manager.dump(path / "bdds.npz", {"valid": self.valid, "relation": self.relation})
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, problem: Problem) -> "SymbolicModel":
+        """Read a model saved by `save`, for the same problem (grids are checked)."""
+        path = Path(path)
+        try:
+            meta = json.loads((path / "model.json").read_text())
+        except (OSError, ValueError) as exc:
+            raise NcsbddError(f"{path}: not a saved model ({exc})") from None
+        if meta.get("format_version") != MODEL_FORMAT_VERSION:
+            raise NcsbddError(f"{path}: model format {meta.get('format_version')}, "
+                              f"this ncsbdd reads {MODEL_FORMAT_VERSION}")
+        if meta["grid_x_shape"] != list(problem.grid_x.shape) or meta["grid_u_shape"] != list(problem.grid_u.shape):
+            raise NcsbddError(f"{path}: saved for other grids than this problem's")
+        step = np.load(path / "arrays.npz")["step"]
+        arrays = tubes_from_step(problem, step, meta["flow_seconds"])
+        arrays.seconds = meta["seconds"]
+        model = cls.__new__(cls)
+        model.problem, model.arrays, model.backend, model.order = problem, arrays, meta["backend"], meta["order"]
+        model.flow_seconds, model.abstraction_seconds = meta["flow_seconds"], meta["seconds"]
+        model.manager = model.vars = model.valid = model.relation = None
+        model.states, model.transitions, model.backend_seconds = meta["states"], meta["transitions"], 0.0
+        if model.backend == "bdd":
+            model.manager = Manager()
+            model.vars = declare_model_vars(model.manager, problem, model.order)
+            roots = model.manager.load(path / "bdds.npz")
+            model.valid, model.relation = roots["valid"], roots["relation"]
+        return model
+
+
+def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
+             reordering: bool = False, quiet: bool = True) -> SymbolicModel:
+    """Build the concise symbolic model of `problem`.
+
+    Parameters
+    ----------
+    problem : Problem
+    backend : {"bdd", "explicit"}
+    order : {"interleaved", "blocked"}
+        BDD variable order (see `ORDERS`).
+    reordering : bool
+        Let CUDD reorder dynamically (off: DESIGN.md Sec. 10).
+    quiet : bool
+        No progress bars.
+
+    Raises
+    ------
+    ModelTooLargeError
+        Before any work, when the model would not fit in memory.
+    """
+    if backend not in BACKENDS:
+        raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
+    if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node
+        rows = problem.grid_x.size * problem.grid_u.size ** 2 * problem.n_max
+        guard(estimate_bytes(problem) + 16 * rows, f"the BDD model of {problem.name}",
+              "coarsen mu_x or mu_u, or shrink the state domain")
+    arrays = compute_arrays(problem, quiet=quiet)
+    return SymbolicModel(problem, arrays, backend, order, reordering)

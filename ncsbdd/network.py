@@ -1,0 +1,112 @@
+"""Network timing (paper Sec. 3, eqs. (1)-(4)): send times, Delta_min/max, N_min/max. No BDDs."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .errors import ParameterError
+
+__all__ = ["Network", "Timing", "timing"]
+
+#: a quotient Delta/tau within this of an integer counts as that integer
+RATIO_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Network:
+    """The network and computation of one loop.
+
+    Parameters
+    ----------
+    sampling : float
+        Sampling time `tau` [s].
+    bandwidth : float
+        `B_max` [bit/s].
+    compute : (float, float)
+        Controller computation time `[ctrl_min, ctrl_max]` [s].
+    delay : (float, float)
+        Network delay per branch `[delay_min, delay_max]` [s].
+    wait_max : float
+        Largest waiting time for network access [s].
+    dropouts_max : int
+        Most consecutive dropouts.
+    """
+
+    sampling: float
+    bandwidth: float
+    compute: tuple[float, float] = (0.0, 0.0)
+    delay: tuple[float, float] = (0.0, 0.0)
+    wait_max: float = 0.0
+    dropouts_max: int = 0
+
+    def __post_init__(self):
+        def need(ok: bool, name: str, why: str):
+            if not ok:
+                raise ParameterError("Network", name, why)
+
+        need(math.isfinite(self.sampling) and self.sampling > 0, "sampling",
+             f"the sampling time tau must be positive, got {self.sampling}")
+        need(math.isfinite(self.bandwidth) and self.bandwidth > 0, "bandwidth",
+             f"B_max must be positive, got {self.bandwidth}")
+        for name in ("compute", "delay"):
+            lo, hi = getattr(self, name)
+            need(0 <= lo <= hi and math.isfinite(hi), name,
+                 f"expected an interval 0 <= lo <= hi, got [{lo}, {hi}]")
+        need(math.isfinite(self.wait_max) and self.wait_max >= 0, "wait_max",
+             f"must be >= 0, got {self.wait_max}")
+        need(float(self.dropouts_max).is_integer() and self.dropouts_max >= 0, "dropouts_max",
+             f"must be a non-negative integer, got {self.dropouts_max}")
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Every quantity of DESIGN.md Sec. 2 for one loop (seconds and sample counts)."""
+
+    send_sc: float
+    send_ca: float
+    delta_min: float
+    delta_max: float
+    t_loss: float
+    delay_max_equivalent: float
+    n_min: int
+    n_max: int
+
+
+def _ceil_ratio(value: float, tau: float) -> int:
+    q = value / tau
+    nearest = round(q)
+    return int(nearest) if abs(q - nearest) <= RATIO_TOL * max(1.0, abs(q)) else math.ceil(q)
+
+
+def timing(network: Network, bits_x: int, bits_u: int) -> Timing:
+    """Hold-count range of a loop whose messages carry `bits_x` and `bits_u` bits.
+
+    Parameters
+    ----------
+    network : Network
+    bits_x, bits_u : int
+        `ceil(log2 |[X]_mu_x|)` and `ceil(log2 |[U]_mu_u|)`.
+
+    Returns
+    -------
+    Timing
+
+    Raises
+    ------
+    ParameterError
+        When `N_min = 0` (the loop would act within no sample).
+    """
+    send_sc, send_ca = bits_x / network.bandwidth, bits_u / network.bandwidth
+    (c_lo, c_hi), (d_lo, d_hi), w = network.compute, network.delay, network.wait_max
+    delta_min = send_sc + c_lo + send_ca + 2 * d_lo
+    t_loss = send_sc + c_hi + send_ca + 2 * w + 2 * d_hi
+    d_equiv = d_hi + network.dropouts_max * t_loss / 2  # dropouts as an equivalent delay (A.5)
+    delta_max = send_sc + c_hi + send_ca + 2 * w + 2 * d_equiv
+    n_min, n_max = _ceil_ratio(delta_min, network.sampling), _ceil_ratio(delta_max, network.sampling)
+    if n_min < 1:
+        raise ParameterError("Network", "N_min",
+                             f"Delta_min = {delta_min:g} s gives N_min = 0 at tau = {network.sampling:g} s: "
+                             "the loop must take at least one sample; a positive delay, compute time or "
+                             "bandwidth limit is needed")
+    return Timing(send_sc, send_ca, delta_min, delta_max, t_loss, d_equiv, n_min, n_max)

@@ -1,0 +1,120 @@
+"""The product `S* ||_theta_s Q^e` (DESIGN.md Sec. 5) as sorted arrays, shared by both solvers.
+
+An entry is a pair `(s, p)`, `s = (xi, a, b, N)`, `|p| = N`, every tube point `x_i` of `s`
+satisfying the label of `q_i`. Initial blocks `(x0, a0, a0, 1)` with `(q0)` are entries too:
+nothing leads into them when `N_min > 1`, so they never change the others' fate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..abstraction import ConciseArrays
+from ..errors import SpecError
+from ..memory import guard
+from ..problem import Problem
+from ..spec.paths import PathTable, path_table
+
+__all__ = ["Product", "build_product", "game_kind"]
+
+
+def game_kind(automaton) -> str:
+    """`"safety"`, `"final"` (reach a final state) or `"accept"` (Buchi)."""
+    if automaton.final and automaton.accept:
+        raise SpecError(f"spec {automaton.name!r}: give final states or accept states, not both")
+    return "final" if automaton.final else "accept" if automaton.accept else "safety"
+
+
+def label_masks(problem: Problem, automaton, theta_s: float) -> np.ndarray:
+    """`(n_q, n_x + 1)` booleans: grid point satisfies the label of `q`; column -1 (outside) False."""
+    names = problem.plant.state_names
+    unknown = [c for c in automaton.coords if c not in names]
+    if unknown:
+        raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, "
+                        f"not a state of the plant ({', '.join(names)})")
+    cols = [names.index(c) for c in automaton.coords]
+    pts = problem.grid_x.points(problem.grid_x.all_k())[:, cols]
+    masks = np.zeros((len(automaton.states), problem.grid_x.size + 1), dtype=bool)
+    for q, label in enumerate(automaton.labels):  # a loop over spec states, not grid points
+        masks[q, :-1] = label.contains(pts, theta_s)
+    return masks
+
+
+@dataclass
+class Product:
+    """Product entries, sorted by `key`, with what the games need."""
+
+    arrays: ConciseArrays
+    paths: PathTable
+    theta_s: float
+    a0: int
+    n: np.ndarray
+    xi: np.ndarray
+    a: np.ndarray
+    b: np.ndarray
+    p: np.ndarray
+    key: np.ndarray
+    initial: np.ndarray
+    in_range: np.ndarray
+    final: np.ndarray
+    accept: np.ndarray
+
+    @property
+    def size(self) -> int:
+        return int(self.key.size)
+
+    def encode(self, n, xi, a, b, p) -> np.ndarray:
+        n_x, n_u, n_p = self.arrays.n_x, self.arrays.n_u, self.paths.size
+        return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * n_p + p
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """Entry index of each key, -1 where it is not an entry."""
+        if not self.size:
+            return np.full(np.shape(keys), -1, dtype=np.int64)
+        pos = np.minimum(np.searchsorted(self.key, keys), self.size - 1)
+        return np.where(self.key[pos] == keys, pos, -1)
+
+
+def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: float) -> Product:
+    """Every entry `(s, p)` of `S* ||_theta_s Q^e`, vectorized per path."""
+    paths = path_table(automaton, arrays.n_min, arrays.n_max)
+    masks = label_masks(problem, automaton, theta_s)
+    n_x, n_u, a0 = arrays.n_x, arrays.n_u, problem.a0
+    x0_ok = np.append(problem.initial_mask(), False)
+    guard(8 * 6 * n_x * n_u * n_u, "the product with the specification", "coarsen mu_x or mu_u")
+    initial_path = np.zeros(paths.size, dtype=bool)
+    initial_path[paths.initial] = True
+    parts = []
+    for p in range(paths.size):  # a loop over spec paths; each is vectorized over states
+        length, qs = int(paths.length[p]), paths.states[p]
+        xi = np.flatnonzero(masks[qs[0], :-1])  # x_1 = xi must satisfy q_1 first
+        ok = np.ones((xi.size, n_u, n_u), dtype=bool)
+        for i in range(2, length + 1):
+            point = arrays.tube(length, i)
+            point = point[xi] if point.shape[0] == n_x else point
+            ok &= masks[qs[i - 1]][point]
+        in_range = length >= arrays.n_min
+        init = np.zeros_like(ok)
+        if initial_path[p]:
+            init[:, a0, a0] = x0_ok[xi]
+            init &= ok
+        keep = ok if in_range else init
+        e_xi, e_a, e_b = np.nonzero(keep)
+        parts.append((np.full(e_xi.size, length), xi[e_xi], e_a, e_b, np.full(e_xi.size, p),
+                      init[e_xi, e_a, e_b], np.full(e_xi.size, in_range)))
+    n, xi, a, b, p, init, in_range = (np.concatenate([part[k] for part in parts]) if parts else
+                                      np.zeros(0, np.int64) for k in range(7))
+    product = Product(arrays, paths, theta_s, a0, n.astype(np.int64), xi.astype(np.int64),
+                      a.astype(np.int64), b.astype(np.int64), p.astype(np.int64),
+                      np.zeros(0, np.int64), init.astype(bool), in_range.astype(bool),
+                      np.zeros(0, bool), np.zeros(0, bool))
+    key = product.encode(n, xi, a, b, p)
+    order = np.argsort(key, kind="stable")
+    for name in ("n", "xi", "a", "b", "p", "initial", "in_range"):
+        setattr(product, name, getattr(product, name)[order])
+    product.key = key[order]
+    product.final = paths.contains_state(automaton.final)[product.p]
+    product.accept = paths.contains_state(automaton.accept)[product.p]
+    return product
