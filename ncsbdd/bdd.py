@@ -1,0 +1,954 @@
+"""Bit-vector BDDs over the ``dd`` package: the only module of ncsbdd that imports ``dd``.
+
+Everything else in the package speaks of bit vectors (`BitVector`) and of sets of integer
+tuples; this module turns those into BDDs and back, in bulk, with numpy.
+
+Encoding
+--------
+A `BitVector` named ``x`` with ``size`` values encodes ``0..size-1`` in
+``width = max(1, ceil(log2(size)))`` bits named ``x_0, x_1, ...``; ``x_0`` is the MOST
+significant bit.  Codes ``size..2**width-1`` exist in the BDD but are not valid values; the
+caller intersects with `Manager.valid` where it matters.  Primed copies are just other vectors
+(``"xi0'"`` has bits ``"xi0'_0", ...``); ``dd`` takes such names as they are because this module
+never parses expressions.
+
+Variable order
+--------------
+`Manager.declare` lays groups of vectors one after the other; inside a group the bits are
+interleaved round-robin from the MSB: ``a_0, b_0, a_1, b_1, ...``.  Vectors of unequal width
+are thus aligned at the MSB end: once a short vector has run out of bits, the longer ones go on
+alone (``a_0, b_0, a_1, b_1, a_2, a_3``).  Dynamic reordering is off unless asked for (with it
+on, building a large relation in CUDD was 35 times slower, DESIGN.md section 10); `Manager.reorder`
+sifts once on demand.
+
+Complement edges
+----------------
+CUDD (and ``dd.autoref``) use complemented edges: an edge ``e`` denotes
+``NOT f(node)`` when ``e.negated``, and ``e.low`` / ``e.high`` are the children of the regular
+node.  The traversals here (`Manager.to_tuples`, `Manager.count`, `Manager.dump`) read nodes
+through that high-level API and carry the complement flag along; the saved node table keeps it
+(``node_low_neg``, ``node_high_neg``, ``root_neg``), so a file is portable between backends.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ncsbdd.errors import NcsbddError, ParameterError
+
+__all__ = ["BDD", "BitVector", "Manager", "FORMAT_VERSION"]
+
+#: A BDD as the backend gives it (a ``dd.cudd.Function`` or ``dd.autoref.Function``); supports
+#: ``& | ~``, ``==``, ``u.implies(v)`` and ``u.equiv(v)``.  Only this module makes or inspects them.
+BDD = Any
+
+#: Version of the ``.npz`` layout written by `Manager.dump`.
+FORMAT_VERSION = 1
+
+_MASK32 = np.uint64(0xFFFFFFFF)
+
+
+# --------------------------------------------------------------------------------------------
+# Bit vectors
+
+
+@dataclass(frozen=True)
+class BitVector:
+    """A finite-domain variable encoded in binary.
+
+    Parameters
+    ----------
+    name : str
+        The vector's name; bit ``k`` is named ``f"{name}_{k}"``.
+    size : int
+        The number of values; the values are ``0..size-1``.
+    bits : tuple of str, optional
+        The bit names, most significant first.  Derived from `name` and `size` when omitted;
+        when given it must equal the derived tuple.
+    """
+
+    name: str
+    size: int
+    bits: tuple[str, ...] = field(default=())
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ParameterError("BitVector", "name", f"must be a non-empty string, got {self.name!r}")
+        if isinstance(self.size, bool) or not isinstance(self.size, (int, np.integer)) or self.size < 1:
+            raise ParameterError("BitVector", "size", f"must be an integer >= 1, got {self.size!r}")
+        object.__setattr__(self, "size", int(self.size))
+        expected = tuple(f"{self.name}_{k}" for k in range(_width(self.size)))
+        if not self.bits:
+            object.__setattr__(self, "bits", expected)
+        elif tuple(self.bits) != expected:
+            raise ParameterError("BitVector", "bits", f"must be {expected}, got {tuple(self.bits)}")
+
+    @property
+    def width(self) -> int:
+        """Number of bits, ``max(1, ceil(log2(size)))``."""
+        return len(self.bits)
+
+
+def _width(size: int) -> int:
+    # (size - 1).bit_length() == ceil(log2(size)) exactly, without floating point.
+    return max(1, (size - 1).bit_length())
+
+
+# --------------------------------------------------------------------------------------------
+# Backends
+
+
+def _import_backend(backend: str | None) -> tuple[str, Any]:
+    """Return ``(name, module)`` for the requested backend."""
+    if backend not in (None, "cudd", "autoref"):
+        raise ParameterError("Manager", "backend", f"must be None, 'cudd' or 'autoref', got {backend!r}")
+    if backend in (None, "cudd"):
+        try:
+            import dd.cudd as cudd
+        except ImportError as exc:
+            if backend == "cudd":
+                raise ParameterError("Manager", "backend", f"dd.cudd is unavailable: {exc}") from exc
+            warnings.warn(
+                f"dd.cudd is unavailable ({exc}); falling back to the pure-Python dd.autoref "
+                "backend, which is much slower (install dd with its CUDD extension)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+        else:
+            return "cudd", cudd
+    import dd.autoref as autoref
+
+    return "autoref", autoref
+
+
+def _clz64(x: np.ndarray) -> np.ndarray:
+    """Leading zeros of nonzero uint64 values, by binary search (exact, no floats)."""
+    x = x.astype(np.uint64, copy=True)
+    n = np.zeros(x.shape, dtype=np.int64)
+    for s in (32, 16, 8, 4, 2, 1):
+        top_zero = (x >> np.uint64(64 - s)) == 0
+        n += np.where(top_zero, s, 0)
+        x = np.where(top_zero, x << np.uint64(s), x)
+    return n
+
+
+# --------------------------------------------------------------------------------------------
+# The manager
+
+
+class Manager:
+    """A BDD manager whose variables are the bits of declared `BitVector` s.
+
+    Parameters
+    ----------
+    reordering : bool, default False
+        Turn CUDD's dynamic variable reordering on.  Off by default: building with it on was far
+        slower (DESIGN.md section 10); call `reorder` to sift once instead.
+    backend : {None, "cudd", "autoref"}
+        ``None``: ``dd.cudd``, falling back to ``dd.autoref`` with a warning when CUDD is
+        unavailable.  ``"cudd"``: CUDD or a `ParameterError`.  ``"autoref"``: the pure-Python
+        backend (slow; for tests).
+    """
+
+    def __init__(self, reordering: bool = False, backend: str | None = None):
+        self._backend, self._dd = _import_backend(backend)
+        self._bdd = self._dd.BDD()
+        self._bdd.configure(reordering=bool(reordering))
+        self._vectors: dict[str, BitVector] = {}
+        self._bits: dict[str, BitVector] = {}  # bit name -> owning vector
+
+    # ---- basics ------------------------------------------------------------------------------
+
+    @property
+    def backend(self) -> str:
+        """The backend in use, ``"cudd"`` or ``"autoref"``."""
+        return self._backend
+
+    @property
+    def true(self) -> BDD:
+        """The constant true BDD."""
+        return self._bdd.true
+
+    @property
+    def false(self) -> BDD:
+        """The constant false BDD."""
+        return self._bdd.false
+
+    @property
+    def vectors(self) -> tuple[BitVector, ...]:
+        """The declared vectors, in declaration order."""
+        return tuple(self._vectors.values())
+
+    def vector(self, name: str) -> BitVector:
+        """Return the declared vector called `name`.
+
+        Raises
+        ------
+        ParameterError
+            If no vector of that name is declared.
+        """
+        try:
+            return self._vectors[name]
+        except (KeyError, TypeError):
+            raise ParameterError("Manager.vector", "name", f"no vector {name!r} is declared") from None
+
+    def var(self, bit: str) -> BDD:
+        """Return the BDD of the single bit `bit` (true where the bit is 1)."""
+        self._check_bit("Manager.var", bit)
+        return self._bdd.var(bit)
+
+    def level_of(self, bit: str) -> int:
+        """Return the current level of bit `bit` (0 is the top)."""
+        self._check_bit("Manager.level_of", bit)
+        return self._bdd.level_of_var(bit)
+
+    def var_order(self) -> list[str]:
+        """Return all bit names, sorted by level (top first)."""
+        levels = self._bdd.var_levels
+        return sorted(levels, key=levels.__getitem__)
+
+    def reorder(self) -> None:
+        """Sift the variable order once (can take long on large BDDs; measure before use)."""
+        self._bdd.reorder(None)
+
+    def support(self, u: BDD) -> set[str]:
+        """Return the names of the bits `u` depends on."""
+        return set(self._bdd.support(u))
+
+    def node_count(self, u: BDD) -> int:
+        """Return the number of nodes of `u` (its DAG size, constant node included)."""
+        return int(u.dag_size)
+
+    def total_nodes(self) -> int:
+        """Return the number of live nodes in the manager."""
+        if self._backend == "cudd":
+            with warnings.catch_warnings():  # dd warns about an unrelated key's unit
+                warnings.simplefilter("ignore")
+                return int(self._bdd.statistics()["n_nodes"])
+        return len(self._bdd)
+
+    # ---- declaring ---------------------------------------------------------------------------
+
+    def declare(self, groups: Sequence[Sequence[tuple[str, int]]]) -> list[BitVector]:
+        """Declare bit vectors, below all variables declared so far.
+
+        Parameters
+        ----------
+        groups : sequence of sequences of (name, size)
+            Groups are laid out one after the other, in order.  Inside a group the bits are
+            interleaved round-robin from the most significant bit (``a_0, b_0, a_1, b_1, ...``);
+            a vector with fewer bits drops out once its bits are used up (MSB alignment).
+
+        Returns
+        -------
+        list of BitVector
+            The new vectors, in the order given.
+
+        Raises
+        ------
+        ParameterError
+            On a malformed group, a size below 1, or a name already declared.
+        """
+        owner = "Manager.declare"
+        if isinstance(groups, (str, bytes)) or not isinstance(groups, Iterable):
+            raise ParameterError(owner, "groups", "must be a list of groups of (name, size) pairs")
+        planned: list[list[BitVector]] = []
+        seen: set[str] = set()
+        existing = set(self._bdd.vars)
+        for group in groups:
+            if isinstance(group, (str, bytes)) or not isinstance(group, Iterable):
+                raise ParameterError(owner, "groups", f"a group must be a list of (name, size), got {group!r}")
+            vecs = []
+            for item in group:
+                try:
+                    name, size = item
+                except (TypeError, ValueError):
+                    raise ParameterError(owner, "groups", f"expected a (name, size) pair, got {item!r}") from None
+                vec = BitVector(name, size)
+                if name in self._vectors or name in seen:
+                    raise ParameterError(owner, "groups", f"vector {name!r} is declared twice")
+                for b in vec.bits:
+                    if b in self._bits or b in existing:
+                        raise ParameterError(owner, "groups", f"bit {b!r} of {name!r} is already declared")
+                seen.add(name)
+                vecs.append(vec)
+            planned.append(vecs)
+        out = []
+        for vecs in planned:
+            order = [v.bits[k] for k in range(max((v.width for v in vecs), default=0))
+                     for v in vecs if k < v.width]
+            self._declare_bits(order)
+            for v in vecs:
+                self._register(v)
+                out.append(v)
+        return out
+
+    def _declare_bits(self, bits: Sequence[str]) -> None:
+        # dd appends each new variable at the bottom level, so the order given is the order kept.
+        for b in bits:
+            self._bdd.add_var(b)
+
+    def _register(self, vec: BitVector) -> None:
+        self._vectors[vec.name] = vec
+        for b in vec.bits:
+            self._bits[b] = vec
+
+    def _check_bit(self, owner: str, bit: str) -> None:
+        if not isinstance(bit, str) or bit not in self._bits:
+            raise ParameterError(owner, "bit", f"no bit {bit!r} is declared")
+
+    def _vecs(self, owner: str, param: str, vectors: Any) -> list[BitVector]:
+        """Normalize a vector, a name, or a sequence of them, to declared `BitVector` s."""
+        if isinstance(vectors, (BitVector, str)):
+            vectors = [vectors]
+        try:
+            items = list(vectors)
+        except TypeError:
+            raise ParameterError(owner, param, f"must be a BitVector or a list of them, got {vectors!r}") from None
+        out = []
+        for v in items:
+            have = self._vectors.get(v if isinstance(v, str) else getattr(v, "name", None))
+            # A BitVector must be the very one declared here (same name and size).
+            if have is None or not isinstance(v, (str, BitVector)) or (isinstance(v, BitVector) and v != have):
+                raise ParameterError(owner, param, f"{v!r} is not a vector declared in this manager")
+            out.append(have)
+        if len({v.name for v in out}) != len(out):
+            raise ParameterError(owner, param, "lists a vector twice")
+        return out
+
+    def _bits_of(self, vecs: Sequence[BitVector]) -> list[str]:
+        return [b for v in vecs for b in v.bits]
+
+    # ---- predicates --------------------------------------------------------------------------
+
+    def _bit_vars(self, vec: BitVector) -> list[BDD]:
+        return [self._bdd.var(b) for b in vec.bits]
+
+    def equal_const(self, vec: BitVector, value: int) -> BDD:
+        """Return the BDD of ``vec == value``.
+
+        Parameters
+        ----------
+        vec : BitVector
+        value : int
+            A code in ``0..2**vec.width - 1`` (codes ``>= vec.size`` are allowed: they are the
+            invalid codes).
+
+        Raises
+        ------
+        ParameterError
+            If `value` is not an integer or does not fit in `vec`'s bits.
+        """
+        (vec,) = self._vecs("Manager.equal_const", "vec", vec)
+        value = _as_int("Manager.equal_const", "value", value)
+        if not 0 <= value < 1 << vec.width:
+            raise ParameterError("Manager.equal_const", "value",
+                                 f"{value} does not fit in the {vec.width} bits of {vec.name!r}")
+        w = vec.width
+        return self._bdd.cube({b: bool((value >> (w - 1 - k)) & 1) for k, b in enumerate(vec.bits)})
+
+    def _le(self, vec: BitVector, c: int) -> BDD:
+        # v <= c, built from the LSB up: one node per bit when the bits are in MSB-first order.
+        w = vec.width
+        u = self.true
+        for k in range(w - 1, -1, -1):
+            x = self._bdd.var(vec.bits[k])
+            u = (~x | u) if (c >> (w - 1 - k)) & 1 else (~x & u)
+        return u
+
+    def _ge(self, vec: BitVector, c: int) -> BDD:
+        w = vec.width
+        u = self.true
+        for k in range(w - 1, -1, -1):
+            x = self._bdd.var(vec.bits[k])
+            u = (x & u) if (c >> (w - 1 - k)) & 1 else (x | u)
+        return u
+
+    def range(self, vec: BitVector, lo: int, hi: int) -> BDD:
+        """Return the BDD of ``lo <= vec <= hi`` (inclusive), with O(width) nodes.
+
+        Bounds outside ``0..2**width-1`` are clamped; ``lo > hi`` gives false.
+        """
+        (vec,) = self._vecs("Manager.range", "vec", vec)
+        lo = _as_int("Manager.range", "lo", lo)
+        hi = _as_int("Manager.range", "hi", hi)
+        top = (1 << vec.width) - 1
+        lo, hi = max(lo, 0), min(hi, top)
+        if lo > hi:
+            return self.false
+        u = self.true
+        if hi < top:
+            u = self._le(vec, hi)
+        if lo > 0:
+            u = u & self._ge(vec, lo)
+        return u
+
+    def valid(self, vec: BitVector) -> BDD:
+        """Return the BDD of ``vec <= vec.size - 1``: the codes that are values."""
+        (vec,) = self._vecs("Manager.valid", "vec", vec)
+        return self.range(vec, 0, vec.size - 1)
+
+    def equal(self, vec_a: BitVector, vec_b: BitVector) -> BDD:
+        """Return the BDD of ``vec_a == vec_b`` (bitwise equivalence).
+
+        Raises
+        ------
+        ParameterError
+            If the two vectors have different widths.
+        """
+        (vec_a,) = self._vecs("Manager.equal", "vec_a", vec_a)
+        (vec_b,) = self._vecs("Manager.equal", "vec_b", vec_b)
+        if vec_a.width != vec_b.width:
+            raise ParameterError("Manager.equal", "vec_b",
+                                 f"width {vec_b.width} differs from {vec_a.name!r}'s {vec_a.width}")
+        pairs = list(zip(vec_a.bits, vec_b.bits))
+        # Conjoin from the bottom level up, so each step only adds nodes above the result.
+        pairs.sort(key=lambda p: -max(self._bdd.level_of_var(p[0]), self._bdd.level_of_var(p[1])))
+        u = self.true
+        for a, b in pairs:
+            u = self._bdd.var(a).equiv(self._bdd.var(b)) & u
+        return u
+
+    # ---- quantifiers and renaming ------------------------------------------------------------
+
+    def exist(self, vectors: Sequence[BitVector], u: BDD) -> BDD:
+        """Return ``exists vectors: u``."""
+        bits = self._bits_of(self._vecs("Manager.exist", "vectors", vectors))
+        return self._bdd.exist(bits, u) if bits else u
+
+    def forall(self, vectors: Sequence[BitVector], u: BDD) -> BDD:
+        """Return ``forall vectors: u``."""
+        bits = self._bits_of(self._vecs("Manager.forall", "vectors", vectors))
+        return self._bdd.forall(bits, u) if bits else u
+
+    def and_exists(self, u: BDD, v: BDD, vectors: Sequence[BitVector]) -> BDD:
+        """Return ``exists vectors: u & v``, in one pass where the backend offers it (CUDD)."""
+        bits = self._bits_of(self._vecs("Manager.and_exists", "vectors", vectors))
+        if not bits:
+            return u & v
+        fused = getattr(self._dd, "and_exists", None)
+        if fused is not None:
+            return fused(u, v, bits)
+        return self._bdd.exist(bits, u & v)
+
+    def rename(self, u: BDD, mapping: Mapping[BitVector, BitVector]) -> BDD:
+        """Substitute vectors for vectors, simultaneously (so swaps work).
+
+        Parameters
+        ----------
+        u : BDD
+        mapping : mapping of BitVector to BitVector
+            ``{vec_from: vec_to}``; each pair must have the same width.
+        """
+        owner = "Manager.rename"
+        d: dict[str, str] = {}
+        for a, b in dict(mapping).items():
+            (a,) = self._vecs(owner, "mapping", a)
+            (b,) = self._vecs(owner, "mapping", b)
+            if a.width != b.width:
+                raise ParameterError(owner, "mapping", f"{a.name!r} has {a.width} bits, {b.name!r} {b.width}")
+            d.update((x, y) for x, y in zip(a.bits, b.bits) if x != y)
+        return self._bdd.let(d, u) if d else u
+
+    # ---- bulk construction -------------------------------------------------------------------
+
+    def _layout(self, vecs: Sequence[BitVector]) -> tuple[list[tuple[int, int, str]], int]:
+        """The bits of `vecs` by current level: ``[(vector column, bit index, bit name)]``."""
+        items = [(self._bdd.level_of_var(b), j, k, b)
+                 for j, v in enumerate(vecs) for k, b in enumerate(v.bits)]
+        items.sort()
+        return [(j, k, b) for _, j, k, b in items], len(items)
+
+    def from_tuples(self, vectors: Sequence[BitVector], values: Any, *, check_valid: bool = True) -> BDD:
+        """Return the BDD of a set of tuples, built in bulk.
+
+        Parameters
+        ----------
+        vectors : sequence of BitVector
+            The vectors the columns of `values` stand for.
+        values : array_like of int, shape (M, len(vectors))
+            The tuples, one per row; duplicates are allowed, ``M = 0`` gives false.  A 1-D
+            array is taken as one column when there is one vector.
+        check_valid : bool, default True
+            Reject values ``>= size``; when False, any code that fits in the bits is accepted.
+
+        Returns
+        -------
+        BDD
+            True exactly where the vectors' bits spell one of the rows; all other bits are
+            unconstrained (the BDD depends on these vectors' bits only).
+
+        Notes
+        -----
+        No Python loop over the tuples: each row becomes a bit string in level order (packed
+        in uint64 words), the rows are sorted and made unique, and the BDD is reduced level
+        by level from the bottom with ``numpy.unique`` on (low, high) child pairs, a pair with
+        ``low == high`` collapsing to its child.  Only the distinct nodes are then created in
+        the backend, one ``ite(var, high, low)`` each, children first.
+        """
+        owner = "Manager.from_tuples"
+        vecs = self._vecs(owner, "vectors", vectors)
+        vals = _int_matrix(owner, "values", values, len(vecs))
+        m = vals.shape[0]
+        for j, v in enumerate(vecs):
+            limit = v.size if check_valid else 1 << v.width
+            if m and (vals[:, j].min() < 0 or vals[:, j].max() >= limit):
+                bad = vals[:, j][(vals[:, j] < 0) | (vals[:, j] >= limit)][0]
+                raise ParameterError(owner, "values", f"column {j} ({v.name!r}) holds {bad}, outside 0..{limit - 1}")
+        if m == 0 or not vecs:
+            return self.false if m == 0 else self.true
+        layout, n = self._layout(vecs)
+        words = self._encode(vals, vecs, layout, n)
+        words = _unique_rows(words)
+        levels, lows, highs, root = _reduce(words, n)
+        return self._build(levels, lows, highs, root, [b for _, _, b in layout])
+
+    def _encode(self, vals: np.ndarray, vecs: Sequence[BitVector], layout, n: int) -> np.ndarray:
+        # Column r of the bit string (r-th bit by level) goes to word r // 64, bit 63 - r % 64,
+        # so sorting the words lexicographically sorts the rows in level order.
+        nwords = (n + 63) // 64
+        words = np.zeros((vals.shape[0], nwords), dtype=np.uint64)
+        cols = [vals[:, j].astype(np.uint64) for j in range(len(vecs))]
+        one = np.uint64(1)
+        for r, (j, k, _) in enumerate(layout):
+            bit = (cols[j] >> np.uint64(vecs[j].width - 1 - k)) & one
+            words[:, r // 64] |= bit << np.uint64(63 - r % 64)
+        return words
+
+    def _build(self, levels: np.ndarray, lows: np.ndarray, highs: np.ndarray, root: int,
+               names: Sequence[str]) -> BDD:
+        # Local ids: 0 false, 1 true, then the nodes in creation order (children first).
+        nodes = [self._bdd.false, self._bdd.true]
+        ite, var = self._bdd.ite, self._bdd.var
+        bits = [var(b) for b in names]
+        for lv, lo, hi in zip(levels.tolist(), lows.tolist(), highs.tolist()):
+            nodes.append(ite(bits[lv], nodes[hi], nodes[lo]))
+        return nodes[root]
+
+    def from_function(self, inputs: Sequence[BitVector], outputs: Sequence[BitVector],
+                      table_inputs: Any, table_outputs: Any, *, check_valid: bool = True) -> BDD:
+        """Return the BDD of a relation given as a table ``input row -> output row``.
+
+        The same as ``from_tuples(inputs + outputs, hstack(table_inputs, table_outputs))``;
+        1-D tables stand for one column each.
+        """
+        owner = "Manager.from_function"
+        ins = self._vecs(owner, "inputs", inputs)
+        outs = self._vecs(owner, "outputs", outputs)
+        ti = _int_matrix(owner, "table_inputs", table_inputs, len(ins))
+        to = _int_matrix(owner, "table_outputs", table_outputs, len(outs))
+        if ti.shape[0] != to.shape[0]:
+            raise ParameterError(owner, "table_outputs", f"has {to.shape[0]} rows, table_inputs {ti.shape[0]}")
+        return self.from_tuples(ins + outs, np.hstack([ti, to]), check_valid=check_valid)
+
+    # ---- reading BDDs back -------------------------------------------------------------------
+
+    def _node_table(self, roots: Sequence[BDD]):
+        """Read the nodes under `roots` through the high-level API.
+
+        Returns ``(level, low, low_neg, high, high_neg, root_idx, root_neg)``: per node its
+        current level, and child edges as (node index, complemented); index 0 is the constant
+        true node (level -1).  A node's function is ``ite(var, f(high), f(low))``, negated
+        along a complemented edge.
+        """
+        cudd = self._backend == "cudd"
+        # A key for the regular node under an edge e, computed inline (this loop is the hot
+        # spot): cudd gives int(e) = pointer + 2 with the complement in bit 0, autoref +-node.
+        index = {}
+        level, lo_i, lo_n, hi_i, hi_n = [-1], [0], [False], [0], [False]
+        tk = int(self._bdd.true)
+        index[tk >> 1 if cudd else abs(tk)] = 0
+        stack = []
+        root_idx, root_neg = [], []
+        for r in roots:
+            k = int(r)
+            k = k >> 1 if cudd else abs(k)
+            i = index.get(k)
+            if i is None:
+                i = index[k] = len(level)
+                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
+                stack.append((r, i))
+            root_idx.append(i)
+            root_neg.append(bool(r.negated))
+        append = stack.append
+        while stack:
+            e, i = stack.pop()
+            level[i] = e.level
+            lo = e.low
+            hi = e.high
+            k = int(lo)
+            k = k >> 1 if cudd else abs(k)
+            j = index.get(k)
+            if j is None:
+                j = index[k] = len(level)
+                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
+                append((lo, j))
+            lo_i[i] = j
+            lo_n[i] = lo.negated
+            k = int(hi)
+            k = k >> 1 if cudd else abs(k)
+            j = index.get(k)
+            if j is None:
+                j = index[k] = len(level)
+                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
+                append((hi, j))
+            hi_i[i] = j
+            hi_n[i] = hi.negated
+        return (np.array(level, dtype=np.int64), np.array(lo_i, dtype=np.int64), np.array(lo_n, dtype=bool),
+                np.array(hi_i, dtype=np.int64), np.array(hi_n, dtype=bool),
+                np.array(root_idx, dtype=np.int64), np.array(root_neg, dtype=bool))
+
+    def _check_support(self, owner: str, u: BDD, vecs: Sequence[BitVector]) -> None:
+        extra = set(self._bdd.support(u)) - set(self._bits_of(vecs))
+        if extra:
+            raise ParameterError(owner, "u", f"depends on bits outside the vectors given: {sorted(extra)}")
+
+    def _ranks(self, table_level: np.ndarray, layout) -> tuple[np.ndarray, int]:
+        # Node -> position of its bit among the vectors' bits (by level); constants -> n.
+        n = len(layout)
+        levels = np.array([self._bdd.level_of_var(b) for _, _, b in layout], dtype=np.int64)
+        rank = np.full(table_level.shape, n, dtype=np.int64)
+        inner = table_level >= 0
+        rank[inner] = np.searchsorted(levels, table_level[inner])
+        return rank, n
+
+    def to_tuples(self, u: BDD, vectors: Sequence[BitVector]) -> np.ndarray:
+        """Return the satisfying assignments of `u`, projected to `vectors`, as rows.
+
+        Parameters
+        ----------
+        u : BDD
+            Must depend on the bits of `vectors` only.
+        vectors : sequence of BitVector
+
+        Returns
+        -------
+        numpy.ndarray of int64, shape (M, len(vectors))
+            One row per satisfying assignment, sorted lexicographically.  Codes ``>= size``
+            come back as they are (intersect `u` with `valid` to drop them).
+
+        Raises
+        ------
+        ParameterError
+            If `u` depends on other bits.
+
+        Notes
+        -----
+        The nodes are read once; the assignments are then expanded level by level, top down,
+        with numpy: a path at a node of this level splits into its low and high children, a
+        path that skips the level is doubled.
+        """
+        owner = "Manager.to_tuples"
+        vecs = self._vecs(owner, "vectors", vectors)
+        self._check_support(owner, u, vecs)
+        k = len(vecs)
+        if u == self.false:
+            return np.zeros((0, k), dtype=np.int64)
+        layout, n = self._layout(vecs)
+        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
+        rank, _ = self._ranks(level, layout)
+        nwords = max(1, (n + 63) // 64)
+        node = root_idx.copy()
+        pol = root_neg.copy()  # True: the path's function is the node's negation
+        words = np.zeros((1, nwords), dtype=np.uint64)
+        one = np.uint64(1)
+        for p in range(n):
+            at = rank[node] == p
+            skip = ~at
+            na, pa, wa = node[at], pol[at], words[at]
+            l_node, l_pol = lo_i[na], pa ^ lo_n[na]
+            h_node, h_pol = hi_i[na], pa ^ hi_n[na]
+            keep_l = ~((l_node == 0) & l_pol)  # drop edges to false
+            keep_h = ~((h_node == 0) & h_pol)
+            ns, ps, ws = node[skip], pol[skip], words[skip]
+            w1 = np.concatenate([ws, wa[keep_h]])
+            w1[:, p // 64] |= one << np.uint64(63 - p % 64)
+            node = np.concatenate([ns, l_node[keep_l], ns, h_node[keep_h]])
+            pol = np.concatenate([ps, l_pol[keep_l], ps, h_pol[keep_h]])
+            words = np.concatenate([ws, wa[keep_l], w1])
+        if node.size and (np.any(node != 0) or np.any(pol)):
+            raise NcsbddError("to_tuples: inconsistent node table")  # cannot happen
+        out = np.zeros((words.shape[0], k), dtype=np.int64)
+        for r, (j, b, _) in enumerate(layout):
+            bit = (words[:, r // 64] >> np.uint64(63 - r % 64)) & one
+            out[:, j] |= bit.astype(np.int64) << (vecs[j].width - 1 - b)
+        if k:
+            out = out[np.lexsort(out.T[::-1])]
+        return out
+
+    def count(self, u: BDD, vectors: Sequence[BitVector]) -> int:
+        """Return the exact number of assignments to the bits of `vectors` that satisfy `u`.
+
+        Computed with Python integers (exact beyond 2**63; CUDD's own count is a double).
+
+        Raises
+        ------
+        ParameterError
+            If `u` depends on other bits.
+        """
+        owner = "Manager.count"
+        vecs = self._vecs(owner, "vectors", vectors)
+        self._check_support(owner, u, vecs)
+        layout, n = self._layout(vecs)
+        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
+        rank, _ = self._ranks(level, layout)
+        # Exact counts: uint64 holds 2**63, beyond that numpy object arrays of Python ints.
+        dtype = np.uint64 if n <= 63 else object
+        pow2 = np.array([1 << e for e in range(n + 1)], dtype=dtype)
+        c = np.zeros(rank.size, dtype=dtype)
+        c[0] = 1  # true, over no bits
+
+        def edge(j: np.ndarray, neg: np.ndarray, p: int) -> np.ndarray:
+            # Models over bits p..n-1 of the edges' functions: complement w.r.t. the bits below
+            # the child where the edge is complemented, then each skipped bit doubles.
+            r = rank[j]
+            cj = c[j]
+            cj = np.where(neg, pow2[n - r] - cj, cj)
+            return cj * pow2[r - p]
+
+        # Children sit at larger ranks, so deepest rank first is a topological order.
+        order = np.argsort(rank, kind="stable")
+        bounds = np.searchsorted(rank[order], np.arange(n + 1))
+        for r in range(n - 1, -1, -1):
+            sel = order[bounds[r]:bounds[r + 1]]
+            if sel.size:
+                c[sel] = edge(lo_i[sel], lo_n[sel], r + 1) + edge(hi_i[sel], hi_n[sel], r + 1)
+        return int(edge(root_idx, root_neg, 0)[0])
+
+    # ---- saving and loading ------------------------------------------------------------------
+
+    def dump(self, path: str | os.PathLike, roots: Mapping[str, BDD]) -> None:
+        """Save BDDs, the variable order and the vector table to an ``.npz`` file.
+
+        Parameters
+        ----------
+        path : str or path-like
+            Written exactly there (no ``.npz`` is appended).
+        roots : mapping of str to BDD
+            The BDDs to save, by name.
+
+        Notes
+        -----
+        Arrays: ``format_version``; ``var_order`` (bit names by level); ``vector_names``,
+        ``vector_sizes``, ``vector_bits`` (all bits, vector after vector); the node table
+        ``node_var`` (index into ``var_order``; -1 for the constant true node 0),
+        ``node_low``, ``node_low_neg``, ``node_high``, ``node_high_neg``, with children
+        before parents; and ``root_names``, ``root_index``, ``root_neg``.
+        """
+        names = list(roots)
+        if any(not isinstance(s, str) for s in names):
+            raise ParameterError("Manager.dump", "roots", "names must be strings")
+        order = self.var_order()
+        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([roots[s] for s in names])
+        # Renumber so children come before parents (deeper level first; the constant stays 0),
+        # letting load build in one forward pass.
+        key = np.where(level < 0, np.iinfo(np.int64).max, level)
+        perm = np.argsort(-key, kind="stable")
+        new = np.empty_like(perm)
+        new[perm] = np.arange(perm.size)
+        vecs = list(self._vectors.values())
+        arrays = dict(
+            format_version=np.int64(FORMAT_VERSION),
+            var_order=np.array(order, dtype=str),
+            vector_names=np.array([v.name for v in vecs], dtype=str),
+            vector_sizes=np.array([v.size for v in vecs], dtype=np.int64),
+            vector_bits=np.array([b for v in vecs for b in v.bits], dtype=str),
+            node_var=level[perm],  # level == index into var_order
+            node_low=new[lo_i[perm]],
+            node_low_neg=lo_n[perm],
+            node_high=new[hi_i[perm]],
+            node_high_neg=hi_n[perm],
+            root_names=np.array(names, dtype=str),
+            root_index=new[root_idx],
+            root_neg=root_neg,
+        )
+        with open(path, "wb") as f:
+            np.savez_compressed(f, **arrays)
+
+    def load(self, path: str | os.PathLike) -> dict[str, BDD]:
+        """Load BDDs saved by `dump` into this manager.
+
+        Vectors not yet declared here are declared (in a fresh manager: in the saved order,
+        so the functions are rebuilt node for node); vectors already declared must have the
+        same size.  In a manager with another order the functions are still the same, built
+        with ``ite``.
+
+        Returns
+        -------
+        dict of str to BDD
+            The saved BDDs by name.
+
+        Raises
+        ------
+        ParameterError
+            If the file is not a dump of a known format version, or a saved vector conflicts
+            with a declared one.
+        """
+        owner = "Manager.load"
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise ParameterError(owner, "path", f"cannot read {os.fspath(path)!r}: {exc}") from exc
+        version = int(data.get("format_version", -1))
+        if version != FORMAT_VERSION:
+            raise ParameterError(owner, "path", f"format_version {version}, expected {FORMAT_VERSION}")
+        try:
+            return self._load(data)
+        except KeyError as exc:
+            raise ParameterError(owner, "path", f"not a complete dump: no array {exc}") from None
+
+    def _load(self, data: dict[str, np.ndarray]) -> dict[str, BDD]:
+        owner = "Manager.load"
+        order = [str(s) for s in data["var_order"]]
+        sizes = data["vector_sizes"].tolist()
+        saved_bits = [str(s) for s in data["vector_bits"]]
+        vecs, pos = [], 0
+        for name, size in zip((str(s) for s in data["vector_names"]), sizes):
+            v = BitVector(name, int(size))
+            if list(v.bits) != saved_bits[pos:pos + v.width]:
+                raise ParameterError(owner, "path", f"corrupt vector table at {name!r}")
+            pos += v.width
+            have = self._vectors.get(name)
+            if have is not None and have != v:
+                raise ParameterError(owner, "path", f"vector {name!r} has size {v.size} there, {have.size} here")
+            vecs.append(v)
+        if set(order) != set(saved_bits):
+            raise ParameterError(owner, "path", "var_order and the vector table disagree")
+        existing = set(self._bdd.vars)
+        for b in order:
+            if b not in self._bits and b in existing:
+                raise ParameterError(owner, "path", f"bit {b!r} is declared here outside any vector")
+        self._declare_bits([b for b in order if b not in self._bits])
+        for v in vecs:
+            if v.name not in self._vectors:
+                self._register(v)
+        var, ite = self._bdd.var, self._bdd.ite
+        bits = [var(b) for b in order]
+        nodes: list[BDD] = [self._bdd.true]
+        it = zip(data["node_var"].tolist()[1:], data["node_low"].tolist()[1:],
+                 data["node_low_neg"].tolist()[1:], data["node_high"].tolist()[1:],
+                 data["node_high_neg"].tolist()[1:])
+        for lv, lo, lon, hi, hin in it:
+            lo_f, hi_f = nodes[lo], nodes[hi]
+            nodes.append(ite(bits[lv], ~hi_f if hin else hi_f, ~lo_f if lon else lo_f))
+        out = {}
+        for name, idx, neg in zip(data["root_names"].tolist(), data["root_index"].tolist(),
+                                  data["root_neg"].tolist()):
+            out[str(name)] = ~nodes[idx] if neg else nodes[idx]
+        return out
+
+    @classmethod
+    def from_file(cls, path: str | os.PathLike, *, reordering: bool = False,
+                  backend: str | None = None) -> tuple["Manager", dict[str, BDD]]:
+        """Make a fresh manager with the saved variables, vectors and order, and load `path`."""
+        mgr = cls(reordering=reordering, backend=backend)
+        return mgr, mgr.load(path)
+
+
+# --------------------------------------------------------------------------------------------
+# numpy helpers
+
+
+def _as_int(owner: str, param: str, x: Any) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise ParameterError(owner, param, f"must be an integer, got {x!r}")
+    return int(x)
+
+
+def _int_matrix(owner: str, param: str, values: Any, k: int) -> np.ndarray:
+    a = np.asarray(values)
+    if a.ndim == 1 and k == 1:
+        a = a.reshape(-1, 1)
+    if a.ndim == 2 and a.shape[0] == 0 and a.shape[1] in (0, k):
+        return np.zeros((0, k), dtype=np.int64)
+    if a.size == 0 and a.ndim == 1:
+        return np.zeros((0, k), dtype=np.int64)
+    if a.ndim != 2 or a.shape[1] != k:
+        raise ParameterError(owner, param, f"must have shape (M, {k}), got {a.shape}")
+    if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+        raise ParameterError(owner, param, f"must hold integers, got dtype {a.dtype}")
+    if a.dtype == np.uint64 and a.size and a.max() > np.iinfo(np.int64).max:
+        raise ParameterError(owner, param, "holds values beyond int64")
+    return a.astype(np.int64, copy=False)
+
+
+def _unique_rows(words: np.ndarray) -> np.ndarray:
+    """Sort rows of uint64 words lexicographically and drop duplicates."""
+    if words.shape[1] == 1:
+        return np.unique(words[:, 0])[:, None]
+    s = words[np.lexsort(words.T[::-1])]
+    keep = np.ones(s.shape[0], dtype=bool)
+    keep[1:] = np.any(s[1:] != s[:-1], axis=1)
+    return s[keep]
+
+
+def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Reduce sorted unique bit strings to a BDD node table, bottom level first.
+
+    Returns ``(level, low, high, root)``: per new node its bit position and child ids, in
+    creation order; ids 0 and 1 are false and true, node ``i`` of the table has id ``i + 2``.
+    """
+    m = words.shape[0]
+    # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
+    # prefix of length i are consecutive, and a new prefix group of length i starts at r iff
+    # fd[r] < i, so fd alone gives the trie level by level.
+    fd = np.full(m, -1, dtype=np.int64)
+    if m > 1:
+        x = words[1:] ^ words[:-1]
+        wi = np.argmax(x != 0, axis=1)
+        xv = x[np.arange(m - 1), wi]
+        fd[1:] = wi * 64 + _clz64(xv)
+    start = np.arange(m)          # first row of each prefix group (length i + 1)
+    ids = np.ones(m, dtype=np.int64)  # the group's subfunction: all full rows are "true"
+    levels, lows, highs = [], [], []
+    next_id = 2
+    one = np.uint64(1)
+    for i in range(n - 1, -1, -1):
+        new = fd[start] < i
+        bit = ((words[start, i // 64] >> np.uint64(63 - i % 64)) & one).astype(bool)
+        g = np.cumsum(new) - 1
+        ng = int(g[-1]) + 1
+        lo = np.zeros(ng, dtype=np.int64)
+        hi = np.zeros(ng, dtype=np.int64)
+        lo[g[~bit]] = ids[~bit]
+        hi[g[bit]] = ids[bit]
+        start = start[new]
+        ids = lo.copy()  # where lo == hi the node is its child (a don't-care bit)
+        # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
+        # their child id in a dense table (no sort).  The rest go through numpy.unique.
+        for side, child, other in ((0, lo, hi), (1, hi, lo)):
+            one_sided = other == 0
+            if not one_sided.any():
+                continue
+            c = child[one_sided]
+            present = np.zeros(next_id, dtype=bool)
+            present[c] = True
+            uc = np.flatnonzero(present)
+            local = np.empty(next_id, dtype=np.int64)
+            local[uc] = np.arange(uc.size)
+            ids[one_sided] = next_id + local[c]
+            levels.append(np.full(uc.size, i, dtype=np.int64))
+            zero = np.zeros(uc.size, dtype=np.int64)
+            lows.append(zero if side else uc)
+            highs.append(uc if side else zero)
+            next_id += uc.size
+        both = (lo != hi) & (lo != 0) & (hi != 0)
+        if both.any():
+            key = (lo[both].astype(np.uint64) << np.uint64(32)) | hi[both].astype(np.uint64)
+            uk, inv = np.unique(key, return_inverse=True)
+            ids[both] = next_id + inv.reshape(-1)
+            levels.append(np.full(uk.size, i, dtype=np.int64))
+            lows.append((uk >> np.uint64(32)).astype(np.int64))
+            highs.append((uk & _MASK32).astype(np.int64))
+            next_id += uk.size
+        if next_id >= 1 << 32:
+            raise NcsbddError("from_tuples: more than 2**32 nodes")
+    cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64))
+    return cat(levels), cat(lows), cat(highs), int(ids[0])

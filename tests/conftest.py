@@ -1,0 +1,43 @@
+"""Shared problems: the paper's two plants, at grids small enough for brute force."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import ncsbdd as nb
+
+
+def pendulum(x, u):
+    return np.stack([x[:, 1], -5 * np.sin(x[:, 0]) - 4 * x[:, 1] + u[:, 0]], axis=1)
+
+
+def loop_b_field(z, v):
+    return np.stack([-2.5 * z[:, 0] + z[:, 1] ** 2, 2 * z[:, 0] - 6 * np.exp(z[:, 1]) + v[:, 0] + 6], axis=1)
+
+
+def loop_a_problem(mu_x=0.05, mu_u=1.0, **kw) -> nb.Problem:
+    plant = nb.Plant(pendulum, nb.Box([-math.pi / 3, -1], [math.pi / 3, 1], closed=False),
+                     nb.Box([-5], [5]), ("x1", "x2"), ("u",))
+    net = nb.Network(sampling=0.2, bandwidth=1000, compute=(0.001, 0.01), delay=(0.05, 0.12), wait_max=0.1)
+    return nb.Problem(plant, net, mu_x=mu_x, mu_u=mu_u, name="loop a", **kw)
+
+
+def loop_b_problem(mu_x=0.1, mu_u=2.5, **kw) -> nb.Problem:
+    plant = nb.Plant(loop_b_field, nb.Box([-1, -1], [1, 1], closed=False), nb.Box([-5], [5]), ("z1", "z2"), ("v",))
+    net = nb.Network(sampling=0.2, bandwidth=1000, compute=(0.001, 0.01), delay=(0.1, 0.24), wait_max=0.1)
+    return nb.Problem(plant, net, mu_x=mu_x, mu_u=mu_u, name="loop b", **kw)
+
+
+@pytest.fixture
+def tiny_a():
+    """Loop a at 0.2 x 2.5: 11 x 10 states, 5 inputs, N = 1..3."""
+    return loop_a_problem(mu_x=0.2, mu_u=2.5)
+
+
+@pytest.fixture
+def tiny_b():
+    """Loop b at 0.25 x 5: 8 x 8 states, 3 inputs, N = 2..4."""
+    return loop_b_problem(mu_x=0.25, mu_u=5.0)

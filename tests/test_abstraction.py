@@ -1,0 +1,113 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import ncsbdd as nb
+from conftest import loop_a_problem, loop_b_problem
+from naive import naive_model
+
+
+def array_states(problem, arrays):
+    gx, gu = problem.grid_x, problem.grid_u
+    out = set()
+    for n in arrays.n_range:
+        xi, a, b = np.nonzero(arrays.valid(n))
+        for row in zip(map(tuple, gx.unflat(xi)), map(tuple, gu.unflat(a)), map(tuple, gu.unflat(b))):
+            out.add((*row, n))
+    return out
+
+
+def check_against_naive(problem):
+    states, transitions = naive_model(problem)
+    arrays = nb.compute_arrays(problem)
+    assert array_states(problem, arrays) == set(states)
+    assert arrays.counts() == (len(states), len(transitions))
+    # the tube end and successor of every state, as the naive tuples give them
+    gx = problem.grid_x
+    for (xi, a, b, n), tube in list(states.items())[::7]:
+        i, ia, ib = gx.flat(np.array([xi]))[0], problem.grid_u.flat(np.array([a]))[0], problem.grid_u.flat(np.array([b]))[0]
+        assert tuple(gx.unflat(arrays.last[n][i, ia, ib])) == tube[-1]
+    for backend in ("explicit", "bdd"):
+        model = nb.abstract(problem, backend=backend)
+        assert (model.states, model.transitions) == (len(states), len(transitions))
+    return states, transitions, model
+
+
+def test_loop_a_tiny_matches_naive(tiny_a):
+    states, transitions, model = check_against_naive(tiny_a)
+    assert len(transitions) > 1000  # a real case, not an empty model
+    # the BDD enumerated back is the naive set of states
+    v = model.vars
+    rows = model.manager.to_tuples(model.valid, v.state)
+    gx, gu = tiny_a.grid_x, tiny_a.grid_u
+    back = {(tuple(r[:2] + gx.k_lo), tuple(r[2:3] + gu.k_lo), tuple(r[3:4] + gu.k_lo), int(r[4])) for r in rows}
+    assert back == set(states)
+
+
+def test_loop_b_tiny_matches_naive(tiny_b):
+    assert (tiny_b.n_min, tiny_b.n_max) == (2, 4)
+    check_against_naive(tiny_b)
+
+
+def test_bdd_transitions_enumerated_back(tiny_a):
+    states, transitions, model = check_against_naive(tiny_a)
+    v, gx, gu = model.vars, tiny_a.grid_x, tiny_a.grid_u
+    rows = model.manager.to_tuples(model.transition_bdd(), (*v.state, *v.state_next))
+
+    def state(r):
+        return (tuple(r[:2] + gx.k_lo), tuple(r[2:3] + gu.k_lo), tuple(r[3:4] + gu.k_lo), int(r[4]))
+
+    back = {(state(r[:5]), state(r[5:])[2], state(r[5:])) for r in rows}
+    assert back == transitions
+
+
+@st.composite
+def small_problems(draw):
+    dim = draw(st.integers(1, 2))
+    a = draw(st.lists(st.floats(-2, 0.5), min_size=dim * dim, max_size=dim * dim))
+    c = draw(st.floats(-1, 1))
+    A = np.array(a).reshape(dim, dim)
+
+    def f(x, u):
+        return x @ A.T + c * np.sin(x) + u[:, :1]
+
+    plant = nb.Plant(f, nb.Box([-1] * dim, [1] * dim, closed=draw(st.booleans())), nb.Box([-1], [1]))
+    tau = draw(st.sampled_from([0.1, 0.2, 0.3]))
+    delay_hi = draw(st.floats(0.0, 0.4))
+    net = nb.Network(sampling=tau, bandwidth=1000, compute=(0.01, 0.02), delay=(0.0, delay_hi), wait_max=0.05)
+    mu_x = draw(st.sampled_from([0.25, 0.4, 0.5]))
+    mu_u = draw(st.sampled_from([0.5, 1.0]))
+    return nb.Problem(plant, net, mu_x=mu_x, mu_u=mu_u)
+
+
+@settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_problems())
+def test_random_small_problems_match_naive(problem):
+    check_against_naive(problem)
+
+
+def test_memory_guard_refuses_the_paper_grid_before_work():
+    problem = loop_a_problem(mu_x=2e-4, mu_u=0.0024)
+    with pytest.raises(nb.ModelTooLargeError, match="mu_x"):
+        nb.abstract(problem)
+    with pytest.raises(nb.ModelTooLargeError):
+        nb.abstract(problem, backend="explicit")
+
+
+def test_save_and_load_give_the_same_model(tiny_b, tmp_path):
+    model = nb.abstract(tiny_b)
+    model.save(tmp_path / "m")
+    again = nb.SymbolicModel.load(tmp_path / "m", tiny_b)
+    assert (again.states, again.transitions, again.bdd_nodes) == (model.states, model.transitions, model.bdd_nodes)
+    v = model.vars
+    assert np.array_equal(again.manager.to_tuples(again.relation, (*v.state, *v.x_next)),
+                          model.manager.to_tuples(model.relation, (*v.state, *v.x_next)))
+
+
+def test_concise_count_is_exact_integer():
+    problem = loop_b_problem(mu_x=2e-4, mu_u=2e-4)
+    assert (problem.n_min, problem.n_max) == (2, 4)
+    assert problem.concise_states == 100_000_000 * 50_001 ** 2 * 3
+    assert isinstance(problem.concise_states, int)
