@@ -1,0 +1,213 @@
+"""Games on hand-made tiny models with answers derived by hand, and the two solvers cross-checked."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import ncsbdd as nb
+from ncsbdd.abstraction import tubes_from_step
+from ncsbdd.spec import Automaton, BoxLabel, PointLabel, reach, safe, trajectory
+from conftest import loop_a_problem, loop_b_problem
+
+INF = math.inf
+
+
+def line_problem():
+    """x in {0..4}, u in {0, 1}, tau = 1 and N in {1, 2}."""
+    plant = nb.Plant(lambda x, u: np.zeros_like(x), nb.Box([0], [4]), nb.Box([0], [1]), ("x",), ("u",))
+    net = nb.Network(sampling=1.0, bandwidth=1000, compute=(0.01, 0.01), delay=(0.0, 0.6))
+    problem = nb.Problem(plant, net, mu_x=1.0, mu_u=1.0, initial_input=[0])
+    assert (problem.n_min, problem.n_max) == (1, 2)
+    return problem
+
+
+def line_model(move, backend):
+    """The model of `F(x, u) = move(x, u)` (flat indices; -1 outside), on a backend."""
+    problem = line_problem()
+    x, u = np.meshgrid(np.arange(5), np.arange(2), indexing="ij")
+    step = np.asarray(move(x, u))
+    step = np.where((step >= 0) & (step <= 4), step, -1).astype(np.int32)
+    return nb.SymbolicModel(problem, tubes_from_step(problem, step, 0.0), backend)
+
+
+STAY_OR_RIGHT = staticmethod(lambda x, u: x + u)
+ALWAYS_RIGHT = staticmethod(lambda x, u: x + 1 + u)
+
+
+def entries(ctrl):
+    n, xi, a, b, p = ctrl.decode(ctrl.key)
+    return {(int(x), int(aa), int(bb), int(nn), ctrl.path_name(int(pp))) for x, aa, bb, nn, pp in zip(xi, a, b, n, p)}
+
+
+def tube_end(xi, b, n):  # F(x, u) = x + u
+    return xi if n == 1 else xi + b
+
+
+def all_states():
+    return [(xi, a, b, n) for xi in range(5) for a in range(2) for b in range(2) for n in (1, 2)
+            if tube_end(xi, b, n) <= 4]
+
+
+BACKENDS = ["explicit", "bdd"]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_safety_hand_solved(backend):
+    model = line_model(lambda x, u: x + u, backend)
+    ctrl = nb.synthesize(model, safe("x", [0], [3]))
+    # winning: tube inside [0, 3] and the next first sample x_N + b inside too (then u = 0 holds)
+    expected = {(xi, a, b, n, ",".join(["safe"] * n)) for xi, a, b, n in all_states()
+                if tube_end(xi, b, n) <= 3 and tube_end(xi, b, n) + b <= 3}
+    assert entries(ctrl) == expected
+    assert ctrl.initial_winning == 4  # x0 in 0..3 with a0 = 0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_safety_hand_solved_empty(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + 1 + u, backend), safe("x", [0], [3]))
+    assert entries(ctrl) == set() and ctrl.initial_winning == 0
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_robustness_an_input_good_for_one_hold_count_only_is_not_enabled(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), safe("x", [0], [3]))
+    # at (2, 0, 0, 1): u = 1 leads to (2, 0, 1, 1), winning, when N' = 1, but to (2, 0, 1, 2),
+    # whose tube (2, 3) is followed by 4, when N' = 2
+    assert (2, 0, 1, 1, "safe") in entries(ctrl)
+    assert (2, 0, 1, 2, "safe,safe") not in entries(ctrl)
+    i = ctrl.entry(2, 0, 0, 1, ctrl.path_index("safe"))
+    assert i >= 0
+    assert ctrl.enabled_table[i].tolist() == [True, False]
+    assert ctrl.inputs([2.0], [0.0], [0.0], 1, "safe").tolist() == [[0.0]]
+
+
+def reach_three():
+    return reach("x", [2.9], [3.1])
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_final_hand_solved(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), reach_three())
+    won = entries(ctrl)
+    for xi, a, b, n in all_states():
+        tube = [xi] if n == 1 else [xi, xi + b]
+        reached = 3 in tube
+        can = tube[-1] + b <= 3  # move right to 3, then stop
+        for path in ("go", "target") if n == 1 else ("go,go", "go,target", "target,target"):
+            labels = path.split(",")
+            in_product = all(q == "go" or x == 3 for q, x in zip(labels, tube))
+            if not in_product:
+                continue
+            final = "target" in labels
+            assert ((xi, a, b, n, path) in won) == (final or can), (xi, a, b, n, path)
+    assert ctrl.initial_winning == 4
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_final_hand_solved_empty(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), reach("x", [10], [11]))
+    assert entries(ctrl) == set()
+
+
+def visit_three_forever():
+    go, target = BoxLabel((-INF,), (INF,)), BoxLabel((2.9,), (3.1,))
+    return Automaton("visit", ("x",), ("go", "target"), (go, target), frozenset(["go", "target"]),
+                     (("go", "go"), ("go", "target"), ("target", "target"), ("target", "go")),
+                     accept=frozenset(["target"]))
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_accept_hand_solved(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), visit_three_forever())
+    won = entries(ctrl)
+    assert won  # not empty
+    # winning iff 3 can still be reached and kept: x_N + b <= 3 (reaching 3 and moving on loses)
+    for xi, a, b, n, path in won:
+        assert tube_end(xi, b, n) + b <= 3
+    assert (3, 0, 1, 1, "target") not in won  # visits 3 once, then is pushed to 4 forever
+    assert (3, 0, 0, 1, "target") in won
+    # final would accept the former: the Buchi game is stricter than reachability
+    reach_ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), reach_three())
+    assert (3, 0, 1, 1, "target") in entries(reach_ctrl)
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_accept_hand_solved_empty(backend):
+    ctrl = nb.synthesize(line_model(lambda x, u: x + 1 + u, backend), visit_three_forever())
+    assert entries(ctrl) == set()
+
+
+def same_controller(c1, c2):
+    assert np.array_equal(c1.key, c2.key)
+    assert np.array_equal(c1.enabled_table, c2.enabled_table)
+    assert np.array_equal(c1.rank, c2.rank)
+    assert c1.initial_winning == c2.initial_winning
+
+
+@pytest.mark.parametrize("make,spec,theta", [
+    (loop_a_problem, trajectory("x1", [0.5, 0.4, 0.3, 0.2, 0.1, 0, -0.2, -0.35, -0.5]), 0.1),
+    (loop_a_problem, safe(("x1", "x2"), [-0.8, -0.6], [0.8, 0.6]), None),
+    (loop_b_problem, trajectory(("z1", "z2"), [(0.5, 0.5), (0.4, 0.3), (0.3, 0.2), (0.2, 0.1)]), 0.15),
+])
+def test_backends_agree_on_coarse_loops(make, spec, theta):
+    problem = make(mu_x=0.1, mu_u=2.5)
+    c = [nb.synthesize(nb.abstract(problem, backend=b), spec, spec_precision=theta) for b in BACKENDS]
+    same_controller(*c)
+    assert c[0].winning > 0
+
+
+@st.composite
+def small_games(draw):
+    dim = draw(st.integers(1, 2))
+    A = np.array(draw(st.lists(st.floats(-1.5, 0.5), min_size=dim * dim, max_size=dim * dim))).reshape(dim, dim)
+    plant = nb.Plant(lambda x, u: x @ A.T + u[:, :1], nb.Box([-1] * dim, [1] * dim), nb.Box([-1], [1]))
+    net = nb.Network(sampling=draw(st.sampled_from([0.2, 0.3])), bandwidth=1000, compute=(0.01, 0.02),
+                     delay=(0.0, draw(st.floats(0.0, 0.35))), wait_max=0.05)
+    problem = nb.Problem(plant, net, mu_x=draw(st.sampled_from([0.25, 0.4])), mu_u=0.5)
+    coords = tuple(f"x{i + 1}" for i in range(dim))
+    kind = draw(st.sampled_from(["safe", "reach", "track", "visit"]))
+    lo = [draw(st.floats(-1, 0)) for _ in coords]
+    hi = [draw(st.floats(0, 1)) for _ in coords]
+    if kind == "safe":
+        spec = safe(coords, lo, hi)
+    elif kind == "reach":
+        spec = reach(coords, [v / 2 for v in lo], [v / 2 for v in hi], avoid=[([0.5] * dim, [0.9] * dim)])
+    elif kind == "track":
+        spec = trajectory(coords, [tuple(draw(st.floats(-0.8, 0.8)) for _ in coords) for _ in range(3)])
+    else:
+        box, anywhere = BoxLabel(tuple(lo), tuple(hi)), BoxLabel((-INF,) * dim, (INF,) * dim)
+        spec = Automaton("visit", coords, ("a", "b"), (anywhere, box), frozenset(["a"]),
+                         (("a", "a"), ("a", "b"), ("b", "a")), accept=frozenset(["b"]))
+    return problem, spec, draw(st.sampled_from([None, 0.3, 0.5]))
+
+
+@settings(max_examples=24, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_games())
+def test_backends_agree_on_random_small_games(game):
+    problem, spec, theta = game
+    c = [nb.synthesize(nb.abstract(problem, backend=b), spec, spec_precision=theta) for b in BACKENDS]
+    same_controller(*c)
+
+
+def test_controller_save_load_and_export(tmp_path):
+    problem = loop_a_problem(mu_x=0.1, mu_u=2.5)
+    ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"), safe(("x1", "x2"), [-0.8, -0.6], [0.8, 0.6]))
+    ctrl.save(tmp_path / "c")
+    again = nb.Controller.load(tmp_path / "c")
+    same_controller(ctrl, again)
+    n, xi, a, b, p = ctrl.decode(ctrl.key[:50])
+    for i in range(50):
+        x = ctrl.grid_x.points(ctrl.grid_x.unflat(np.array([xi[i]])))[0]
+        ua, ub = (ctrl.grid_u.points(ctrl.grid_u.unflat(np.array([v])))[0] for v in (a[i], b[i]))
+        assert np.array_equal(ctrl.inputs(x, ua, ub, int(n[i]), "safe"), again.inputs(x, ua, ub, int(n[i]), "safe"))
+    out = ctrl.export_winning(tmp_path / "w.npz")
+    data = np.load(out)
+    assert data["x"].shape == (ctrl.winning, 2) and data["u_prev"].shape == (ctrl.winning, 1)
+    assert data["n"].shape == (ctrl.winning,)
+    assert all(s.split(",") == ["safe"] * k for s, k in zip(data["spec"], data["n"]))
+    assert data["initial"].shape == (ctrl.initial_winning, 2)
+    # grid integers: point = k * mu lies in the safe box
+    pts = data["x"] * ctrl.grid_x.mu
+    assert np.all(np.abs(pts) <= np.array([0.8, 0.6]) + 1e-9)
