@@ -198,6 +198,9 @@ def main(argv=None) -> int:
     except NcsbddError as exc:
         print(f"ncsbdd {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:  # a missing or unreadable file the user named
+        print(f"ncsbdd {args.command}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130

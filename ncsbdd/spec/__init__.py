@@ -1,0 +1,38 @@
+"""Specifications and problem files: the `.ncs` grammar, its parser, and automata.
+
+`parse_problem` / `load_problem_file` read a problem file (DESIGN.md section 8) into a
+`ProblemFile`; `trajectory`, `safe`, `reach` and `Automaton` build specifications in Python.
+"""
+
+from .automaton import (
+    TOLERANCE,
+    Automaton,
+    BoxLabel,
+    Label,
+    PointLabel,
+    SpecWarning,
+    reach,
+    safe,
+    trajectory,
+)
+from .parser import load_problem_file, parse_problem
+from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
+
+__all__ = [
+    "parse_problem",
+    "load_problem_file",
+    "ProblemFile",
+    "PlantDef",
+    "NetworkDef",
+    "QuantizeDef",
+    "SynthesizeDef",
+    "Automaton",
+    "Label",
+    "PointLabel",
+    "BoxLabel",
+    "SpecWarning",
+    "TOLERANCE",
+    "trajectory",
+    "safe",
+    "reach",
+]

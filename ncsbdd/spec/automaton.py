@@ -1,0 +1,452 @@
+"""Specification automata (DESIGN.md section 5): finite automata with labels in state space.
+
+A state of a specification carries a *label*, a closed set of points on the automaton's
+coordinates (a subset of the plant's states, named in `coords`):
+
+- `PointLabel`: the points within `spec_precision` (infinity norm) of one point;
+- `BoxLabel`: the points of a box, minus some *avoid* boxes.
+
+Labels are tested with an absolute tolerance of `TOLERANCE` (1e-9), so that a grid point
+computed as `8*0.1 = 0.8000000000000002` lies in `[-0.8, 0.8]`.
+
+The builders `trajectory`, `safe` and `reach` make the automata of the problem file's
+patterns; `Automaton` takes any other.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass
+from typing import Iterable, Sequence, Union
+
+import networkx as nx
+import numpy as np
+
+from ..errors import SpecError
+
+__all__ = [
+    "TOLERANCE", "Label", "PointLabel", "BoxLabel", "Automaton", "SpecWarning",
+    "trajectory", "safe", "reach",
+]
+
+#: absolute tolerance of every label test
+TOLERANCE = 1e-9
+
+
+class SpecWarning(UserWarning):
+    """A specification that is well formed but probably not what was meant."""
+
+
+def _floats(values, what: str) -> tuple[float, ...]:
+    """`values` (a number or a sequence of numbers) as a non-empty tuple of floats."""
+    try:
+        array = np.atleast_1d(np.asarray(values, dtype=float))
+    except (TypeError, ValueError):
+        raise SpecError(f"{what}: expected numbers, got {values!r}") from None
+    if array.ndim != 1 or array.size == 0:
+        raise SpecError(f"{what}: expected a number or a flat sequence of numbers, got {values!r}")
+    if np.isnan(array).any():
+        raise SpecError(f"{what}: NaN in {values!r}")
+    return tuple(float(v) for v in array)
+
+
+def _as_points(points, dim: int, owner: str) -> np.ndarray:
+    """`points` as an array of shape (M, dim); a flat array is read as M points of `dim`."""
+    array = np.asarray(points, dtype=float)
+    if array.ndim == 1:
+        if array.size % dim:
+            raise SpecError(f"{owner}: {array.size} numbers do not make points of dimension {dim}")
+        array = array.reshape(-1, dim)
+    if array.ndim != 2 or array.shape[1] != dim:
+        raise SpecError(f"{owner}: points must have shape (M, {dim}), got {array.shape}")
+    return array
+
+
+@dataclass(frozen=True)
+class PointLabel:
+    """The points within `spec_precision` of `point` in the infinity norm.
+
+    Parameters
+    ----------
+    point : tuple of float
+        The point, one coordinate per coordinate of the automaton.
+    """
+
+    point: tuple[float, ...]
+
+    def __post_init__(self):
+        point = _floats(self.point, "PointLabel: point")
+        if not all(math.isfinite(v) for v in point):
+            raise SpecError(f"PointLabel: point must be finite, got {point}")
+        object.__setattr__(self, "point", point)
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates."""
+        return len(self.point)
+
+    def contains(self, points, spec_precision: float = 0.0) -> np.ndarray:
+        """Which of `points` satisfy the label.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, dim)
+            Points on the automaton's coordinates.
+        spec_precision : float
+            The radius theta_s (DESIGN.md section 5), at least 0.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M,)
+            ``max_i |x_i - q_i| <= spec_precision + 1e-9``.
+        """
+        if not spec_precision >= 0.0:
+            raise SpecError(f"PointLabel: spec_precision must be >= 0, got {spec_precision}")
+        array = _as_points(points, self.dim, "PointLabel")
+        distance = np.max(np.abs(array - np.asarray(self.point)), axis=1)
+        return distance <= spec_precision + TOLERANCE
+
+
+@dataclass(frozen=True)
+class BoxLabel:
+    """The closed box ``[lo, hi]`` minus the closed boxes of `avoid`.
+
+    Parameters
+    ----------
+    lo, hi : tuple of float
+        Corners of the box; entries may be infinite.
+    avoid : tuple of (lo, hi) pairs
+        Boxes removed from the label (each closed, tested with the same tolerance, so a
+        point within 1e-9 of an avoid box is excluded).
+    """
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+    avoid: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
+
+    def __post_init__(self):
+        lo, hi = _floats(self.lo, "BoxLabel: lo"), _floats(self.hi, "BoxLabel: hi")
+        _check_box(lo, hi, "BoxLabel")
+        avoid = []
+        for i, pair in enumerate(self.avoid):
+            try:
+                a_lo, a_hi = pair
+            except (TypeError, ValueError):
+                raise SpecError(f"BoxLabel: avoid[{i}] must be a pair (lo, hi), got {pair!r}") from None
+            a_lo, a_hi = _floats(a_lo, f"BoxLabel: avoid[{i}] lo"), _floats(a_hi, f"BoxLabel: avoid[{i}] hi")
+            if len(a_lo) != len(lo):
+                raise SpecError(f"BoxLabel: avoid[{i}] has dimension {len(a_lo)}, expected {len(lo)}")
+            _check_box(a_lo, a_hi, f"BoxLabel: avoid[{i}]")
+            avoid.append((a_lo, a_hi))
+        object.__setattr__(self, "lo", lo)
+        object.__setattr__(self, "hi", hi)
+        object.__setattr__(self, "avoid", tuple(avoid))
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates."""
+        return len(self.lo)
+
+    def contains(self, points, spec_precision: float = 0.0) -> np.ndarray:
+        """Which of `points` lie in the box and in none of the avoid boxes.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, dim)
+            Points on the automaton's coordinates.
+        spec_precision : float
+            Ignored: a box is its own precision (DESIGN.md section 5). Accepted so that all
+            labels are called alike.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M,)
+            ``lo - 1e-9 <= x <= hi + 1e-9`` and, for every avoid box,
+            not ``a_lo - 1e-9 <= x <= a_hi + 1e-9``.
+        """
+        array = _as_points(points, self.dim, "BoxLabel")
+        inside = _in_box(array, self.lo, self.hi)
+        for a_lo, a_hi in self.avoid:
+            inside &= ~_in_box(array, a_lo, a_hi)
+        return inside
+
+
+Label = Union[PointLabel, BoxLabel]
+
+
+def _check_box(lo: tuple[float, ...], hi: tuple[float, ...], owner: str) -> None:
+    if len(lo) != len(hi):
+        raise SpecError(f"{owner}: lo has {len(lo)} coordinates, hi has {len(hi)}")
+    for i, (a, b) in enumerate(zip(lo, hi)):
+        if a > b:
+            raise SpecError(f"{owner}: coordinate {i}: lo = {a} exceeds hi = {b}")
+
+
+def _in_box(points: np.ndarray, lo, hi) -> np.ndarray:
+    lo, hi = np.asarray(lo) - TOLERANCE, np.asarray(hi) + TOLERANCE
+    return np.all((points >= lo) & (points <= hi), axis=1)
+
+
+def _coords(coords: Union[str, Sequence[str]]) -> tuple[str, ...]:
+    result = (coords,) if isinstance(coords, str) else tuple(coords)
+    if not result or not all(isinstance(c, str) and c for c in result):
+        raise SpecError(f"coords must be a name or a non-empty sequence of names, got {coords!r}")
+    if len(set(result)) != len(result):
+        raise SpecError(f"coords name a coordinate twice: {result}")
+    return result
+
+
+@dataclass(frozen=True)
+class Automaton:
+    """A specification automaton Q = (Xq, Xq0, ->q) with labels on `coords`.
+
+    Parameters
+    ----------
+    name : str
+        The spec's name (as in the problem file).
+    coords : tuple of str
+        The plant states the labels constrain (a str is one coordinate).
+    states : tuple of str
+        State names, in order; `index` gives the position.
+    labels : tuple of Label
+        One label per state, aligned with `states`, each of dimension ``len(coords)``.
+    init : frozenset of str
+        Initial states.
+    edges : tuple of (str, str)
+        Transitions ``q -> q'`` (duplicates dropped, order kept).
+    final : frozenset of str
+        States that end a finite-horizon run (reachability; DESIGN.md section 6).
+    accept : frozenset of str
+        States to visit infinitely often (Buchi).
+
+    Raises
+    ------
+    SpecError
+        Unknown or duplicated state names, misaligned or mis-dimensioned labels.
+    """
+
+    name: str
+    coords: tuple[str, ...]
+    states: tuple[str, ...]
+    labels: tuple[Label, ...]
+    init: frozenset[str]
+    edges: tuple[tuple[str, str], ...]
+    final: frozenset[str] = frozenset()
+    accept: frozenset[str] = frozenset()
+
+    def __post_init__(self):
+        owner = f"Automaton {self.name!r}"
+        coords = _coords(self.coords)
+        states = tuple(self.states)
+        if not states:
+            raise SpecError(f"{owner}: no states")
+        if len(set(states)) != len(states):
+            twice = sorted({q for q in states if states.count(q) > 1})
+            raise SpecError(f"{owner}: duplicated states: {', '.join(twice)}")
+        labels = tuple(self.labels)
+        if len(labels) != len(states):
+            raise SpecError(f"{owner}: {len(labels)} labels for {len(states)} states")
+        for q, label in zip(states, labels):
+            if not isinstance(label, (PointLabel, BoxLabel)):
+                raise SpecError(f"{owner}: state {q}: label must be a PointLabel or BoxLabel")
+            if label.dim != len(coords):
+                raise SpecError(f"{owner}: state {q}: label has dimension {label.dim}, "
+                                f"expected {len(coords)} (over {', '.join(coords)})")
+        known = set(states)
+
+        def names(group, what):
+            group = frozenset([group] if isinstance(group, str) else group)
+            unknown = sorted(group - known)
+            if unknown:
+                raise SpecError(f"{owner}: {what} names unknown states: {', '.join(unknown)}")
+            return group
+
+        init, final, accept = names(self.init, "init"), names(self.final, "final"), names(self.accept, "accept")
+        if not init:
+            raise SpecError(f"{owner}: no initial state")
+        edges = []
+        for edge in self.edges:
+            try:
+                source, target = edge
+            except (TypeError, ValueError):
+                raise SpecError(f"{owner}: an edge must be a pair (source, target), got {edge!r}") from None
+            names((source, target), f"edge {source} -> {target}")
+            if (source, target) not in edges:
+                edges.append((source, target))
+        succ = {q: [] for q in states}
+        for source, target in edges:
+            succ[source].append(target)
+        for attribute, value in (("coords", coords), ("states", states), ("labels", labels),
+                                 ("init", init), ("edges", tuple(edges)), ("final", final),
+                                 ("accept", accept),
+                                 ("_succ", {q: tuple(t) for q, t in succ.items()}),
+                                 ("_index", {q: i for i, q in enumerate(states)})):
+            object.__setattr__(self, attribute, value)
+
+    @property
+    def dim(self) -> int:
+        """Number of coordinates the labels constrain."""
+        return len(self.coords)
+
+    def index(self, state: str) -> int:
+        """Position of `state` in `states` (and of its label in `labels`).
+
+        Raises
+        ------
+        SpecError
+            `state` is not a state of the automaton.
+        """
+        try:
+            return self._index[state]
+        except KeyError:
+            raise SpecError(f"Automaton {self.name!r}: no state {state!r}") from None
+
+    def successors(self, state: str) -> tuple[str, ...]:
+        """States ``q'`` with ``state -> q'``, in edge order."""
+        return self._succ[self.states[self.index(state)]]
+
+    def label(self, state: str) -> Label:
+        """The label of `state`."""
+        return self.labels[self.index(state)]
+
+    def graph(self) -> nx.DiGraph:
+        """The transition graph, one node per state."""
+        graph = nx.DiGraph()
+        graph.add_nodes_from(self.states)
+        graph.add_edges_from(self.edges)
+        return graph
+
+    def check(self) -> list[str]:
+        """Warnings about a well-formed automaton that is probably not what was meant.
+
+        Returns
+        -------
+        list of str
+            One message per finding, naming the states: states unreachable from `init`;
+            blocking states (no successor; a `final` state may end a run and is not
+            reported); `accept` states on no cycle (they cannot be visited infinitely often).
+        """
+        graph = self.graph()
+        owner = f"automaton {self.name!r}"
+        messages = []
+        reachable = set(self.init)
+        for q in self.init:
+            reachable |= nx.descendants(graph, q)
+        unreachable = [q for q in self.states if q not in reachable]
+        if unreachable:
+            messages.append(f"{owner}: states unreachable from init: {', '.join(unreachable)}")
+        blocking = [q for q in self.states if graph.out_degree(q) == 0 and q not in self.final]
+        if blocking:
+            messages.append(f"{owner}: blocking states (no successor, not final): {', '.join(blocking)}")
+        if self.accept:
+            on_cycle = {q for q, _ in nx.selfloop_edges(graph)}
+            for component in nx.strongly_connected_components(graph):
+                if len(component) > 1:
+                    on_cycle |= component
+            acyclic = [q for q in self.states if q in self.accept and q not in on_cycle]
+            if acyclic:
+                messages.append(f"{owner}: accept states on no cycle (cannot be visited "
+                                f"infinitely often): {', '.join(acyclic)}")
+        return messages
+
+    def validate(self) -> list[str]:
+        """`check`, with each message also issued as a `SpecWarning`.
+
+        Returns
+        -------
+        list of str
+            The messages of `check`.
+        """
+        messages = self.check()
+        for message in messages:
+            warnings.warn(message, SpecWarning, stacklevel=2)
+        return messages
+
+
+def trajectory(coords: Union[str, Sequence[str]], points: Iterable, *,
+               name: str = "trajectory") -> Automaton:
+    """The chain automaton ``q0 -> q1 -> ... -> q_{k-1}``, the last state looping on itself.
+
+    Parameters
+    ----------
+    coords : str or sequence of str
+        The plant states the points are on.
+    points : iterable
+        The k points: numbers when there is one coordinate, else sequences of
+        ``len(coords)`` numbers. State ``q_i`` carries ``PointLabel(points[i])``.
+    name : str
+        The automaton's name.
+
+    Returns
+    -------
+    Automaton
+        States ``q0 .. q{k-1}``, init ``{q0}``.
+    """
+    coords = _coords(coords)
+    labels = []
+    for i, point in enumerate(points):
+        label = PointLabel(_floats(point, f"trajectory {name!r}: point {i}"))
+        if label.dim != len(coords):
+            raise SpecError(f"trajectory {name!r}: point {i} has {label.dim} coordinates, "
+                            f"expected {len(coords)} (over {', '.join(coords)})")
+        labels.append(label)
+    if not labels:
+        raise SpecError(f"trajectory {name!r}: no points")
+    states = tuple(f"q{i}" for i in range(len(labels)))
+    edges = tuple(zip(states, states[1:])) + ((states[-1], states[-1]),)
+    return Automaton(name, coords, states, tuple(labels), frozenset([states[0]]), edges)
+
+
+def safe(coords: Union[str, Sequence[str]], lo, hi, *, name: str = "safe") -> Automaton:
+    """The safety pattern: one state ``safe`` labelled ``[lo, hi]``, initial, looping on itself.
+
+    Parameters
+    ----------
+    coords : str or sequence of str
+        The plant states the box is on.
+    lo, hi : float or sequence of float
+        Corners of the box to stay in.
+    name : str
+        The automaton's name.
+
+    Returns
+    -------
+    Automaton
+    """
+    coords = _coords(coords)
+    return Automaton(name, coords, ("safe",), (BoxLabel(lo, hi),), frozenset(["safe"]),
+                     (("safe", "safe"),))
+
+
+def reach(coords: Union[str, Sequence[str]], target_lo, target_hi,
+          avoid: Iterable = (), *, name: str = "reach") -> Automaton:
+    """The reach-avoid pattern: reach ``[target_lo, target_hi]`` and never enter an avoid box.
+
+    Parameters
+    ----------
+    coords : str or sequence of str
+        The plant states the boxes are on.
+    target_lo, target_hi : float or sequence of float
+        Corners of the target box.
+    avoid : iterable of (lo, hi)
+        Boxes to keep out of, before and in the target.
+    name : str
+        The automaton's name.
+
+    Returns
+    -------
+    Automaton
+        States ``go`` (everywhere but the avoid boxes) and ``target``, edges
+        ``go -> go``, ``go -> target``, ``target -> target``, init ``{go, target}``,
+        final ``{target}``.
+    """
+    coords = _coords(coords)
+    avoid = tuple(avoid)
+    n = len(coords)
+    everywhere = BoxLabel((-math.inf,) * n, (math.inf,) * n, avoid)
+    target = BoxLabel(target_lo, target_hi, avoid)
+    return Automaton(name, coords, ("go", "target"), (everywhere, target),
+                     frozenset(["go", "target"]),
+                     (("go", "go"), ("go", "target"), ("target", "target")),
+                     final=frozenset(["target"]))

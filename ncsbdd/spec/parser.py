@@ -1,0 +1,727 @@
+"""Read problem files (`.ncs`, DESIGN.md section 8) into `ProblemFile` values.
+
+The text is parsed with the LALR grammar `grammar.lark` and then checked item by item.
+Every mistake raises `ProblemFileError` at the line and column of the offending token,
+saying what was expected. Expressions become `ncsbdd.expr` trees; nothing is `eval`ed.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import re
+import warnings
+from importlib import resources
+from pathlib import Path
+from typing import Mapping, NoReturn, Optional, Union
+
+import numpy as np
+from lark import Lark, Token, Tree
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
+from lark.lark import PostLex
+from lark.lexer import PatternStr
+
+from ..errors import ProblemFileError, SpecError
+from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
+from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
+
+__all__ = ["parse_problem", "load_problem_file"]
+
+# a line that ends with one of these continues on the next (the value of a non-NAME token)
+_CONTINUATION = frozenset(["{", "(", "[", ",", "=", "->", "+", "-", "*", "/", "^", "x"])
+
+_NUMBER = re.compile(r"(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
+
+_BINARY = {"add": "+", "sub": "-", "mul": "*", "div": "/", "pow": "^"}
+
+# words for the named terminals in "expected ..." messages
+_TERMINAL_WORDS = {
+    "NUMBER": "a number", "NAME": "a name", "_NL": "a line break", "$END": "end of file",
+}
+_EXPRESSION_START = frozenset(["NUMBER", "NAME", "LPAR", "MINUS", "PLUS"])
+_OPERATORS = frozenset(["PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX"])
+_TOP_LEVEL = frozenset(["param", "plant", "network", "quantize", "trajectory", "automaton",
+                        "safe", "reach", "synthesize"])
+# words that start a statement are reserved everywhere (elsewhere the lexer is contextual):
+# a line continued by mistake into the next statement then fails at its first word
+_RESERVED = _TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept"}
+# the unknown-key message names the block, found by a key the parser would accept there
+_BLOCK_KEYS = (("SAMPLING", "network key"), ("SPEC", "synthesize key"),
+               ("DER", "plant statement"), ("STATE", "quantize key"))
+
+
+class _Layout(PostLex):
+    """Line breaks as statement ends: drop those that cannot end a statement.
+
+    A line break is dropped at the start of the text, after another one, and after a
+    token that asks for more (`_CONTINUATION`), so that such a line continues on the next.
+    A NAME spelled like a `_RESERVED` word becomes that keyword.
+    """
+
+    always_accept = ("_NL", "BAD_NUMBER")
+
+    def process(self, stream):
+        previous = None
+        for token in stream:
+            if token.type == "NAME" and token.value in _RESERVED:
+                token = Token.new_borrow_pos(token.value.upper(), token.value, token)
+            if token.type == "_NL" and (
+                    previous is None or previous.type == "_NL"
+                    or (previous.type != "NAME" and previous.value in _CONTINUATION)):
+                continue
+            previous = token
+            yield token
+
+
+@functools.lru_cache(maxsize=None)
+def _lark() -> Lark:
+    grammar = resources.files(__package__).joinpath("grammar.lark").read_text(encoding="utf-8")
+    return Lark(grammar, parser="lalr", lexer="contextual", postlex=_Layout(),
+                propagate_positions=True, maybe_placeholders=True)
+
+
+def parse_problem(text: str, filename: str = "<string>") -> ProblemFile:
+    """Parse and check the text of a problem file.
+
+    Parameters
+    ----------
+    text : str
+        The whole file (format: DESIGN.md section 8).
+    filename : str
+        Shown in error messages and kept in the result.
+
+    Returns
+    -------
+    ProblemFile
+
+    Raises
+    ------
+    ProblemFileError
+        For the first mistake, located at its line and column, with what was expected.
+
+    Warns
+    -----
+    SpecWarning
+        For an `automaton` block whose `Automaton.check` finds something (an unreachable
+        or blocking state, an accept state on no cycle).
+    """
+    compiler = _Compiler(text, filename)
+    try:
+        tree = _lark().parse(text + "\n")
+    except UnexpectedInput as error:
+        compiler.syntax_error(error)
+    return compiler.problem(tree)
+
+
+def load_problem_file(path: Union[str, Path]) -> ProblemFile:
+    """Read and parse the problem file at `path`.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        A UTF-8 text file.
+
+    Returns
+    -------
+    ProblemFile
+        With ``filename`` set to ``str(path)``.
+
+    Raises
+    ------
+    ProblemFileError
+        The file is not UTF-8 text or not a valid problem file.
+    OSError
+        The file cannot be read.
+    """
+    data = Path(path).read_bytes()
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as error:
+        line = data[:error.start].count(b"\n") + 1
+        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
+        raise ProblemFileError("not UTF-8 text", str(path), line, column) from None
+    return parse_problem(text, filename=str(path))
+
+
+Where = Union[Token, Tree, tuple]
+
+
+class _Scope:
+    """The names an expression may read.
+
+    `variables` (name -> "state" / "input") stay variables; `params` are folded in as
+    numbers; `others` (name -> kind) exist in the file but may not be read here.
+    """
+
+    def __init__(self, params: Mapping[str, float], variables: Mapping[str, str] = None,
+                 others: Mapping[str, str] = None):
+        self.params = dict(params)
+        self.variables = dict(variables or {})
+        self.others = dict(others or {})
+
+    def expected(self) -> str:
+        kinds = []
+        for kind, article in (("state", "a"), ("input", "an")):
+            names = [n for n, k in self.variables.items() if k == kind]
+            if names:
+                kinds.append(f"{article} {kind} ({', '.join(names)})")
+        if self.params:
+            kinds.append(f"a param ({', '.join(self.params)})")
+        kinds.append(f"a constant ({', '.join(CONSTANTS)})")
+        if not self.variables:
+            kinds.insert(0, "a number")
+        return ", ".join(kinds[:-1]) + " or " + kinds[-1]
+
+
+class _Compiler:
+    """Turns the parse tree into a `ProblemFile`, checking as it goes."""
+
+    def __init__(self, source: str, filename: str):
+        self.source, self.filename = source, filename
+
+    # ------------------------------------------------------------ errors
+    def fail(self, where: Where, message: str) -> NoReturn:
+        if isinstance(where, Token):
+            line, column = where.line, where.column
+        elif isinstance(where, Tree):
+            line, column = where.meta.line, where.meta.column
+        else:
+            line, column = where
+        raise ProblemFileError(message, self.filename, line, column, self.source) from None
+
+    def end_of_file(self) -> tuple[int, int]:
+        """Position just after the last non-blank character (line 1 for an empty file)."""
+        lines = self.source.splitlines()
+        for number in range(len(lines), 0, -1):
+            text = lines[number - 1].rstrip()
+            if text:
+                return number, len(text) + 1
+        return 1, 1
+
+    def syntax_error(self, error: UnexpectedInput) -> NoReturn:
+        expected = _accepts(error)
+        if isinstance(error, UnexpectedToken):
+            token = error.token
+            if token.type == "BAD_NUMBER":
+                if not _NUMBER.fullmatch(token.value):
+                    self.fail(token, f"malformed number {token.value!r}; expected a number "
+                                     f"such as 2, 0.25 or 2e-4")
+                token = Token.new_borrow_pos("NUMBER", token.value, token)
+            found = _describe_token(token)
+            hint = ""
+            if token.type != "NAME" and token.value in _TOP_LEVEL and "RBRACE" in expected:
+                hint = " (is a '}' missing before it?)"
+            if token.type == "NAME":
+                for key, what in _BLOCK_KEYS:
+                    if key in expected:
+                        self.fail(token, f"unknown {what} {token.value!r}; expected "
+                                         f"{_describe_expected(expected)}")
+            message = f"unexpected {found}; expected {_describe_expected(expected)}{hint}"
+            if token.type == "$END":
+                self.fail(self.end_of_file(), message)
+            self.fail(token, message)
+        if isinstance(error, UnexpectedCharacters):
+            char = error.char
+            hint = ""
+            if char == ".":
+                hint = " (attribute access is not part of the format)"
+            elif char in "\"'":
+                hint = " (strings are not part of the format)"
+            self.fail((error.line, error.column),
+                      f"unexpected character {char!r}{hint}; expected {_describe_expected(expected)}")
+        self.fail((getattr(error, "line", 1), getattr(error, "column", 1)), str(error))
+
+    # ------------------------------------------------------- expressions
+    def expr(self, tree: Tree, scope: _Scope) -> Expr:
+        """The expression tree of `tree`, with constant subexpressions folded."""
+        kind = tree.data
+        if kind == "number":
+            return Num(float(tree.children[0]))
+        if kind == "name":
+            return self.name(tree.children[0], scope)
+        if kind == "call":
+            function, *args = tree.children
+            args = [arg for arg in args if arg is not None]
+            name = str(function)
+            if name not in FUNCTIONS:
+                what = "not a function" if (name in scope.variables or name in scope.params
+                                            or name in CONSTANTS) else "an unknown function"
+                self.fail(function, f"{name!r} is {what}; expected one of {', '.join(FUNCTIONS)}")
+            if len(args) != FUNCTIONS[name]:
+                self.fail(function, f"{name} takes {_count(FUNCTIONS[name], 'argument')}, "
+                                    f"got {len(args)}")
+            node = Call(name, tuple(self.expr(arg, scope) for arg in args))
+            return self.fold(node, tree) if all(isinstance(a, Num) for a in node.args) else node
+        if kind == "neg":
+            arg = self.expr(tree.children[0], scope)
+            return Num(-arg.value) if isinstance(arg, Num) else Unary("-", arg)
+        if kind == "pos":
+            return self.expr(tree.children[0], scope)
+        if kind in _BINARY:
+            left, right = (self.expr(child, scope) for child in tree.children)
+            node = Binary(_BINARY[kind], left, right)
+            return self.fold(node, tree) if isinstance(left, Num) and isinstance(right, Num) else node
+        if kind == "tuple":
+            self.fail(tree, "expected one number here, got a tuple")
+        if kind in ("closed_interval", "half_open_interval"):
+            self.fail(tree, "expected one number here, got an interval")
+        raise AssertionError(f"unknown expression node {kind}")  # the grammar has no other
+
+    def name(self, token: Token, scope: _Scope) -> Expr:
+        name = str(token)
+        if name in scope.variables:
+            return Var(name)
+        if name in scope.params:
+            return Num(scope.params[name])
+        if name in CONSTANTS:
+            return Num(CONSTANTS[name])
+        if name in FUNCTIONS:
+            self.fail(token, f"{name!r} is a function; call it as {name}(...)")
+        if name in scope.others:
+            self.fail(token, f"{name!r} is {scope.others[name]} and cannot be used here; "
+                             f"expected {scope.expected()}")
+        self.fail(token, f"unknown name {name!r}; expected {scope.expected()}")
+
+    def fold(self, node: Expr, where: Where) -> Num:
+        with np.errstate(all="ignore"):
+            try:
+                value = float(node.evaluate({}))
+            except (ZeroDivisionError, OverflowError, ValueError):
+                value = math.nan
+        if not math.isfinite(value):
+            self.fail(where, f"{node} has no finite value; expected a finite number")
+        return Num(value)
+
+    def number(self, tree: Tree, scope: _Scope, what: str) -> float:
+        """A constant: `tree` folded to one float."""
+        if tree.data in ("tuple", "closed_interval", "half_open_interval"):
+            shape = "a tuple" if tree.data == "tuple" else "an interval"
+            self.fail(tree, f"{what} expects one number, got {shape}")
+        value = self.expr(tree, scope)
+        if not isinstance(value, Num):  # `scope` has variables: a constant is needed here
+            self.fail(tree, f"{what} must be a constant; expected {_Scope(scope.params).expected()}")
+        return value.value
+
+    def numbers(self, tree: Tree, scope: _Scope, what: str) -> tuple[float, ...]:
+        """A number or a tuple ``(a, b, ...)`` of numbers."""
+        if tree.data == "tuple":
+            return tuple(self.number(child, scope, what) for child in tree.children)
+        return (self.number(tree, scope, what),)
+
+    def interval(self, tree: Tree, scope: _Scope, what: str) -> tuple[float, float, bool]:
+        """``[lo, hi]`` or ``[lo, hi)`` as (lo, hi, closed), checked lo <= hi (< if half-open)."""
+        if tree.data not in ("closed_interval", "half_open_interval"):
+            self.fail(tree, f"{what} expects an interval [lo, hi]")
+        lo, hi = (self.number(child, scope, what) for child in tree.children)
+        closed = tree.data == "closed_interval"
+        if lo > hi or (lo == hi and not closed):
+            why = (f"lower bound {lo:g} exceeds upper bound {hi:g}" if lo > hi
+                   else f"[{lo:g}, {hi:g}) is empty")
+            self.fail(tree, f"{what}: {why}; expected {'lo <= hi' if closed else 'lo < hi'}")
+        return lo, hi, closed
+
+    def positive(self, value: float, where: Where, what: str, strict: bool = True) -> float:
+        """`value`, checked > 0 (`strict`) or >= 0."""
+        bad = value <= 0 if strict else value < 0
+        if bad:
+            self.fail(where, f"{what} must be {'positive' if strict else 'at least 0'}, got {value:g}")
+        return value
+
+    # -------------------------------------------------------- the file
+    def problem(self, tree: Tree) -> ProblemFile:
+        blocks: dict[str, list[Tree]] = {}
+        params: dict[str, float] = {}
+        self.param_tokens: dict[str, Token] = {}
+        for item in tree.children:
+            if item.data == "param":
+                self.param(item, params, _Scope(params))
+            else:
+                blocks.setdefault(item.data, []).append(item)
+        for kind in ("plant", "network", "quantize", "synthesize"):
+            if len(blocks.get(kind, [])) > 1:
+                first, second = blocks[kind][:2]
+                self.fail(second, f"a second {kind} block (the first is on line {first.meta.line}); "
+                                  f"a problem file has one")
+        for kind in ("plant", "network", "quantize"):
+            if kind not in blocks:
+                shape = "plant NAME { ... }" if kind == "plant" else f"{kind} {{ ... }}"
+                self.fail(self.end_of_file(), f"no {kind} block; expected '{shape}'")
+        plant = self.plant(blocks["plant"][0], params)
+        self.state_kinds = {**{n: "a state of the plant" for n in plant.state_names},
+                            **{n: "an input of the plant" for n in plant.input_names}}
+        network = self.network(blocks["network"][0], params)
+        quantize = self.quantize(blocks["quantize"][0], params, plant)
+        specs: dict[str, Automaton] = {}
+        spec_items = [item for item in tree.children
+                      if item.data in ("trajectory", "automaton", "safe", "reach")]
+        spec_tokens: dict[str, Token] = {}
+        for item in spec_items:
+            name = item.children[0]
+            if str(name) in spec_tokens:
+                self.fail(name, f"a second spec named {str(name)!r} (the first is on line "
+                                f"{spec_tokens[str(name)].line})")
+            spec_tokens[str(name)] = name
+            specs[str(name)] = self.spec(item, params, plant)
+        synthesize = (self.synthesize(blocks["synthesize"][0], params, plant, specs)
+                      if "synthesize" in blocks else SynthesizeDef())
+        return ProblemFile(self.filename, self.source, plant, network, quantize, specs, synthesize)
+
+    def param(self, item: Tree, params: dict[str, float], scope: _Scope,
+              taken: Optional[dict[str, str]] = None) -> None:
+        """``param NAME = EXPR``: fold and add to `params` (checked against `taken` names)."""
+        name_token, value = item.children
+        name = str(name_token)
+        self.check_new_name(name_token, "param")
+        if name in params:
+            first = self.param_tokens[name]
+            self.fail(name_token, f"param {name!r} is already defined on line {first.line}")
+        if taken and name in taken:
+            self.fail(name_token, f"{name!r} is already {taken[name]}; a param needs a new name")
+        params[name] = self.number(value, scope, f"param {name}")
+        self.param_tokens[name] = name_token
+
+    def check_new_name(self, token: Token, what: str) -> None:
+        name = str(token)
+        if name in CONSTANTS:
+            self.fail(token, f"{name!r} is a constant and cannot name a {what}")
+        if name in FUNCTIONS:
+            self.fail(token, f"{name!r} is a function and cannot name a {what}")
+
+    # ------------------------------------------------------------ plant
+    def plant(self, block: Tree, file_params: dict[str, float]) -> PlantDef:
+        name_token, *statements = block.children
+        plant_name = str(name_token)
+        owner = f"plant {plant_name}"
+        params = dict(file_params)
+        declared: dict[str, str] = {}  # name -> "a state (line 3)", "an input (line 5)"
+        first_line: dict[str, int] = {}
+        states: list[tuple[Token, tuple[float, float, bool]]] = []
+        inputs: list[tuple[Token, tuple[float, float, bool]]] = []
+        ders: list[Tree] = []
+        substeps: Optional[int] = None
+        substeps_line = None
+        for statement in statements:
+            kind = statement.data
+            if kind in ("state_decl", "input_decl"):
+                token, interval = statement.children
+                name = str(token)
+                what = "state" if kind == "state_decl" else "input"
+                self.check_new_name(token, what)
+                if name in declared:
+                    self.fail(token, f"{name!r} is already {declared[name]}; "
+                                     f"expected a new {what} name")
+                if name in params:
+                    self.fail(token, f"{name!r} is already a param (line "
+                                     f"{self.param_tokens[name].line}); expected a new {what} name")
+                bounds = self.interval(interval, _Scope(params, others=declared),
+                                       f"{owner}: {what} {name}")
+                declared[name] = f"{'a state' if what == 'state' else 'an input'} (line {token.line})"
+                (states if what == "state" else inputs).append((token, bounds))
+            elif kind == "param":
+                self.param(statement, params, _Scope(params, others=declared), taken=declared)
+            elif kind == "der":
+                ders.append(statement)
+            elif kind == "substeps":
+                if substeps is not None:
+                    self.fail(statement, f"substeps is already set on line {substeps_line}")
+                value = self.number(statement.children[0], _Scope(params), "substeps")
+                if value != int(value) or value < 1:
+                    self.fail(statement.children[0],
+                              f"substeps must be a whole number >= 1, got {value:g}")
+                substeps, substeps_line = int(value), statement.meta.line
+        if not states:
+            self.fail(block, f"{owner} has no state; expected 'state NAME in [lo, hi)'")
+        if not inputs:
+            self.fail(block, f"{owner} has no input; expected 'input NAME in [lo, hi]'")
+        state_names = [str(token) for token, _ in states]
+        input_names = [str(token) for token, _ in inputs]
+        variables = {**{n: "state" for n in state_names}, **{n: "input" for n in input_names}}
+        scope = _Scope(params, variables)
+        compiled: dict[str, Expr] = {}
+        for der in ders:
+            token, body = der.children
+            name = str(token)
+            if name in compiled:
+                self.fail(token, f"a second der for {name!r} (the first is on line {first_line[name]})")
+            if name not in state_names:
+                what = ("an input" if name in input_names else "a param" if name in params
+                        else "not a state")
+                self.fail(token, f"der {name}: {name!r} is {what}; expected one of the "
+                                 f"states {', '.join(state_names)}")
+            compiled[name] = self.expr(body, scope)
+            first_line[name] = token.line
+        for token, _ in states:
+            if str(token) not in compiled:
+                self.fail(token, f"state {str(token)!r} has no der line; expected "
+                                 f"'der {token} = ...' in {owner}")
+        return PlantDef(
+            name=plant_name,
+            state_names=tuple(state_names),
+            state_lo=tuple(b[0] for _, b in states),
+            state_hi=tuple(b[1] for _, b in states),
+            state_closed=tuple(b[2] for _, b in states),
+            input_names=tuple(input_names),
+            input_lo=tuple(b[0] for _, b in inputs),
+            input_hi=tuple(b[1] for _, b in inputs),
+            input_closed=tuple(b[2] for _, b in inputs),
+            ders=tuple(compiled[n] for n in state_names),
+            substeps=substeps,
+            params=params,
+        )
+
+    # ------------------------------------------------ key = value blocks
+    def settings(self, block: Tree) -> dict[str, tuple[Token, Tree]]:
+        """``key = value`` lines of a block, each key at most once."""
+        found: dict[str, tuple[Token, Tree]] = {}
+        for setting in block.children:
+            key_tree, value = setting.children
+            key = key_tree.children[0]
+            if str(key) in found:
+                self.fail(key, f"{key} is already set on line {found[str(key)][0].line}")
+            found[str(key)] = (key, value)
+        return found
+
+    def network(self, block: Tree, params: dict[str, float]) -> NetworkDef:
+        settings = self.settings(block)
+        scope = _Scope(params, others=self.state_kinds)
+        missing = [k for k in ("sampling", "bandwidth", "compute", "delay") if k not in settings]
+        if missing:
+            self.fail(block, f"network block lacks {', '.join(missing)}; expected "
+                             f"'{missing[0]} = ...' in it")
+        values: dict[str, object] = {}
+        for key, (token, value) in settings.items():
+            what = f"network: {key}"
+            if key in ("compute", "delay"):
+                lo, hi, closed = self.interval(value, scope, what)
+                if not closed:
+                    self.fail(value, f"{what} is a closed interval; expected [lo, hi]")
+                self.positive(lo, value, f"{what}: the lower bound", strict=False)
+                values[key] = (lo, hi)
+            else:
+                number = self.number(value, scope, what)
+                if key == "dropouts_max":
+                    if number != int(number) or number < 0:
+                        self.fail(value, f"{what} must be a whole number >= 0, got {number:g}")
+                    number = int(number)
+                else:
+                    self.positive(number, value, what, strict=key != "wait_max")
+                values[key] = number
+        return NetworkDef(**values)
+
+    def quantize(self, block: Tree, params: dict[str, float], plant: PlantDef) -> QuantizeDef:
+        settings = self.settings(block)
+        missing = [k for k in ("state", "input") if k not in settings]
+        if missing:
+            self.fail(block, f"quantize block lacks {' and '.join(missing)}; expected "
+                             f"'{missing[0]} = ...' in it")
+        scope = _Scope(params, others=self.state_kinds)
+        values = {}
+        for key, names in (("state", plant.state_names), ("input", plant.input_names)):
+            token, value = settings[key]
+            mu = self.numbers(value, scope, f"quantize: {key}")
+            if len(mu) not in (1, len(names)):
+                self.fail(value, f"quantize: {key} has {len(mu)} values; expected one, or one "
+                                 f"per {key} ({', '.join(names)})")
+            for v in mu:
+                self.positive(v, value, f"quantize: {key}")
+            values[key] = mu
+        return QuantizeDef(**values)
+
+    def synthesize(self, block: Tree, params: dict[str, float], plant: PlantDef,
+                   specs: dict[str, Automaton]) -> SynthesizeDef:
+        settings = self.settings(block)
+        scope = _Scope(params, others=self.state_kinds)
+        values = {}
+        if "spec" in settings:
+            _, value = settings["spec"]
+            if value.data != "name":
+                self.fail(value, "synthesize: spec expects the name of a spec")
+            name = str(value.children[0])
+            if name not in specs:
+                known = f"the file defines {', '.join(specs)}" if specs else "the file defines no spec"
+                self.fail(value, f"unknown spec {name!r}; {known}")
+            values["spec"] = name
+        if "spec_precision" in settings:
+            _, value = settings["spec_precision"]
+            values["spec_precision"] = self.positive(
+                self.number(value, scope, "synthesize: spec_precision"), value,
+                "synthesize: spec_precision", strict=False)
+        if "initial_input" in settings:
+            _, value = settings["initial_input"]
+            a0 = self.numbers(value, scope, "synthesize: initial_input")
+            n = len(plant.input_names)
+            if len(a0) not in (1, n):
+                self.fail(value, f"synthesize: initial_input has {len(a0)} values; expected "
+                                 f"one, or one per input ({', '.join(plant.input_names)})")
+            for i in range(n):
+                v, lo, hi = a0[min(i, len(a0) - 1)], plant.input_lo[i], plant.input_hi[i]
+                if not lo - 1e-9 <= v <= hi + 1e-9:
+                    self.fail(value, f"synthesize: initial_input {v:g} lies outside the input "
+                                     f"{plant.input_names[i]} in [{lo:g}, {hi:g}]")
+            values["initial_input"] = a0
+        return SynthesizeDef(**values)
+
+    # ------------------------------------------------------------ specs
+    def coords(self, names: Tree, plant: PlantDef) -> tuple[str, ...]:
+        result: list[str] = []
+        for token in names.children:
+            name = str(token)
+            if name not in plant.state_names:
+                what = "an input" if name in plant.input_names else "not a state"
+                self.fail(token, f"label coordinate {name!r} is {what}; expected states of "
+                                 f"plant {plant.name} ({', '.join(plant.state_names)})")
+            if name in result:
+                self.fail(token, f"coordinate {name!r} is named twice")
+            result.append(name)
+        return tuple(result)
+
+    def point(self, tree: Tree, scope: _Scope, coords: tuple[str, ...]) -> tuple[float, ...]:
+        if tree.data in ("closed_interval", "half_open_interval"):
+            self.fail(tree, "expected a point, got an interval")
+        point = self.numbers(tree, scope, "point")
+        if len(point) != len(coords):
+            shape = ("a number" if len(coords) == 1
+                     else f"a point ({', '.join('abcdefghijklmnopqrstuvwxyz'[:len(coords)])})")
+            self.fail(tree, f"point has {_count(len(point), 'coordinate')}; expected {shape} "
+                            f"with {_count(len(coords), 'coordinate')} (over {', '.join(coords)})")
+        return point
+
+    def box(self, tree: Tree, scope: _Scope, coords: tuple[str, ...]) -> tuple[tuple, tuple]:
+        if len(tree.children) != len(coords):
+            self.fail(tree, f"box has {_count(len(tree.children), 'interval')}; expected "
+                            f"{len(coords)} (over {', '.join(coords)}), joined by 'x'")
+        lo, hi = [], []
+        for coord, interval in zip(coords, tree.children):
+            a, b, closed = self.interval(interval, scope, f"box on {coord}")
+            if not closed:
+                self.fail(interval, "labels are closed sets; expected ']' to end the interval")
+            lo.append(a)
+            hi.append(b)
+        return tuple(lo), tuple(hi)
+
+    def spec(self, item: Tree, params: dict[str, float], plant: PlantDef) -> Automaton:
+        name_token, names, *body = item.children
+        name = str(name_token)
+        coords = self.coords(names, plant)
+        scope = _Scope(params, others=self.state_kinds)
+        try:
+            if item.data == "trajectory":
+                return trajectory(coords, [self.point(p, scope, coords) for p in body], name=name)
+            if item.data == "safe":
+                return safe(coords, *self.box(body[0], scope, coords), name=name)
+            if item.data == "reach":
+                target, *avoid = (self.box(b, scope, coords) for b in body)
+                return reach(coords, *target, avoid=avoid, name=name)
+            return self.automaton(item, name, coords, body, scope)
+        except SpecError as error:  # the checks above should leave none; keep the location
+            self.fail(item, str(error))
+
+    def automaton(self, item: Tree, name: str, coords: tuple[str, ...], body: list[Tree],
+                  scope: _Scope) -> Automaton:
+        labels: dict[str, object] = {}
+        tokens: dict[str, Token] = {}
+        init: list[str] = []
+        final: list[str] = []
+        accept: list[str] = []
+        edges: list[tuple[str, str]] = []
+        references: list[Token] = []
+        for statement in body:
+            kind = statement.data
+            if kind in ("point_state", "box_state"):
+                token, label = statement.children
+                if str(token) in labels:
+                    self.fail(token, f"a second state named {str(token)!r} (the first is on "
+                                     f"line {tokens[str(token)].line})")
+                if kind == "point_state":
+                    labels[str(token)] = PointLabel(self.point(label, scope, coords))
+                else:
+                    labels[str(token)] = BoxLabel(*self.box(label, scope, coords))
+                tokens[str(token)] = token
+            elif kind in ("init", "final", "accept"):
+                group = statement.children[0].children
+                references.extend(group)
+                {"init": init, "final": final, "accept": accept}[kind].extend(map(str, group))
+            else:  # edge
+                source, targets = statement.children
+                references.append(source)
+                references.extend(targets.children)
+                edges.extend((str(source), str(t)) for t in targets.children)
+        if not labels:
+            self.fail(item, f"automaton {name} has no state; expected 'state NAME = POINT' "
+                            f"or 'state NAME in BOX'")
+        for token in references:
+            if str(token) not in labels:
+                self.fail(token, f"unknown state {str(token)!r} in automaton {name}; expected "
+                                 f"one of {', '.join(labels)}")
+        if not init:
+            self.fail(item, f"automaton {name} has no init line; expected 'init NAME, ...'")
+        if final and accept:
+            second = max((s for s in body if s.data in ("final", "accept")),
+                         key=lambda s: (s.meta.line, s.meta.column))
+            self.fail(second, f"automaton {name} has final and accept states; expected one "
+                              f"kind: final (reach) or accept (visit infinitely often)")
+        automaton = Automaton(name, coords, tuple(labels), tuple(labels.values()),
+                              frozenset(init), tuple(edges), frozenset(final), frozenset(accept))
+        for message in automaton.check():
+            warnings.warn(f"{self.filename}:{item.meta.line}:{item.meta.column}: {message}",
+                          SpecWarning, stacklevel=5)
+        return automaton
+
+
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def _accepts(error: UnexpectedInput) -> set[str]:
+    """Terminals the parser would have accepted where `error` happened."""
+    try:
+        return set(error.interactive_parser.accepts())
+    except (AttributeError, TypeError, UnexpectedInput):  # none: the parse table's row
+        pass
+    try:
+        state = error.state
+        return {t for t in state.parse_conf.parse_table.states[state.position] if t.isupper()}
+    except (AttributeError, KeyError, TypeError):
+        return set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ())
+
+
+def _describe_token(token: Token) -> str:
+    if token.type == "$END":
+        return "end of file"
+    if token.type == "_NL":
+        return "';'" if token.value.startswith(";") else "end of line"
+    if token.type == "NAME":
+        return f"name {token.value!r}"
+    if token.type == "NUMBER":
+        return f"number {token.value}"
+    return f"'{token.value}'"
+
+
+def _describe_expected(names) -> str:
+    names = set(names) - {"BAD_NUMBER"}
+    words: list[str] = []
+    if {"NUMBER", "NAME", "LPAR"} <= names:
+        words.append("an expression")
+        names -= _EXPRESSION_START
+    if _OPERATORS <= names:
+        words.append("an operator")
+        names -= _OPERATORS
+    literals, others = [], []
+    for name in names:
+        try:
+            pattern = _lark().get_terminal(name).pattern
+        except KeyError:
+            pattern = None
+        if isinstance(pattern, PatternStr):
+            literals.append(f"'{pattern.value}'")
+        else:
+            others.append(_TERMINAL_WORDS.get(name, name))
+    order = {"a number": 0, "a name": 1, "a line break": 3, "end of file": 4}
+    words += sorted(literals, key=lambda w: (not w[1].isalpha(), w))
+    words += sorted(others, key=lambda w: order.get(w, 2))
+    if not words:
+        return "nothing more"
+    if len(words) == 1:
+        return words[0]
+    return "one of " + ", ".join(words)

@@ -1,0 +1,141 @@
+"""What a problem file (`.ncs`, DESIGN.md section 8) says, as plain frozen dataclasses.
+
+`parser.parse_problem` fills them in, with every value checked and constant-folded; the
+library builds its `Plant`, `Network` and grids from them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+from ..expr import Expr
+from .automaton import Automaton
+
+__all__ = ["PlantDef", "NetworkDef", "QuantizeDef", "SynthesizeDef", "ProblemFile"]
+
+
+@dataclass(frozen=True)
+class PlantDef:
+    """The `plant NAME { ... }` block.
+
+    Attributes
+    ----------
+    name : str
+        The plant's name.
+    state_names, input_names : tuple of str
+        In declaration order.
+    state_lo, state_hi, input_lo, input_hi : tuple of float
+        Bounds of X and U per dimension.
+    state_closed, input_closed : tuple of bool
+        True where the upper bound is closed (``]``), False where half-open (``)``).
+    ders : tuple of Expr
+        The right-hand side of ``der NAME = ...``, in state order. They read only the
+        state and input names: params and constants are folded in as numbers.
+    substeps : int or None
+        RK4 steps per sampling period, None when not given (the library's default applies).
+    params : dict of str to float
+        Every param the plant sees (the file's and its own), folded to numbers.
+    """
+
+    name: str
+    state_names: tuple[str, ...]
+    state_lo: tuple[float, ...]
+    state_hi: tuple[float, ...]
+    state_closed: tuple[bool, ...]
+    input_names: tuple[str, ...]
+    input_lo: tuple[float, ...]
+    input_hi: tuple[float, ...]
+    input_closed: tuple[bool, ...]
+    ders: tuple[Expr, ...]
+    substeps: Optional[int] = None
+    params: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class NetworkDef:
+    """The `network { ... }` block (DESIGN.md section 2); times in seconds.
+
+    Attributes
+    ----------
+    sampling : float
+        tau.
+    bandwidth : float
+        B_max in bit/s.
+    compute : (float, float)
+        Controller computation time [ctrl_min, ctrl_max].
+    delay : (float, float)
+        Network delay per branch [delay_min, delay_max].
+    wait_max : float
+        Longest waiting time (default 0).
+    dropouts_max : int
+        Most consecutive dropouts d (default 0).
+    """
+
+    sampling: float
+    bandwidth: float
+    compute: tuple[float, float]
+    delay: tuple[float, float]
+    wait_max: float = 0.0
+    dropouts_max: int = 0
+
+
+@dataclass(frozen=True)
+class QuantizeDef:
+    """The `quantize { ... }` block: mu_x and mu_u.
+
+    Attributes
+    ----------
+    state, input : tuple of float
+        One number (a 1-tuple, to be broadcast) or one per state / input; all positive.
+    """
+
+    state: tuple[float, ...]
+    input: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SynthesizeDef:
+    """The `synthesize { ... }` block; every entry is optional.
+
+    Attributes
+    ----------
+    spec : str or None
+        Name of the spec to enforce, one of `ProblemFile.specs`.
+    spec_precision : float or None
+        theta_s (None: the library's default, mu_x).
+    initial_input : tuple of float or None
+        a0, one number (broadcast) or one per input (None: the input grid point nearest 0).
+    """
+
+    spec: Optional[str] = None
+    spec_precision: Optional[float] = None
+    initial_input: Optional[tuple[float, ...]] = None
+
+
+@dataclass(frozen=True)
+class ProblemFile:
+    """A whole problem file.
+
+    Attributes
+    ----------
+    filename : str
+        Where the text came from (as given to the parser).
+    source : str
+        The text itself.
+    plant : PlantDef
+    network : NetworkDef
+    quantize : QuantizeDef
+    specs : dict of str to Automaton
+        Every `trajectory`, `automaton`, `safe` and `reach` block, in file order.
+    synthesize : SynthesizeDef
+        Empty when the file has no `synthesize` block.
+    """
+
+    filename: str
+    source: str
+    plant: PlantDef
+    network: NetworkDef
+    quantize: QuantizeDef
+    specs: dict[str, Automaton]
+    synthesize: SynthesizeDef = field(default_factory=SynthesizeDef)
