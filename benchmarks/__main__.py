@@ -1,0 +1,67 @@
+"""Run the benchmarks, print a table, write `benchmarks/results/*.json`.
+
+Each case runs in a fresh process so that its peak memory (`ru_maxrss`, CUDD's included) is its own.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
+from pathlib import Path
+
+from .cases import abstraction_case, synthesis_case
+
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def isolated(fn, *args) -> dict:
+    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
+        return pool.submit(fn, *args).result()
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks")
+    parser.add_argument("--quick", action="store_true", help="smaller grids (about a minute)")
+    args = parser.parse_args(argv)
+    RESULTS.mkdir(exist_ok=True)
+    loop_a, loop_b = "specs/borri2012_loop_a_coarse.ncs", "specs/borri2012_loop_b_coarse.ncs"
+    grids = [(0.05, 1.0), (0.025, 0.5), (0.01, 0.5)] if not args.quick else [(0.1, 1.0), (0.05, 1.0), (0.025, 1.0)]
+
+    print("abstraction of the coarse loop a (baseline: the bare vectorized flow pass over the same points)")
+    print(f"{'grid':>12} {'inputs':>6} {'flow s':>8} {'arrays/flow':>11} {'bdd/flow':>9} "
+          f"{'nodes intl':>11} {'nodes blkd':>11} {'peak MiB':>9}")
+    abstraction = []
+    for mu_x, mu_u in grids:
+        r = isolated(abstraction_case, loop_a, mu_x, mu_u)
+        abstraction.append(r)
+        print(f"{'x'.join(map(str, r['grid'])):>12} {r['inputs']:>6} {r['flow_seconds']:>8.3f} "
+              f"{r['arrays_over_flow']:>11.2f} {r['bdd_build_over_flow']:>9.2f} {r['bdd_interleaved_nodes']:>11,} "
+              f"{r['bdd_blocked_nodes']:>11,} {r['peak_mib']:>9.0f}")
+    (RESULTS / "abstraction.json").write_text(json.dumps(abstraction, indent=1))
+
+    print("\nsynthesis, BDD against explicit (baseline: the explicit backend, same run)")
+    print(f"{'spec':>8} {'grid':>10} {'inputs':>6} {'explicit s':>10} {'bdd s':>8} {'bdd/expl':>8} "
+          f"{'expl MiB':>8} {'bdd MiB':>8} {'winning':>9}")
+    sgrids = {loop_a: [(0.1, 1.0), (0.05, 1.0), (0.04, 1.0)], loop_b: [(0.1, 0.5), (0.05, 0.5), (0.04, 0.5)]}
+    if args.quick:
+        sgrids = {loop_a: [(0.1, 1.0), (0.05, 1.0)], loop_b: [(0.1, 0.5), (0.05, 0.5)]}
+    synthesis = []
+    for spec, cases in sgrids.items():
+        for mu_x, mu_u in cases:
+            e = isolated(synthesis_case, spec, mu_x, mu_u, "explicit")
+            b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd")
+            assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
+            ratio = b["synthesis_seconds"] / e["synthesis_seconds"]
+            synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio})
+            print(f"{'a' if spec == loop_a else 'b':>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
+                  f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
+                  f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
+    (RESULTS / "synthesis.json").write_text(json.dumps(synthesis, indent=1))
+    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

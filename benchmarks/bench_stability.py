@@ -1,0 +1,95 @@
+"""Benchmark of `ncsbdd.stability` on the paper's loops (mirrors tests/test_stability.py).
+
+Each row times `certify` (the sound branch and bound, and the metric search where it runs)
+and reports it as a ratio to the baseline: the sampled-only estimate on the same samples
+(`decrease_rate` with a one-box budget). Run ``python -m benchmarks.bench_stability [--quick]``;
+the figures are printed as a table and written to ``benchmarks/results/stability.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+from ncsbdd.expr import Binary, Call, Expr, Num, Var
+from ncsbdd.grid import Box
+from ncsbdd.plant import Plant
+from ncsbdd.stability import certify, decrease_rate
+
+TAU, MU_X = 0.2, 2e-4
+
+
+def _sum(*terms: Expr) -> Expr:
+    out = terms[0]
+    for t in terms[1:]:
+        out = Binary("+", out, t)
+    return out
+
+
+def _scaled(c: float, e: Expr) -> Expr:
+    return Binary("*", Num(c), e)
+
+
+def loop_a() -> Plant:
+    """Sec. 7, loop a: (x2, -5 sin x1 - 4 x2 + u) on [-pi/3, pi/3) x [-1, 1), u in [-5, 5]."""
+    x1, x2, u = Var("x1"), Var("x2"), Var("u")
+    return Plant.from_exprs((x2, _sum(_scaled(-5.0, Call("sin", (x1,))), _scaled(-4.0, x2), u)),
+                            Box([-math.pi / 3, -1], [math.pi / 3, 1], closed=False), Box([-5], [5]),
+                            ("x1", "x2"), ("u",))
+
+
+def loop_b() -> Plant:
+    """Sec. 7, loop b: (-2.5 z1 + z2^2, 2 z1 - 6 exp(z2) + v + 6) on [-1, 1)^2, v in [-5, 5]."""
+    z1, z2, v = Var("z1"), Var("z2"), Var("v")
+    return Plant.from_exprs((_sum(_scaled(-2.5, z1), Binary("^", z2, Num(2.0))),
+                             _sum(_scaled(2.0, z1), _scaled(-6.0, Call("exp", (z2,))), v, Num(6.0))),
+                            Box([-1, -1], [1, 1], closed=False), Box([-5], [5]), ("z1", "z2"), ("v",))
+
+
+def _timed(fn, repeat: int):
+    best, out = math.inf, None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
+
+
+def run(quick: bool = False) -> list[dict]:
+    """One row per (loop, metric mode): rates, certification, time and ratio to the baseline."""
+    repeat = 1 if quick else 3
+    rows = []
+    for name, plant, eps in (("a", loop_a(), math.pi / 20), ("b", loop_b(), 0.2)):
+        base_s, _ = _timed(lambda: decrease_rate(plant, max_boxes=1), repeat)
+        for mode in ("identity", None):
+            secs, c = _timed(lambda: certify(plant, TAU, MU_X, epsilon=eps, metric=mode), repeat)
+            rows.append({"loop": name, "metric": "I/2" if mode else "search",
+                         "lambda_sound": c.lambda_sound, "lambda_sampled": c.lambda_sampled,
+                         "certified": c.certified, "epsilon_min": c.epsilon_min,
+                         "boxes": c.boxes, "seconds": secs, "baseline_seconds": base_s,
+                         "ratio": secs / base_s, "baseline": "sampled-only decrease_rate"})
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="one repetition instead of three")
+    args = parser.parse_args(argv)
+    rows = run(args.quick)
+    print(f"{'loop':4} {'metric':7} {'lambda_sound':>13} {'lambda_sampled':>15} {'cert':>5} "
+          f"{'eps_min':>9} {'boxes':>6} {'seconds':>8} {'x sampled':>10}")
+    for r in rows:
+        eps = "-" if r["epsilon_min"] is None else f"{r['epsilon_min']:.4g}"
+        print(f"{r['loop']:4} {r['metric']:7} {r['lambda_sound']:13.6g} {r['lambda_sampled']:15.6g} "
+              f"{str(r['certified']):>5} {eps:>9} {r['boxes']:6d} {r['seconds']:8.3f} {r['ratio']:10.1f}")
+    out = Path(__file__).parent / "results" / "stability.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(rows, indent=1))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()

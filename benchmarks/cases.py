@@ -1,0 +1,58 @@
+"""The benchmark cases, each run in a fresh process by `benchmarks.__main__`."""
+
+from __future__ import annotations
+
+import resource
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _rss_mib() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
+    """Bare flow pass (baseline), the whole array abstraction, and the BDD per variable order."""
+    import ncsbdd as nb
+    from ncsbdd.abstraction import flow_table
+
+    problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
+    base_rss = _rss_mib()
+    t0 = time.perf_counter()
+    flow_table(problem)
+    flow = time.perf_counter() - t0
+    arrays = nb.compute_arrays(problem)
+    arrays_rss = _rss_mib()
+    out = {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "grid": list(problem.grid_x.shape),
+           "inputs": problem.grid_u.size, "flow_seconds": flow, "arrays_seconds": arrays.seconds,
+           "arrays_over_flow": arrays.seconds / flow, "arrays_peak_mib": arrays_rss - base_rss}
+    for order in ("interleaved", "blocked"):
+        t0 = time.perf_counter()
+        model = nb.SymbolicModel(problem, arrays, "bdd", order=order)
+        out[f"bdd_{order}_seconds"] = time.perf_counter() - t0
+        out[f"bdd_{order}_nodes"] = model.bdd_nodes
+        out["states"], out["transitions"] = model.states, model.transitions
+    out["bdd_build_over_flow"] = out["bdd_interleaved_seconds"] / flow
+    out["peak_mib"] = _rss_mib() - base_rss
+    return out
+
+
+def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str) -> dict:
+    """Abstraction plus synthesis of the file's spec on one backend."""
+    import ncsbdd as nb
+
+    problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
+    base_rss = _rss_mib()
+    model = nb.abstract(problem, backend=backend)
+    t0 = time.perf_counter()
+    ctrl = nb.synthesize(model)
+    return {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "backend": backend,
+            "grid": list(problem.grid_x.shape), "inputs": problem.grid_u.size,
+            "abstraction_seconds": model.abstraction_seconds,
+            "synthesis_seconds": time.perf_counter() - t0, "winning": ctrl.winning,
+            "initial_winning": ctrl.initial_winning, "iterations": ctrl.info["iterations"],
+            "controller_bdd_nodes": ctrl.bdd_nodes, "peak_mib": _rss_mib() - base_rss}
+
+
