@@ -881,8 +881,11 @@ def _int_matrix(owner: str, param: str, values: Any, k: int) -> np.ndarray:
 
 def _unique_rows(words: np.ndarray) -> np.ndarray:
     """Sort rows of uint64 words lexicographically and drop duplicates."""
-    if words.shape[1] == 1:
-        return np.unique(words[:, 0])[:, None]
+    if words.shape[1] == 1:  # sort + neighbour test: faster than np.unique's hashing here
+        s = np.sort(words[:, 0])
+        keep = np.ones(s.size, dtype=bool)
+        keep[1:] = s[1:] != s[:-1]
+        return s[keep][:, None]
     s = words[np.lexsort(words.T[::-1])]
     keep = np.ones(s.shape[0], dtype=bool)
     keep[1:] = np.any(s[1:] != s[:-1], axis=1)
