@@ -685,7 +685,8 @@ class Manager:
     def count(self, u: BDD, vectors: Sequence[BitVector]) -> int:
         """Return the exact number of assignments to the bits of `vectors` that satisfy `u`.
 
-        Computed with Python integers (exact beyond 2**63; CUDD's own count is a double).
+        CUDD's own count is a double: it is taken when below 2**52, where every partial sum of
+        powers of two is still exact; beyond, the count is computed with Python integers.
 
         Raises
         ------
@@ -696,6 +697,10 @@ class Manager:
         vecs = self._vecs(owner, "vectors", vectors)
         self._check_support(owner, u, vecs)
         layout, n = self._layout(vecs)
+        if self.backend == "cudd":
+            fast = self._bdd.count(u, nvars=n) if n else float(u == self.true)
+            if fast < 2.0 ** 52:
+                return int(fast)
         level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
         rank, _ = self._ranks(level, layout)
         # Exact counts: uint64 holds 2**63, beyond that numpy object arrays of Python ints.

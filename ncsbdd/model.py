@@ -91,7 +91,7 @@ class SymbolicModel:
             self.vars = declare_model_vars(self.manager, problem, order)
             self.valid, self.relation = self._build_bdds()
             self.states = self.manager.count(self.valid, self.vars.state)
-            self.transitions = self.manager.count(self.transition_bdd(), (*self.vars.state, *self.vars.state_next))
+            self.transitions = self.manager.count(self.transition_bdd(), self.transition_vectors)
         else:
             self.states, self.transitions = arrays.counts()
         self.backend_seconds = time.perf_counter() - t0
@@ -114,26 +114,40 @@ class SymbolicModel:
         return None if self.manager is None else self.manager.var_order()
 
     def state_rows(self, n: int, with_successor: bool):
-        """Rows `(x per dim, a, b, N[, x' per dim])` of the valid states of hold count `n`, in chunks."""
-        arr, gx = self.arrays, self.problem.grid_x
+        """Chunks `(vectors, rows)` of the valid states of hold count `n`, as rows
+        `(x per dim, [a,] b, N[, x' per dim])`.
+
+        Blocks of one or two samples do not depend on `a` (their tube and successor are
+        functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
+        the BDD leaves `a` free.
+        """
+        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
         valid = arr.valid(n)
         if with_successor:
             valid = valid & (arr.succ[n] >= 0)
-        xi, a, b = np.nonzero(valid)
+        free_a = n <= 2
+        if free_a:
+            xi, b = np.nonzero(valid[:, 0, :])
+            a = np.zeros_like(xi)
+        else:
+            xi, a, b = np.nonzero(valid)
+        vectors = (*v.x, *(() if free_a else (v.a,)), v.b, v.n, *(v.x_next if with_successor else ()))
         for start in range(0, xi.size, ROWS_PER_CALL):
             sl = slice(start, start + ROWS_PER_CALL)
-            cols = [gx.unflat(xi[sl]) - gx.k_lo, a[sl, None], b[sl, None], np.full((xi[sl].size, 1), n)]
+            cols = [gx.unflat(xi[sl]) - gx.k_lo, *(() if free_a else (a[sl, None],)), b[sl, None],
+                    np.full((xi[sl].size, 1), n)]
             if with_successor:
                 cols.append(gx.unflat(arr.succ[n][xi[sl], a[sl], b[sl]]) - gx.k_lo)
-            yield np.hstack(cols)
+            yield vectors, np.hstack(cols)
 
     def rows_to_bdd(self, n_values, with_successor: bool):
-        mgr, v = self.manager, self.vars
-        vectors = (*v.state, *v.x_next) if with_successor else v.state
+        """The union of `state_rows` over `n_values`, as one BDD."""
+        mgr, a = self.manager, self.vars.a
         u = mgr.false
         for n in n_values:
-            for rows in self.state_rows(n, with_successor):
-                u |= mgr.from_tuples(vectors, rows)
+            for vectors, rows in self.state_rows(n, with_successor):
+                part = mgr.from_tuples(vectors, rows)
+                u |= part if a in vectors else part & mgr.valid(a)  # a free, but a valid input
         return u
 
     def _build_bdds(self):
@@ -142,10 +156,21 @@ class SymbolicModel:
         return valid, relation
 
     def transition_bdd(self):
-        """`T(s, s') = Valid(s) and xi' = G(s) and a' = b and Valid(s')`; `b'` is the input `u`."""
+        """`T(s, x', b', N') = Valid(s) and x' = G(s) and Valid(x', b, b', N')`.
+
+        The successor `(x', a', b', N')` has `a' = b`, so `a'` is substituted rather than
+        constrained, and `b'` is the input `u`: `T` has one satisfying row per transition.
+        """
         mgr, v = self.manager, self.vars
-        valid_next = mgr.rename(self.valid, v.prime())
-        return self.relation & mgr.equal(v.a_next, v.b) & valid_next
+        valid_next = mgr.rename(self.valid, {**dict(zip(v.x, v.x_next)), v.a: v.b, v.b: v.b_next,
+                                             v.n: v.n_next})
+        return self.relation & valid_next
+
+    @property
+    def transition_vectors(self) -> tuple:
+        """The vectors `transition_bdd` is over."""
+        v = self.vars
+        return (*v.state, *v.x_next, v.b_next, v.n_next)
 
     def summary(self) -> dict:
         return {

@@ -54,12 +54,13 @@ def test_loop_b_tiny_matches_naive(tiny_b):
 def test_bdd_transitions_enumerated_back(tiny_a):
     states, transitions, model = check_against_naive(tiny_a)
     v, gx, gu = model.vars, tiny_a.grid_x, tiny_a.grid_u
-    rows = model.manager.to_tuples(model.transition_bdd(), (*v.state, *v.state_next))
+    rows = model.manager.to_tuples(model.transition_bdd(), model.transition_vectors)
 
     def state(r):
         return (tuple(r[:2] + gx.k_lo), tuple(r[2:3] + gu.k_lo), tuple(r[3:4] + gu.k_lo), int(r[4]))
 
-    back = {(state(r[:5]), state(r[5:])[2], state(r[5:])) for r in rows}
+    # rows (s, x', b' = u, N'); the successor's a' is s's b
+    back = {(state(r[:5]), tuple(r[7:8] + gu.k_lo), state([*r[5:7], r[3], r[7], r[8]])) for r in rows}
     assert back == transitions
 
 

@@ -59,10 +59,9 @@ class BddGame:
         everything = np.ones(product.size, dtype=bool)
         relation = model.relation
         if model.n_min > 1:  # initial blocks (x0, a0, a0, 1) are not model states: add their rows
-            relation = relation | mgr.from_tuples(
-                (*v.state, *v.x_next),
-                np.vstack(list(model.state_rows(1, with_successor=True)) or [np.zeros((0, 2 * gx.dim + 3), int)])
-            ) & mgr.equal_const(v.a, product.a0) & mgr.equal_const(v.b, product.a0)
+            first_blocks = model.rows_to_bdd([1], with_successor=True)
+            relation = relation | (first_blocks & mgr.equal_const(v.a, product.a0)
+                                   & mgr.equal_const(v.b, product.a0))
         post = mgr.from_tuples((p, p_next), product.paths.post)
         return cls(model, product, p, p_next, entries(everything), relation, post,
                    mgr.range(v.n_next, model.n_min, model.n_max), entries(product.final),
