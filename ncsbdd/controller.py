@@ -171,24 +171,33 @@ class Controller:
         dist = np.abs(gu.unflat(options) - gu.unflat(np.array([b]))).max(axis=1)
         return int(options[np.argmin(dist)])
 
-    def next_entry(self, i: int, u: int, n_next: int) -> int:
+    def next_entry(self, i: int, u: int, n_next: int, xi: int | None = None) -> int:
         """Winning entry after playing `u` at entry `i` and observing hold count `n_next`.
 
-        The next symbolic state is `(G(s), b, u, n_next)`; the spec path is the first `p'` in
-        `Post(p)` of length `n_next` that keeps the pair winning. -1 if there is none.
+        The next symbolic state is `(G(s), b, u, n_next)`, or `(xi, b, u, n_next)` when a
+        measured first sample `xi` (flat grid index; -1 outside) is given; the spec path is the `p'` in
+        `Post(p)` of length `n_next` that keeps the pair winning with the least attractor rank
+        (the one an enabled input of a `final` or `accept` game brought closer), ties to the
+        smallest index. -1 if there is none.
         """
         _, _, _, b, p = self.decode(self.key[i])
         cand = self.post[self.post[:, 0] == p, 1]
         cand = cand[self.path_length[cand] == n_next]
-        hits = self.lookup(self.encode(n_next, self.xi_next[i], b, u, cand))
-        hits = hits[hits >= 0]
-        return int(hits[0]) if hits.size else -1
+        xi = self.xi_next[i] if xi is None else xi
+        if xi < 0:
+            return -1
+        hits = self.lookup(self.encode(n_next, xi, b, u, cand))
+        return self._least_rank(hits[hits >= 0])
+
+    def _least_rank(self, entries: np.ndarray) -> int:
+        if not entries.size:
+            return -1
+        return int(entries[np.lexsort((entries, self.rank[entries]))[0]])
 
     def initial_entry(self, x0_index: int) -> int:
-        """A winning initial entry `(x0, a0, a0, 1, (q0))`, or -1."""
-        n, xi = self.decode(self.key[self.initial_entries])[:2]
-        hit = self.initial_entries[xi == x0_index]
-        return int(hit[0]) if hit.size else -1
+        """The winning initial entry `(x0, a0, a0, 1, (q0))` of least rank, or -1."""
+        xi = self.decode(self.key[self.initial_entries])[1]
+        return self._least_rank(self.initial_entries[xi == x0_index])
 
     # ---- persistence -----------------------------------------------------------------------
 
