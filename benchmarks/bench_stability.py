@@ -14,39 +14,12 @@ import math
 import time
 from pathlib import Path
 
-from ncsbdd.expr import Binary, Call, Expr, Num, Var
-from ncsbdd.grid import Box
-from ncsbdd.plant import Plant
+import ncsbdd as nb
 from ncsbdd.stability import certify, decrease_rate
 
-TAU, MU_X = 0.2, 2e-4
-
-
-def _sum(*terms: Expr) -> Expr:
-    out = terms[0]
-    for t in terms[1:]:
-        out = Binary("+", out, t)
-    return out
-
-
-def _scaled(c: float, e: Expr) -> Expr:
-    return Binary("*", Num(c), e)
-
-
-def loop_a() -> Plant:
-    """Sec. 7, loop a: (x2, -5 sin x1 - 4 x2 + u) on [-pi/3, pi/3) x [-1, 1), u in [-5, 5]."""
-    x1, x2, u = Var("x1"), Var("x2"), Var("u")
-    return Plant.from_exprs((x2, _sum(_scaled(-5.0, Call("sin", (x1,))), _scaled(-4.0, x2), u)),
-                            Box([-math.pi / 3, -1], [math.pi / 3, 1], closed=False), Box([-5], [5]),
-                            ("x1", "x2"), ("u",))
-
-
-def loop_b() -> Plant:
-    """Sec. 7, loop b: (-2.5 z1 + z2^2, 2 z1 - 6 exp(z2) + v + 6) on [-1, 1)^2, v in [-5, 5]."""
-    z1, z2, v = Var("z1"), Var("z2"), Var("v")
-    return Plant.from_exprs((_sum(_scaled(-2.5, z1), Binary("^", z2, Num(2.0))),
-                             _sum(_scaled(2.0, z1), _scaled(-6.0, Call("exp", (z2,))), v, Num(6.0))),
-                            Box([-1, -1], [1, 1], closed=False), Box([-5], [5]), ("z1", "z2"), ("v",))
+ROOT = Path(__file__).resolve().parent.parent
+#: the paper's precisions (Sec. 7): epsilon_a = pi/20, epsilon_b = 0.2
+CASES = (("a", "specs/borri2012_loop_a.ncs", math.pi / 20), ("b", "specs/borri2012_loop_b.ncs", 0.2))
 
 
 def _timed(fn, repeat: int):
@@ -59,13 +32,18 @@ def _timed(fn, repeat: int):
 
 
 def run(quick: bool = False) -> list[dict]:
-    """One row per (loop, metric mode): rates, certification, time and ratio to the baseline."""
+    """One row per (loop, metric mode): rates, certification, time and ratio to the baseline.
+
+    The loops come from the shipped problem files (``specs/``), as in the tests.
+    """
     repeat = 1 if quick else 3
     rows = []
-    for name, plant, eps in (("a", loop_a(), math.pi / 20), ("b", loop_b(), 0.2)):
+    for name, spec, eps in CASES:
+        problem = nb.load(ROOT / spec)
+        plant, tau, mu_x = problem.plant, problem.tau, problem.mu_x
         base_s, _ = _timed(lambda: decrease_rate(plant, max_boxes=1), repeat)
         for mode in ("identity", None):
-            secs, c = _timed(lambda: certify(plant, TAU, MU_X, epsilon=eps, metric=mode), repeat)
+            secs, c = _timed(lambda: certify(plant, tau, mu_x, epsilon=eps, metric=mode), repeat)
             rows.append({"loop": name, "metric": "I/2" if mode else "search",
                          "lambda_sound": c.lambda_sound, "lambda_sampled": c.lambda_sampled,
                          "certified": c.certified, "epsilon_min": c.epsilon_min,
