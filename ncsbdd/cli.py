@@ -21,7 +21,9 @@ def _emit(data: dict, as_json: bool, title: str) -> None:
     print(title)
     width = max(map(len, data), default=0)
     for key, value in data.items():
-        if isinstance(value, float):
+        if isinstance(value, (dict, list)) and len(str(value)) > 100:
+            value = json.dumps(value, default=_jsonable)[:100] + " ... (--json for all)"
+        elif isinstance(value, float):
             value = f"{value:.6g}"
         elif isinstance(value, int) and not isinstance(value, bool):
             value = f"{value:,}"
@@ -132,12 +134,33 @@ def cmd_simulate(args) -> int:
         _refuse_overwrite(Path(args.plot), args.force, "plot")
     report = simulate(problem, ctrl, runs=args.runs, seed=args.seed, x0=args.x0,
                       mode=args.mode, quiet=args.quiet)
-    data = report.summary()
+    data = report.summary(per_run=args.per_run)
     if args.plot:
         from .plot import plot_report
         plot_report(report, args.plot)
         data["plot"] = str(args.plot)
     _emit(data, args.json, f"{args.file}: {args.runs} closed-loop runs")
+    return 0
+
+
+def cmd_simulate_shared(args) -> int:
+    from .controller import Controller
+    from .problem import load
+    from .simulate import simulate_shared
+    if len(args.files) != len(args.controllers):
+        raise NcsbddError(f"{len(args.files)} problem files but {len(args.controllers)} controllers: "
+                          "give one controller folder per file, in the same order")
+    loops = [(load(f), Controller.load(c)) for f, c in zip(args.files, args.controllers)]
+    if args.plot:
+        _refuse_overwrite(Path(args.plot), args.force, "plot")
+    report = simulate_shared(loops, runs=args.runs, seed=args.seed, quiet=args.quiet,
+                             bandwidth=args.bandwidth)
+    data = report.summary(per_run=args.per_run)
+    if args.plot:
+        from .plot import plot_report
+        plot_report(report, args.plot)
+        data["plot"] = str(args.plot)
+    _emit(data, args.json, f"{len(loops)} loops on one medium: {args.runs} runs")
     return 0
 
 
@@ -186,7 +209,21 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--json", action="store_true")
     sim.add_argument("--quiet", action="store_true")
     sim.add_argument("--force", action="store_true")
+    sim.add_argument("--per-run", action="store_true", help="also list every run")
     sim.set_defaults(run=cmd_simulate)
+
+    shared = sub.add_parser("simulate-shared", help="several loops on one medium and one CPU (paper Sec. 7)")
+    shared.add_argument("files", nargs="+")
+    shared.add_argument("--controllers", nargs="+", required=True, help="one folder per file, same order")
+    shared.add_argument("--runs", type=int, default=100)
+    shared.add_argument("--seed", type=int, default=0)
+    shared.add_argument("--bandwidth", type=float, default=None, help="the medium's B_max (default: the files')")
+    shared.add_argument("--plot", default=None)
+    shared.add_argument("--json", action="store_true")
+    shared.add_argument("--quiet", action="store_true")
+    shared.add_argument("--force", action="store_true")
+    shared.add_argument("--per-run", action="store_true")
+    shared.set_defaults(run=cmd_simulate_shared)
     return parser
 
 

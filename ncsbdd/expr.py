@@ -215,7 +215,9 @@ def simplify(node: Expr) -> Expr:
         return node
     a, b, op = node.left, node.right, node.op
     if isinstance(a, Num) and isinstance(b, Num):
-        return Num(float(node.evaluate({})))
+        with np.errstate(all="ignore"):  # 1/0 folds to inf, as numpy would evaluate it
+            folded = Binary(op, Num(np.float64(a.value)), Num(np.float64(b.value))).evaluate({})
+        return Num(float(folded))
     zero_a = isinstance(a, Num) and a.value == 0.0
     zero_b = isinstance(b, Num) and b.value == 0.0
     one_a = isinstance(a, Num) and a.value == 1.0

@@ -66,6 +66,22 @@ class Plant:
 
         return cls(f, states, inputs, names_x, names_u, substeps, exprs)
 
+    def check_field(self, samples: int = 64, seed: int = 0) -> None:
+        """Raise `ParameterError` when `f` is not finite, or of the wrong shape, on a sample of X x U."""
+        rng = np.random.default_rng(seed)
+        x = rng.uniform(self.states.lo, self.states.hi, size=(samples, self.n))
+        u = rng.uniform(self.inputs.lo, self.inputs.hi, size=(samples, self.m))
+        with np.errstate(all="ignore"):
+            dx = np.asarray(self.f(x, u), dtype=float)
+        if dx.shape != x.shape:
+            raise ParameterError("Plant", "f", f"f(x, u) returned shape {dx.shape} for x of shape {x.shape}")
+        bad = ~np.isfinite(dx)
+        if bad.any():
+            i, j = np.argwhere(bad)[0]
+            at = ", ".join(f"{nm} = {v:.4g}" for nm, v in zip(self.state_names + self.input_names,
+                                                             np.concatenate([x[i], u[i]])))
+            raise ParameterError("Plant", f"der {self.state_names[j]}", f"is not finite at {at}")
+
     @property
     def n(self) -> int:
         return self.states.dim

@@ -53,6 +53,7 @@ class Problem:
     name: str = "problem"
 
     def __post_init__(self):
+        self.plant.check_field()  # a derivative that is nan or inf somewhere is refused now
         self.grid_x  # validates mu_x and the domain now, not deep inside a computation
         self.grid_u
         self.timing

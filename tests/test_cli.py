@@ -91,3 +91,43 @@ def test_synth_json_and_winning_npz(capsys, tmp_path):
     assert all(s.startswith("q") for s in w["spec"])
     code, _, err = run(capsys, "synth", spec, "--quiet", "--out", tmp_path / "c")
     assert code == 2 and "--force" in err
+
+
+def test_check_certify_json_keys(capsys):
+    code, out, err = run(capsys, "check", ROOT / "specs/borri2012_loop_b.ncs", "--certify", "--epsilon", "0.2", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("lambda_sound", "lambda_sampled", "metric", "gamma", "mu_x_bound", "mu_x_ok", "epsilon_min",
+                "certified", "theta"):
+        assert key in data
+    assert data["certified"] and data["mu_x_ok"] and data["lambda_sound"] >= 0.2
+    code, out, err = run(capsys, "check", ROOT / "specs/borri2012_loop_a.ncs", "--certify", "--metric", "identity", "--json")
+    data = json.loads(out)
+    assert code == 0 and not data["certified"] and "fails" in data["failure"]
+
+
+def test_synth_on_an_uncertified_plant_says_so(capsys, tmp_path):
+    text = (ROOT / "specs/pendulum_safe.ncs").read_text().replace("-5*sin(x1)", "+5*sin(x1)")
+    (tmp_path / "upright.ncs").write_text(text)
+    code, out, err = run(capsys, "synth", tmp_path / "upright.ncs", "--json", "--quiet", "--out", tmp_path / "c",
+                         "--backend", "explicit")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["certified"] is False and data["guarantee"] is None
+    assert "no real-plant guarantee" in err
+
+
+def test_simulate_cli_json_and_plot(capsys, tmp_path):
+    spec = ROOT / "specs/borri2012_loop_b_coarse.ncs"
+    assert run(capsys, "synth", spec, "--quiet", "--out", tmp_path / "c", "--backend", "explicit")[0] == 0
+    code, out, err = run(capsys, "simulate", spec, "--controller", tmp_path / "c", "--runs", "50", "--json",
+                         "--quiet", "--plot", tmp_path / "b.png")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("runs", "violations", "max_deviation", "guarantee", "n_realized_min", "n_realized_max"):
+        assert key in data
+    assert data["runs"] == 50 and (tmp_path / "b.png").stat().st_size > 10_000
+    code, out, err = run(capsys, "simulate-shared", ROOT / "specs/borri2012_loop_b_coarse.ncs", spec,
+                         "--controllers", tmp_path / "c", tmp_path / "c", "--runs", "20", "--json", "--quiet")
+    assert code == 0, err
+    assert json.loads(out)["runs"] == 20

@@ -26,3 +26,11 @@ def test_coarse_substeps_warn():
     plant.substeps = 1
     with pytest.warns(UserWarning, match="substeps"):
         plant.flow_accuracy(0.2, 1e-6, samples=4)
+
+
+def test_non_finite_derivative_is_refused_naming_it():
+    import ncsbdd as nb
+    plant = nb.Plant(lambda x, u: np.stack([x[:, 0] / 0.0 * 0.0, u[:, 0]], axis=1),
+                     nb.Box([0, 0], [1, 1]), nb.Box([0], [1]), ("p", "q"))
+    with np.errstate(all="ignore"), pytest.raises(nb.ParameterError, match="der p"):
+        nb.Problem(plant, nb.Network(0.2, 1000, delay=(0.01, 0.02)), 0.1, 0.5)

@@ -31,6 +31,7 @@ def _resolve_spec(model: SymbolicModel, spec):
         if spec not in problem.specs:
             raise SpecError(f"no specification named {spec!r}; known: {', '.join(problem.specs) or 'none'}")
         spec = problem.specs[spec]
+    spec.validate()  # warns, naming them, of unreachable and blocking states
     return spec
 
 
