@@ -577,29 +577,23 @@ class Manager:
             root_idx.append(i)
             root_neg.append(bool(r.negated))
         append = stack.append
+        def child(c) -> int:
+            """Table index of child edge `c`, queued the first time its node is seen."""
+            k = int(c)
+            k = k >> 1 if cudd else abs(k)
+            j = index.get(k)
+            if j is None:
+                j = index[k] = len(level)
+                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
+                append((c, j))
+            return j
+
         while stack:
             e, i = stack.pop()
             level[i] = e.level
-            lo = e.low
-            hi = e.high
-            k = int(lo)
-            k = k >> 1 if cudd else abs(k)
-            j = index.get(k)
-            if j is None:
-                j = index[k] = len(level)
-                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
-                append((lo, j))
-            lo_i[i] = j
-            lo_n[i] = lo.negated
-            k = int(hi)
-            k = k >> 1 if cudd else abs(k)
-            j = index.get(k)
-            if j is None:
-                j = index[k] = len(level)
-                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
-                append((hi, j))
-            hi_i[i] = j
-            hi_n[i] = hi.negated
+            lo, hi = e.low, e.high
+            lo_i[i], lo_n[i] = child(lo), lo.negated
+            hi_i[i], hi_n[i] = child(hi), hi.negated
         return (np.array(level, dtype=np.int64), np.array(lo_i, dtype=np.int64), np.array(lo_n, dtype=bool),
                 np.array(hi_i, dtype=np.int64), np.array(hi_n, dtype=bool),
                 np.array(root_idx, dtype=np.int64), np.array(root_neg, dtype=bool))

@@ -134,12 +134,16 @@ def cmd_simulate(args) -> int:
         _refuse_overwrite(Path(args.plot), args.force, "plot")
     report = simulate(problem, ctrl, runs=args.runs, seed=args.seed, x0=args.x0,
                       mode=args.mode, quiet=args.quiet)
+    return _show_report(report, args, f"{args.file}: {args.runs} closed-loop runs")
+
+
+def _show_report(report, args, title: str) -> int:
     data = report.summary(per_run=args.per_run)
     if args.plot:
         from .plot import plot_report
         plot_report(report, args.plot)
         data["plot"] = str(args.plot)
-    _emit(data, args.json, f"{args.file}: {args.runs} closed-loop runs")
+    _emit(data, args.json, title)
     return 0
 
 
@@ -155,13 +159,7 @@ def cmd_simulate_shared(args) -> int:
         _refuse_overwrite(Path(args.plot), args.force, "plot")
     report = simulate_shared(loops, runs=args.runs, seed=args.seed, quiet=args.quiet,
                              bandwidth=args.bandwidth)
-    data = report.summary(per_run=args.per_run)
-    if args.plot:
-        from .plot import plot_report
-        plot_report(report, args.plot)
-        data["plot"] = str(args.plot)
-    _emit(data, args.json, f"{len(loops)} loops on one medium: {args.runs} runs")
-    return 0
+    return _show_report(report, args, f"{len(loops)} loops on one medium: {args.runs} runs")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -198,31 +196,28 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--winning-out", default=None)
     synth.set_defaults(run=cmd_synth)
 
+    def simulation_options(p):
+        p.add_argument("--runs", type=int, default=100)
+        p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--plot", default=None)
+        p.add_argument("--json", action="store_true")
+        p.add_argument("--quiet", action="store_true")
+        p.add_argument("--force", action="store_true")
+        p.add_argument("--per-run", action="store_true", help="also list every run")
+
     sim = sub.add_parser("simulate", help="closed-loop simulation over a random network")
     sim.add_argument("file")
     sim.add_argument("--controller", required=True)
-    sim.add_argument("--runs", type=int, default=100)
-    sim.add_argument("--seed", type=int, default=0)
     sim.add_argument("--x0", type=float, nargs="+", default=None)
     sim.add_argument("--mode", choices=["symbolic", "requantize"], default="symbolic")
-    sim.add_argument("--plot", default=None)
-    sim.add_argument("--json", action="store_true")
-    sim.add_argument("--quiet", action="store_true")
-    sim.add_argument("--force", action="store_true")
-    sim.add_argument("--per-run", action="store_true", help="also list every run")
+    simulation_options(sim)
     sim.set_defaults(run=cmd_simulate)
 
     shared = sub.add_parser("simulate-shared", help="several loops on one medium and one CPU (paper Sec. 7)")
     shared.add_argument("files", nargs="+")
     shared.add_argument("--controllers", nargs="+", required=True, help="one folder per file, same order")
-    shared.add_argument("--runs", type=int, default=100)
-    shared.add_argument("--seed", type=int, default=0)
     shared.add_argument("--bandwidth", type=float, default=None, help="the medium's B_max (default: the files')")
-    shared.add_argument("--plot", default=None)
-    shared.add_argument("--json", action="store_true")
-    shared.add_argument("--quiet", action="store_true")
-    shared.add_argument("--force", action="store_true")
-    shared.add_argument("--per-run", action="store_true")
+    simulation_options(shared)
     shared.set_defaults(run=cmd_simulate_shared)
     return parser
 
