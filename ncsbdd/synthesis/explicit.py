@@ -15,50 +15,94 @@ from .product import Product
 __all__ = ["ExplicitGame", "solve_explicit"]
 
 
+#: rank of a losing or missing successor
+LOST = np.iinfo(np.int32).max
+
+
 @dataclass
 class ExplicitGame:
-    """Successor table of the product, built once: entry `i`, input `u`, hold count `N'`.
+    """Successor table of the product, built once.
 
-    `group[k] = (i * n_u + u) * n_hold + (N' - N_min)` and `target[k]` the entry reached
-    (one per `p'` in `Post(p)` of that length that is an entry).
+    A successor of entry `i` under input `u` and spec path `p'` in `Post(p)` is the entry
+    `(xi', b, u, |p'|, p')`. Its *class* `(xi', a' = b, p')` does not depend on `u`, and a
+    class with an input is one entry at most; so the table lists the pairs `(i, p')` with the
+    class they lead to, sorted by `(i, |p'|)`, and a value per entry is looked up as
+    `table[class, u]` for all inputs at once.
+
+    Attributes
+    ----------
+    pair_class : ndarray (E,)
+        Class reached by each pair, -1 when no entry has it.
+    starts : ndarray (G,)
+        First pair of each group `(i, N')`; entry `full[k]` owns groups `k*n_hold..`.
+    full : ndarray (F,)
+        Entries whose `Post(p)` offers every hold count (the others lose at once).
+    entry_class : ndarray (M,)
+        Class of each entry (its `(xi, a, p)`).
     """
 
     product: Product
-    group: np.ndarray
-    target: np.ndarray
+    pair_class: np.ndarray
+    starts: np.ndarray
+    full: np.ndarray
+    entry_class: np.ndarray
+    n_classes: int
     n_u: int
     n_hold: int
 
     @classmethod
     def build(cls, product: Product) -> "ExplicitGame":
         arr, paths = product.arrays, product.paths
-        n_u, n_hold = arr.n_u, arr.n_max - arr.n_min + 1
+        n_u, n_hold, n_p = arr.n_u, arr.n_max - arr.n_min + 1, paths.size
         xi_next = np.empty(product.size, dtype=np.int64)
         for n in np.unique(product.n):  # per hold count, vectorized over its entries
             sel = product.n == n
             xi_next[sel] = arr.succ[n][product.xi[sel], product.a[sel], product.b[sel]]
-        # Post(p) as CSR over p
-        post = paths.post[np.argsort(paths.post[:, 0], kind="stable")]
-        starts = np.searchsorted(post[:, 0], np.arange(paths.size + 1))
-        fan = (starts[product.p + 1] - starts[product.p]) * (xi_next >= 0)
+        # classes (xi, a, p) of the entries
+        class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
+                                            return_inverse=True)
+        # pairs (i, p'), p' in Post(p_i), sorted by (i, |p'|): Post(p) as CSR over p
+        post = paths.post[np.lexsort((paths.length[paths.post[:, 1]], paths.post[:, 0]))]
+        first = np.searchsorted(post[:, 0], np.arange(n_p + 1))
+        fan = (first[product.p + 1] - first[product.p]) * (xi_next >= 0)
         entry = np.repeat(np.arange(product.size), fan)
         offset = np.arange(entry.size) - np.repeat(np.cumsum(fan) - fan, fan)
-        p_next = post[starts[product.p][entry] + offset, 1]
+        p_next = post[first[product.p][entry] + offset, 1]
         n_next = paths.length[p_next]
-        # every input u for each (entry, p')
-        entry_u = np.repeat(entry, n_u)
-        u = np.tile(np.arange(n_u), entry.size)
-        p_next, n_next = np.repeat(p_next, n_u), np.repeat(n_next, n_u)
-        target = product.lookup(product.encode(n_next, xi_next[entry_u], product.b[entry_u], u, p_next))
-        found = target >= 0
-        group = (entry_u * n_u + u) * n_hold + (n_next - arr.n_min)
-        return cls(product, group[found], target[found], n_u, n_hold)
+        # an entry wins only if Post(p) has paths of every hold count
+        holds = np.zeros((product.size, n_hold), dtype=bool)
+        holds[entry, n_next - arr.n_min] = True
+        full = np.flatnonzero(holds.all(axis=1))
+        keep = np.isin(entry, full)
+        entry, p_next, n_next = entry[keep], p_next[keep], n_next[keep]
+        keys = (xi_next[entry] * n_u + product.b[entry]) * n_p + p_next
+        pair_class = np.full(keys.size, -1, dtype=np.int64)
+        if class_keys.size:
+            pos = np.minimum(np.searchsorted(class_keys, keys), class_keys.size - 1)
+            pair_class = np.where(class_keys[pos] == keys, pos, -1)
+        group = entry * n_hold + (n_next - arr.n_min)
+        starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else group
+        return cls(product, pair_class, starts, full, entry_class, int(class_keys.size), n_u, n_hold)
+
+    def worst(self, value: np.ndarray) -> np.ndarray:
+        """`(M, n_u)`: `max over N' of min over p' in Post(p), |p'| = N', of value(successor)`.
+
+        `value` is an int per entry (`LOST` for entries outside the set at hand); entries
+        without every hold count get `LOST`.
+        """
+        table = np.full((self.n_classes + 1, self.n_u), LOST, dtype=np.int32)  # row -1: no entry
+        table[self.entry_class, self.product.b] = value
+        out = np.full((self.product.size, self.n_u), LOST, dtype=np.int32)
+        if self.starts.size:
+            best = table[self.pair_class]
+            if self.starts.size < best.shape[0]:  # some hold count has several paths p'
+                best = np.minimum.reduceat(best, self.starts, axis=0)
+            out[self.full] = best.reshape(self.full.size, self.n_hold, self.n_u).max(axis=1)
+        return out
 
     def enabled(self, z: np.ndarray) -> np.ndarray:
         """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`."""
-        m = self.product.size
-        hit = np.bincount(self.group, weights=z[self.target], minlength=m * self.n_u * self.n_hold) > 0
-        return hit.reshape(m, self.n_u, self.n_hold).all(axis=2)
+        return self.worst(np.where(z, 0, LOST)) < LOST
 
     def cpre(self, z: np.ndarray) -> np.ndarray:
         """The robust controllable predecessor of the entry set `z`."""
@@ -123,8 +167,5 @@ def solve_explicit(product: Product, kind: str, quiet: bool = True):
 
 def enabled_ranked(game: ExplicitGame, win: np.ndarray, rank: np.ndarray) -> np.ndarray:
     """`(M, n_u)` inputs of the controller: every successor winning and, above rank 0, of lower rank."""
-    m, per_entry = game.product.size, game.n_u * game.n_hold
-    source_rank = rank[game.group // per_entry]
-    good = win[game.target] & ((source_rank == 0) | (rank[game.target] < source_rank))
-    hit = np.bincount(game.group, weights=good, minlength=m * per_entry) > 0
-    return hit.reshape(m, game.n_u, game.n_hold).all(axis=2) & win[:, None]
+    worst = game.worst(np.where(win, rank, LOST))
+    return win[:, None] & np.where(rank[:, None] == 0, worst < LOST, worst < rank[:, None])
