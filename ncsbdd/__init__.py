@@ -1,6 +1,9 @@
 """ncsbdd: symbolic controllers for nonlinear networked control systems, held in BDDs.
 
-Borri, Pola, Di Benedetto (HSCC 2012), with the semantics of DESIGN.md.
+Borri, Pola, Di Benedetto (HSCC 2012), with the semantics of DESIGN.md. The modules, in the
+order the work flows: grid, network, plant, problem (and spec for files and automata),
+abstraction and model (S*(Sigma) on the BDD or explicit backend), synthesis and controller
+(C*), stability (the Thm 5.4 certificate), simulate and plot (the closed loop).
 """
 
 from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError
@@ -8,15 +11,20 @@ from .grid import Box, Grid
 from .network import Network, Timing, timing
 from .plant import FlowAccuracy, Plant
 from .problem import Problem, load
+from .spec import Automaton, BoxLabel, PointLabel, reach, safe, trajectory
 from .abstraction import ConciseArrays, compute_arrays
 from .model import SymbolicModel, abstract
 from .controller import Controller
 from .synthesis import synthesize
+from .stability import Certificate, certify
+from .simulate import Draws, SharedReport, SimulationReport, simulate, simulate_shared
 
 __version__ = "0.1.0"
 
 __all__ = [
     "NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError",
     "Box", "Grid", "Network", "Timing", "timing", "Plant", "FlowAccuracy", "Problem", "load",
+    "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
+    "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
 ]

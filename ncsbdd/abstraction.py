@@ -122,6 +122,16 @@ def flow_table(problem: Problem, quiet: bool = True) -> np.ndarray:
 def compute_arrays(problem: Problem, quiet: bool = True) -> ConciseArrays:
     """Tubes and successors of every concise state, as arrays.
 
+    Parameters
+    ----------
+    problem : Problem
+    quiet : bool
+        No progress bars.
+
+    Returns
+    -------
+    ConciseArrays
+
     Raises
     ------
     ModelTooLargeError

@@ -26,6 +26,30 @@ def _grid_from(meta: dict) -> Grid:
     return Grid(Box(meta["lo"], meta["hi"], meta["closed"]), meta["mu"])
 
 
+def _automaton_meta(spec) -> dict:
+    def label(lab):
+        if hasattr(lab, "point"):
+            return {"point": list(lab.point)}
+        return {"lo": list(lab.lo), "hi": list(lab.hi), "avoid": [[list(lo), list(hi)] for lo, hi in lab.avoid]}
+
+    return {"name": spec.name, "coords": list(spec.coords), "states": list(spec.states),
+            "labels": [label(lab) for lab in spec.labels], "init": sorted(spec.init),
+            "edges": [list(e) for e in spec.edges], "final": sorted(spec.final), "accept": sorted(spec.accept)}
+
+
+def _automaton_from(meta: dict):
+    from .spec import Automaton, BoxLabel, PointLabel
+
+    def label(d):
+        if "point" in d:
+            return PointLabel(tuple(d["point"]))
+        return BoxLabel(tuple(d["lo"]), tuple(d["hi"]), tuple((tuple(lo), tuple(hi)) for lo, hi in d["avoid"]))
+
+    return Automaton(meta["name"], tuple(meta["coords"]), tuple(meta["states"]),
+                     tuple(label(d) for d in meta["labels"]), frozenset(meta["init"]),
+                     tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]))
+
+
 @dataclass
 class Controller:
     """The maximal controller: every admissible input at each winning product state.
@@ -60,6 +84,7 @@ class Controller:
     backend: str
     bdd_nodes: int | None = None
     info: dict = field(default_factory=dict)
+    spec: object = None  # the Automaton enforced (labels included), saved with the controller
 
     # ---- decoding --------------------------------------------------------------------------
 
@@ -221,7 +246,8 @@ class Controller:
                 "grid_u": _grid_meta(self.grid_u), "n_min": self.n_min, "n_max": self.n_max,
                 "kind": self.kind, "spec_name": self.spec_name, "spec_states": list(self.spec_states),
                 "a0": self.a0, "theta_s": self.theta_s, "backend": self.backend,
-                "bdd_nodes": self.bdd_nodes, "info": self.info}
+                "bdd_nodes": self.bdd_nodes, "info": self.info,
+                "spec": None if self.spec is None else _automaton_meta(self.spec)}
         (directory / "controller.json").write_text(json.dumps(meta, indent=1))
         np.savez_compressed(directory / "controller.npz", path_states=self.path_states,
                             path_length=self.path_length, post=self.post, key=self.key,
@@ -247,4 +273,5 @@ class Controller:
                    meta["kind"], meta["spec_name"], tuple(meta["spec_states"]), data["path_states"],
                    data["path_length"], data["post"], data["key"], enabled, data["rank"],
                    data["xi_next"], data["initial_entries"], meta["a0"], meta["theta_s"],
-                   meta["backend"], meta["bdd_nodes"], meta["info"])
+                   meta["backend"], meta["bdd_nodes"], meta["info"],
+                   None if meta.get("spec") is None else _automaton_from(meta["spec"]))

@@ -156,6 +156,15 @@ def from_problem_file(pf) -> Problem:
 def load(path) -> Problem:
     """Read a `.ncs` problem file into a `Problem`.
 
+    Parameters
+    ----------
+    path : str or Path
+        The problem file (DESIGN.md Sec. 8).
+
+    Returns
+    -------
+    Problem
+
     Raises
     ------
     ProblemFileError

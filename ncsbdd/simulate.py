@@ -312,7 +312,7 @@ class _Loop:
         if not ctrl.initial_entries.size:
             raise ParameterError("simulate", "controller", "it has no winning initial state")
         if spec is None:
-            spec = problem.specs.get(ctrl.spec_name)
+            spec = ctrl.spec if ctrl.spec is not None else problem.specs.get(ctrl.spec_name)
             if spec is None:
                 raise ParameterError("simulate", "spec",
                                      f"the problem has no spec named {ctrl.spec_name!r} (the controller's); "

@@ -211,3 +211,10 @@ def test_controller_save_load_and_export(tmp_path):
     # grid integers: point = k * mu lies in the safe box
     pts = data["x"] * ctrl.grid_x.mu
     assert np.all(np.abs(pts) <= np.array([0.8, 0.6]) + 1e-9)
+
+
+def test_controller_keeps_its_spec_through_save_and_load(tmp_path):
+    spec = reach(("x1", "x2"), [0.2, -0.2], [0.4, 0.2], avoid=[([-0.2, -1], [0.0, 1])])
+    ctrl = nb.synthesize(nb.abstract(loop_a_problem(mu_x=0.1, mu_u=2.5), backend="explicit"), spec)
+    again = nb.Controller.load(ctrl.save(tmp_path / "c"))
+    assert again.spec == spec and again.kind == "final"

@@ -79,7 +79,8 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
     paths = product.paths
     ctrl = Controller(model.problem.grid_x, model.problem.grid_u, arr.n_min, arr.n_max, kind,
                       automaton.name, tuple(automaton.states), paths.states, paths.length, paths.post,
-                      key, enabled, rank, xi_next, initial, product.a0, theta_s, model.backend, nodes)
+                      key, enabled, rank, xi_next, initial, product.a0, theta_s, model.backend, nodes,
+                      spec=automaton)
     ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
                       "product_states": int(product.in_range.sum()), "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
