@@ -4,8 +4,8 @@ A state is `s = (xi, a, b, N)`. With `F(x, u) = [phi(tau, x, u)]_mu_x` the quant
 map on the grid, its tube is `x_1 = xi`, `x_{i+1} = F(x_i, a)` for `i = 1..N-2`,
 `x_N = F(x_{N-1}, b)`, and its successor first sample is `xi' = F(x_N, b)`. Every transition is
 `s --u--> (xi', b, u, N')` for every `N'` in range, so the whole model is the table `F`, the
-tube ends `x_N(s)` and the successor map `G(s) = xi'`: no transition is ever listed.
-Both backends consume these arrays.
+tube ends `x_N(s)` and the successor map `G(s) = xi'`: no transition is ever listed. Those are gathers
+from tables of size `n_x * n_u` (see `ConciseArrays`). Both backends consume these arrays.
 """
 
 from __future__ import annotations
@@ -29,18 +29,23 @@ CHUNK_PAIRS = 1 << 18
 
 @dataclass
 class ConciseArrays:
-    """The concise model as integer arrays over flat grid indices (-1: outside X).
+    """The concise model in factored form, over flat grid indices (-1: outside X).
+
+    Every state's tube and successor are one gather away from three kinds of table, each of
+    size `n_x * n_u`: the one-step map `F`, the two-step map under one input `F2(x, u) =
+    F(F(x, u), u)`, and the prefixes `F^j(xi, a)`. With `x_{N-1} = prefix[N-2](xi, a)`:
+    `x_N = F(x_{N-1}, b)` and `G(xi, a, b, N) = F2(x_{N-1}, b)` (for `N = 1`: `x_1 = xi`,
+    `G = F(xi, b)`). Nothing of size `n_x * n_u^2` is stored; `tube_end` and `successor` build
+    such arrays when a caller wants them whole.
 
     Attributes
     ----------
     step : ndarray (n_x, n_u) int32
         `F(x, u)`.
+    step2 : ndarray (n_x, n_u) int32
+        `F(F(x, u), u)`.
     prefix : list of ndarray (n_x, n_u) int32
         `prefix[j] = F^j(xi, a)`, the tube point `x_{j+1}` of blocks with `N >= j + 2`.
-    last : list of ndarray (n_x, n_u, n_u) int32, index N = 0..n_max (0 unused)
-        `x_N` of state `(xi, a, b, N)`.
-    succ : list of ndarray (n_x, n_u, n_u) int32, index N
-        `G(xi, a, b, N) = F(x_N, b)`; -1 when the state is invalid or `xi'` leaves X.
     """
 
     grid_x: Grid
@@ -48,9 +53,8 @@ class ConciseArrays:
     n_min: int
     n_max: int
     step: np.ndarray
+    step2: np.ndarray
     prefix: list
-    last: list
-    succ: list
     flow_seconds: float
     seconds: float
 
@@ -66,39 +70,110 @@ class ConciseArrays:
     def n_range(self) -> range:
         return range(self.n_min, self.n_max + 1)
 
-    def valid(self, n: int) -> np.ndarray:
+    # ---- gathers -----------------------------------------------------------------------------
+
+    @staticmethod
+    def _apply(table: np.ndarray, x: np.ndarray, u) -> np.ndarray:
+        """`table[x, u]` on broadcast index arrays, -1 in and -1 out."""
+        n_x, n_u = table.shape
+        flat = np.append(table.ravel(), np.full(n_u, INVALID, dtype=table.dtype))
+        # x = -1 lands in the -1 block appended at the end; the index is built in place
+        idx = np.empty(np.broadcast_shapes(np.shape(x), np.shape(u)), dtype=np.int64)
+        np.multiply(x, n_u, out=idx)
+        np.add(idx, u, out=idx)
+        return flat.take(idx)
+
+    def _before_last(self, n: int, xi, a):
+        """`x_{N-1}` of blocks of length `n >= 2`."""
+        return self.prefix[n - 2][xi, a]
+
+    def tube_end_at(self, n: int, xi, a, b) -> np.ndarray:
+        """`x_N` of the states `(xi, a, b, n)` (index arrays that broadcast)."""
+        if n == 1:
+            return np.broadcast_to(np.asarray(xi), np.broadcast_shapes(np.shape(xi), np.shape(a), np.shape(b)))
+        return self._apply(self.step, self._before_last(n, xi, a), b)
+
+    def successor_at(self, n: int, xi, a, b) -> np.ndarray:
+        """`G(xi, a, b, n)`: the successor's first sample; -1 if the state is invalid or it leaves X."""
+        if n == 1:
+            return self._apply(self.step, np.broadcast_to(np.asarray(xi), np.broadcast_shapes(
+                np.shape(xi), np.shape(a), np.shape(b))), b)
+        return self._apply(self.step2, self._before_last(n, xi, a), b)
+
+    def _grid(self, xi=None):
+        xi = np.arange(self.n_x) if xi is None else np.asarray(xi)
+        return xi[:, None, None], np.arange(self.n_u)[None, :, None], np.arange(self.n_u)[None, None, :]
+
+    def tube_end(self, n: int, xi=None) -> np.ndarray:
+        """`x_N` for every `(a, b)` of the first samples `xi` (default all): shape (k, n_u, n_u)."""
+        x, a, b = self._grid(xi)
+        shape = (x.shape[0], self.n_u, self.n_u)
+        if n <= 2:  # blocks of one or two samples do not depend on a
+            return np.broadcast_to(self.tube_end_at(n, x, a[:, :1], b), shape)
+        return self.tube_end_at(n, x, a, b)
+
+    def successor(self, n: int, xi=None) -> np.ndarray:
+        """`G` for every `(a, b)` of the first samples `xi` (default all): shape (k, n_u, n_u)."""
+        x, a, b = self._grid(xi)
+        shape = (x.shape[0], self.n_u, self.n_u)
+        if n <= 2:
+            return np.broadcast_to(self.successor_at(n, x, a[:, :1], b), shape)
+        return self.successor_at(n, x, a, b)
+
+    def valid(self, n: int, xi=None) -> np.ndarray:
         """Which `(xi, a, b)` are states for hold count `n` (every tube point in X)."""
-        return self.last[n] >= 0
+        return self.tube_end(n, xi) >= 0
 
-    def tube(self, n: int, i: int) -> np.ndarray:
-        """Tube point `x_i` (1-based) of the blocks of length `n`, broadcastable to (n_x, n_u, n_u)."""
+    def tube(self, n: int, i: int, xi=None) -> np.ndarray:
+        """Tube point `x_i` (1-based) of the blocks of length `n`, broadcastable to (k, n_u, n_u)."""
         if i == n:
-            return self.last[n]
-        return self.prefix[i - 1][:, :, None]
+            return self.tube_end(n, xi)
+        points = self.prefix[i - 1] if xi is None else self.prefix[i - 1][np.asarray(xi)]
+        return points[:, :, None]
 
-    def transitions_per_state(self) -> list[np.ndarray]:
-        """Per `n`, the number of transitions `(s, u, s')` leaving each state `(xi, a, b, n)`."""
-        # states reachable as successors: (xi', a', b', N') valid; count over (b', N') per (xi', a')
-        out_degree = sum(self.valid(n).sum(axis=2, dtype=np.int64) for n in self.n_range)
-        out_degree = np.vstack([out_degree, np.zeros((1, self.n_u), dtype=np.int64)])  # row -1
-        b = np.arange(self.n_u)[None, None, :]
-        return [out_degree[self.succ[n], b] * self.valid(n) if n >= 1 else None
-                for n in range(self.n_max + 1)]
+    # ---- counts, from per-point tables: O(n_x n_u (n_u + N)), nothing of size n_x n_u^2 --------
 
     def counts(self) -> tuple[int, int]:
-        """Exact `(states, transitions)` over `N` in `[n_min..n_max]`."""
-        per_state = self.transitions_per_state()
-        states = sum(int(self.valid(n).sum(dtype=np.int64)) for n in self.n_range)
-        transitions = sum(int(per_state[n].sum(dtype=np.int64)) for n in self.n_range)
+        """Exact `(states, transitions)` over `N` in `[n_min..n_max]` (DESIGN.md Sec. 4)."""
+        n_x, n_u = self.n_x, self.n_u
+        inside = self.step >= 0
+        row_valid = np.append(inside.sum(axis=1, dtype=np.int64), 0)  # valid b per x_{N-1}; -1 -> 0
+
+        def per_block(table: np.ndarray, n: int) -> int:
+            """Sum of `table[x_{N-1}]` over every `(xi, a)` of blocks of length n >= 2."""
+            return int(table[self.prefix[n - 2]].sum(dtype=np.int64)) if n > 2 else \
+                int(table[:-1].sum(dtype=np.int64)) * n_u
+
+        # out_degree(x', a') = #(b', N') making (x', a', b', N') a state
+        degree = np.zeros((n_x + 1, n_u), dtype=np.int64)
+        for n in self.n_range:
+            if n == 1:
+                degree[:-1] += n_u
+            elif n == 2:
+                degree[:-1] += row_valid[:-1, None]
+            else:
+                degree[:-1] += row_valid[self.prefix[n - 2]]
+        b = np.arange(n_u)[None, :]
+        states = transitions = 0
+        for n in self.n_range:
+            if n == 1:
+                states += n_x * n_u * n_u
+                transitions += n_u * int(degree[self.step, b].sum(dtype=np.int64))
+                continue
+            # a state (.., n) with x_{N-1} = x exists for each b with F(x, b) in X; its
+            # successor is F2(x, b), of out-degree degree[F2(x, b), b]
+            leaving = np.append(np.where(inside, degree[self.step2, b], 0).sum(axis=1, dtype=np.int64), 0)
+            states += per_block(row_valid, n)
+            transitions += per_block(leaving, n)
         return states, transitions
 
 
 def estimate_bytes(problem: Problem) -> int:
-    """Peak bytes of `compute_arrays`: the step table, prefixes, tube ends and successors."""
+    """Peak bytes of the model arrays: the tables, and one whole tube-end array as a consumer builds it."""
     n_x, n_u, n_max = problem.grid_x.size, problem.grid_u.size, problem.n_max
     pairs = n_x * n_u
     flow_scratch = min(pairs, CHUNK_PAIRS) * problem.plant.n * 8 * 12
-    return 4 * pairs * max(n_max, 1) + 2 * 4 * pairs * n_u * n_max + flow_scratch
+    return 4 * pairs * (n_max + 2) + 2 * 8 * pairs * n_u + flow_scratch
 
 
 def flow_table(problem: Problem, quiet: bool = True) -> np.ndarray:
@@ -147,30 +222,13 @@ def compute_arrays(problem: Problem, quiet: bool = True) -> ConciseArrays:
 
 def tubes_from_step(problem: Problem, step: np.ndarray, flow_seconds: float, t0: float | None = None,
                     quiet: bool = True) -> ConciseArrays:
-    """Tube ends and successors of every state, from the step table `F` alone."""
+    """The factored model from the step table `F` alone: `F2` and the prefixes."""
     t_start = time.perf_counter() if t0 is None else t0
     n_x, n_u, n_max = step.shape[0], step.shape[1], problem.n_max
-    flat_ext = np.append(step.ravel(), np.full(n_u, INVALID, dtype=np.int32))  # index -1 stays -1
-
-    def apply(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """F(x, u) on broadcast index arrays, -1 in and -1 out."""
-        # x = -1 gives a negative index into the -1 block appended at the end
-        return np.take(flat_ext, x.astype(index_type) * n_u + u)
-
-    index_type = np.int32 if n_x * n_u < 2**31 - 1 else np.int64
-    a = np.arange(n_u, dtype=np.int32)[None, :]
-    b = np.arange(n_u, dtype=np.int32)[None, None, :]
-    xi = np.arange(n_x, dtype=np.int32)
-    prefix = [np.broadcast_to(xi[:, None], (n_x, n_u))]
-    for _ in range(max(0, n_max - 2)):
-        prefix.append(apply(prefix[-1], a))
-    shape = (n_x, n_u, n_u)
-    last, succ = [None], [None]
-    for n in progress(range(1, n_max + 1), desc="tubes", quiet=quiet):
-        # blocks of one or two samples do not depend on a: compute them once per b and broadcast
-        first = xi[:, None, None] if n <= 2 else prefix[n - 2][:, :, None]
-        x_n = first if n == 1 else apply(first, b)
-        last.append(np.broadcast_to(x_n, shape))
-        succ.append(np.broadcast_to(apply(x_n, b), shape))
-    return ConciseArrays(problem.grid_x, problem.grid_u, problem.n_min, n_max, step, prefix, last,
-                         succ, flow_seconds, time.perf_counter() - t_start)
+    u = np.arange(n_u)[None, :]
+    step2 = ConciseArrays._apply(step, step, u)
+    prefix = [np.broadcast_to(np.arange(n_x, dtype=np.int32)[:, None], (n_x, n_u))]
+    for _ in progress(range(max(0, n_max - 2)), desc="tubes", quiet=quiet):
+        prefix.append(ConciseArrays._apply(step, prefix[-1], u))
+    return ConciseArrays(problem.grid_x, problem.grid_u, problem.n_min, n_max, step, step2, prefix,
+                         flow_seconds, time.perf_counter() - t_start)

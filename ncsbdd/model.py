@@ -122,14 +122,17 @@ class SymbolicModel:
         the BDD leaves `a` free.
         """
         arr, gx, v = self.arrays, self.problem.grid_x, self.vars
-        valid = arr.valid(n)
-        if with_successor:
-            valid = valid & (arr.succ[n] >= 0)
         free_a = n <= 2
-        if free_a:
-            xi, b = np.nonzero(valid[:, 0, :])
+        if free_a:  # rows over (xi, b) only
+            valid = arr.tube_end_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
+            if with_successor:
+                valid &= arr.successor_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
+            xi, b = np.nonzero(valid)
             a = np.zeros_like(xi)
         else:
+            valid = arr.valid(n)
+            if with_successor:
+                valid &= arr.successor(n) >= 0
             xi, a, b = np.nonzero(valid)
         vectors = (*v.x, *(() if free_a else (v.a,)), v.b, v.n, *(v.x_next if with_successor else ()))
         for start in range(0, xi.size, ROWS_PER_CALL):
@@ -137,7 +140,7 @@ class SymbolicModel:
             cols = [gx.unflat(xi[sl]) - gx.k_lo, *(() if free_a else (a[sl, None],)), b[sl, None],
                     np.full((xi[sl].size, 1), n)]
             if with_successor:
-                cols.append(gx.unflat(arr.succ[n][xi[sl], a[sl], b[sl]]) - gx.k_lo)
+                cols.append(gx.unflat(arr.successor_at(n, xi[sl], a[sl], b[sl])) - gx.k_lo)
             yield vectors, np.hstack(cols)
 
     def rows_to_bdd(self, n_values, with_successor: bool):

@@ -28,7 +28,7 @@ def check_against_naive(problem):
     gx = problem.grid_x
     for (xi, a, b, n), tube in list(states.items())[::7]:
         i, ia, ib = gx.flat(np.array([xi]))[0], problem.grid_u.flat(np.array([a]))[0], problem.grid_u.flat(np.array([b]))[0]
-        assert tuple(gx.unflat(arrays.last[n][i, ia, ib])) == tube[-1]
+        assert tuple(gx.unflat(arrays.tube_end_at(n, i, ia, ib))) == tube[-1]
     for backend in ("explicit", "bdd"):
         model = nb.abstract(problem, backend=backend)
         assert (model.states, model.transitions) == (len(states), len(transitions))

@@ -74,7 +74,7 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
     xi_next = np.empty(key.size, dtype=np.int64)
     for hold in np.unique(n):
         sel = n == hold
-        xi_next[sel] = arr.succ[hold][xi[sel], a[sel], b[sel]]
+        xi_next[sel] = arr.successor_at(hold, xi[sel], a[sel], b[sel])
     initial = np.flatnonzero(np.isin(key, product.key[product.initial]))
     paths = product.paths
     ctrl = Controller(model.problem.grid_x, model.problem.grid_u, arr.n_min, arr.n_max, kind,

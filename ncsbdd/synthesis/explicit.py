@@ -57,7 +57,7 @@ class ExplicitGame:
         xi_next = np.empty(product.size, dtype=np.int64)
         for n in np.unique(product.n):  # per hold count, vectorized over its entries
             sel = product.n == n
-            xi_next[sel] = arr.succ[n][product.xi[sel], product.a[sel], product.b[sel]]
+            xi_next[sel] = arr.successor_at(n, product.xi[sel], product.a[sel], product.b[sel])
         # classes (xi, a, p) of the entries
         class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
                                             return_inverse=True)

@@ -92,9 +92,7 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
         xi = np.flatnonzero(masks[qs[0], :-1])  # x_1 = xi must satisfy q_1 first
         ok = np.ones((xi.size, n_u, n_u), dtype=bool)
         for i in range(2, length + 1):
-            point = arrays.tube(length, i)
-            point = point[xi] if point.shape[0] == n_x else point
-            ok &= masks[qs[i - 1]][point]
+            ok &= masks[qs[i - 1]][arrays.tube(length, i, xi)]
         in_range = length >= arrays.n_min
         init = np.zeros_like(ok)
         if initial_path[p]:
