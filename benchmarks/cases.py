@@ -34,6 +34,7 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
         out[f"bdd_{order}_seconds"] = time.perf_counter() - t0
         out[f"bdd_{order}_nodes"] = model.bdd_nodes
         out["states"], out["transitions"] = model.states, model.transitions
+        out[f"bdd_{order}_count_seconds"] = model.count_seconds
     out["bdd_build_over_flow"] = out["bdd_interleaved_seconds"] / flow
     out["peak_mib"] = _rss_mib() - base_rss
     return out

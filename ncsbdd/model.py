@@ -90,12 +90,29 @@ class SymbolicModel:
             self.manager = Manager(reordering=reordering)
             self.vars = declare_model_vars(self.manager, problem, order)
             self.valid, self.relation = self._build_bdds()
-            self.states = self.manager.count(self.valid, self.vars.state)
-            self.transitions = self.manager.count(self.transition_bdd(), self.transition_vectors)
-        else:
-            self.states, self.transitions = arrays.counts()
         self.backend_seconds = time.perf_counter() - t0
         self.abstraction_seconds += self.backend_seconds
+        self._counts, self.count_seconds = None, None
+
+    def counts(self) -> tuple[int, int]:
+        """Exact `(states, transitions)`, counted once on the backend's own representation."""
+        if self._counts is None:
+            t0 = time.perf_counter()
+            if self.backend == "bdd":
+                self._counts = (self.manager.count(self.valid, self.vars.state),
+                                self.manager.count(self.transition_bdd(), self.transition_vectors))
+            else:
+                self._counts = self.arrays.counts()
+            self.count_seconds = time.perf_counter() - t0
+        return self._counts
+
+    @property
+    def states(self) -> int:
+        return self.counts()[0]
+
+    @property
+    def transitions(self) -> int:
+        return self.counts()[1]
 
     @property
     def n_min(self) -> int:
@@ -178,7 +195,7 @@ class SymbolicModel:
     def summary(self) -> dict:
         return {
             "n_min": self.n_min, "n_max": self.n_max, "states": self.states,
-            "transitions": self.transitions, "bdd_nodes": self.bdd_nodes,
+            "transitions": self.transitions, "count_seconds": self.count_seconds, "bdd_nodes": self.bdd_nodes,
             "flow_seconds": self.flow_seconds, "abstraction_seconds": self.abstraction_seconds,
             "backend": self.backend, "variable_order": self.order,
             "states_grid": self.problem.grid_x.size, "inputs_grid": self.problem.grid_u.size,
@@ -222,7 +239,8 @@ class SymbolicModel:
         model.problem, model.arrays, model.backend, model.order = problem, arrays, meta["backend"], meta["order"]
         model.flow_seconds, model.abstraction_seconds = meta["flow_seconds"], meta["seconds"]
         model.manager = model.vars = model.valid = model.relation = None
-        model.states, model.transitions, model.backend_seconds = meta["states"], meta["transitions"], 0.0
+        model._counts, model.count_seconds = None, None  # recounted from what was loaded
+        model.backend_seconds = 0.0
         if model.backend == "bdd":
             model.manager = Manager()
             model.vars = declare_model_vars(model.manager, problem, model.order)
