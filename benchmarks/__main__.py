@@ -47,17 +47,20 @@ def main(argv=None) -> int:
     sgrids = {loop_a: [(0.1, 1.0), (0.05, 1.0), (0.04, 1.0)], loop_b: [(0.1, 0.5), (0.05, 0.5), (0.04, 0.5)]}
     if args.quick:
         sgrids = {loop_a: [(0.1, 1.0), (0.05, 1.0)], loop_b: [(0.1, 0.5), (0.05, 0.5)]}
+    # a Buchi game on a branching automaton: many spec paths per state (specs/pendulum_reach.ncs)
+    games = [(spec, None, mu_x, mu_u) for spec, cases in sgrids.items() for mu_x, mu_u in cases]
+    games.append(("specs/pendulum_reach.ncs", "swing", 0.1 if args.quick else 0.05, 1.0))
     synthesis = []
-    for spec, cases in sgrids.items():
-        for mu_x, mu_u in cases:
-            e = isolated(synthesis_case, spec, mu_x, mu_u, "explicit")
-            b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd")
-            assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
-            ratio = b["synthesis_seconds"] / e["synthesis_seconds"]
-            synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio})
-            print(f"{'a' if spec == loop_a else 'b':>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
-                  f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
-                  f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
+    for spec, name, mu_x, mu_u in games:
+        e = isolated(synthesis_case, spec, mu_x, mu_u, "explicit", name)
+        b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd", name)
+        assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
+        ratio = b["synthesis_seconds"] / e["synthesis_seconds"]
+        synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio})
+        label = {loop_a: "a", loop_b: "b"}.get(spec, name)
+        print(f"{label:>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
+              f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
+              f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
     (RESULTS / "synthesis.json").write_text(json.dumps(synthesis, indent=1))
     print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json")
     return 0

@@ -40,16 +40,16 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
     return out
 
 
-def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str) -> dict:
-    """Abstraction plus synthesis of the file's spec on one backend."""
+def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str, name: str | None = None) -> dict:
+    """Abstraction plus synthesis of the file's spec (or the one named) on one backend."""
     import ncsbdd as nb
 
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
     base_rss = _rss_mib()
     model = nb.abstract(problem, backend=backend)
     t0 = time.perf_counter()
-    ctrl = nb.synthesize(model)
-    return {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "backend": backend,
+    ctrl = nb.synthesize(model, name)
+    return {"spec": spec, "spec_name": ctrl.spec_name, "game": ctrl.kind, "mu_x": mu_x, "mu_u": mu_u, "backend": backend,
             "grid": list(problem.grid_x.shape), "inputs": problem.grid_u.size,
             "abstraction_seconds": model.abstraction_seconds,
             "synthesis_seconds": time.perf_counter() - t0, "winning": ctrl.winning,
