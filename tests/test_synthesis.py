@@ -218,3 +218,13 @@ def test_controller_keeps_its_spec_through_save_and_load(tmp_path):
     ctrl = nb.synthesize(nb.abstract(loop_a_problem(mu_x=0.1, mu_u=2.5), backend="explicit"), spec)
     again = nb.Controller.load(ctrl.save(tmp_path / "c"))
     assert again.spec == spec and again.kind == "final"
+
+
+def test_backends_agree_with_more_than_64_inputs():
+    # the explicit solver packs inputs 64 to a word: cross a word boundary
+    problem = loop_a_problem(mu_x=0.4, mu_u=10 / 70)
+    assert problem.grid_u.size == 71
+    spec = safe(("x1", "x2"), [-0.8, -0.6], [0.8, 0.6])
+    c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in BACKENDS]
+    same_controller(*c)
+    assert c[0].enabled_table[:, 64:].any() and c[0].enabled_table[:, :64].any()

@@ -100,13 +100,39 @@ class ExplicitGame:
             out[self.full] = best.reshape(self.full.size, self.n_hold, self.n_u).max(axis=1)
         return out
 
+    def _input_bits(self, z: np.ndarray) -> np.ndarray:
+        """`(M, W)` uint64: bit `u` set when input `u` keeps every successor inside `z`.
+
+        The same quantifiers as `worst`, on bit sets of inputs (64 to a word): one word per
+        pair instead of `n_u` values.
+        """
+        m, words = self.product.size, (self.n_u + 63) // 64
+        b = self.product.b
+        table = np.zeros((self.n_classes + 1) * words, dtype=np.uint64)  # last row: no entry
+        slot = self.entry_class * words + b // 64
+        order = np.argsort(slot, kind="stable")
+        vals = z[order].astype(np.uint64) << (b[order] % 64).astype(np.uint64)
+        if order.size:
+            first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]])
+            table[slot[order][first]] = np.bitwise_or.reduceat(vals, first)
+        table = table.reshape(self.n_classes + 1, words)
+        out = np.zeros((m, words), dtype=np.uint64)
+        if self.starts.size:
+            hit = table[self.pair_class]
+            if self.starts.size < hit.shape[0]:
+                hit = np.bitwise_or.reduceat(hit, self.starts, axis=0)
+            out[self.full] = np.bitwise_and.reduce(hit.reshape(self.full.size, self.n_hold, words), axis=1)
+        return out
+
     def enabled(self, z: np.ndarray) -> np.ndarray:
         """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`."""
-        return self.worst(np.where(z, 0, LOST)) < LOST
+        u = np.arange(self.n_u)
+        bits = self._input_bits(z)[:, u // 64] >> (u % 64).astype(np.uint64)
+        return (bits & np.uint64(1)).astype(bool)
 
     def cpre(self, z: np.ndarray) -> np.ndarray:
         """The robust controllable predecessor of the entry set `z`."""
-        return self.enabled(z).any(axis=1)
+        return (self._input_bits(z) != 0).any(axis=1)
 
 
 def solve_explicit(product: Product, kind: str, quiet: bool = True):
