@@ -894,8 +894,9 @@ def _fit(objective: Callable, t0: np.ndarray, Js: np.ndarray, n: int) -> tuple[n
     k = len(t0)
     active = np.argsort(_rates(_from_params(t0, n), Js))[:256]
     for _ in range(8):
-        res = minimize(lambda t: objective(t, Js[active]), t0, method="Nelder-Mead",
-                       options={"maxiter": 400 * k, "xatol": 1e-8, "fatol": 1e-12})
+        with np.errstate(invalid="ignore"):  # an infeasible simplex vertex scores inf: inf - inf is fine here
+            res = minimize(lambda t: objective(t, Js[active]), t0, method="Nelder-Mead",
+                           options={"maxiter": 400 * k, "xatol": 1e-8, "fatol": 1e-12})
         t0 = res.x
         r = _rates(_from_params(t0, n), Js)
         floor = r[active].min()

@@ -63,7 +63,10 @@ class BddGame:
             relation = relation | (first_blocks & mgr.equal_const(v.a, product.a0)
                                    & mgr.equal_const(v.b, product.a0))
         post = mgr.from_tuples((p, p_next), product.paths.post)
-        return cls(model, product, p, p_next, entries(everything), relation, post,
+        close = entries(everything)
+        # CPre is always taken inside Close: keep only the relation rows of product states
+        relation = relation & mgr.exist([p], close)
+        return cls(model, product, p, p_next, close, relation, post,
                    mgr.range(v.n_next, model.n_min, model.n_max), entries(product.final),
                    entries(product.accept), entries(product.initial))
 
