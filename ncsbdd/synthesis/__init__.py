@@ -116,7 +116,7 @@ def _solve_with_bdds(model: SymbolicModel, product: Product, kind: str, quiet: b
 
     key = np.unique(keys_of(mgr.to_tuples(win, entry_vectors)))
     rank = np.zeros(key.size, dtype=np.int64)
-    for k, layer in enumerate(layers):
+    for k, layer in enumerate(layers[1:], start=1):  # layer 0 is rank 0 already (all of it for safety)
         rank[np.searchsorted(key, keys_of(mgr.to_tuples(layer, entry_vectors)))] = k
     rows = mgr.to_tuples(controller, (*entry_vectors, v.b_next))
     enabled = np.zeros((key.size, model.arrays.n_u), dtype=bool)
