@@ -148,11 +148,11 @@ def solve_explicit(product: Product, kind: str, quiet: bool = True):
     iterations : int
     """
     game = ExplicitGame.build(product)
-    close = np.ones(product.size, dtype=bool)
+    close = np.ones(product.size, dtype=bool)  # every entry satisfies Close by construction
     bar = progress(desc=f"fixed point ({kind}, explicit)", quiet=quiet, unit="iter")
     iterations = 0
 
-    def attractor(z: np.ndarray, base: np.ndarray):
+    def attractor(base: np.ndarray):
         """mu Y. close and (base or CPre(Y)), with the iteration each entry joined."""
         nonlocal iterations
         y = close & base
@@ -179,11 +179,11 @@ def solve_explicit(product: Product, kind: str, quiet: bool = True):
             z = z_next
         rank = np.where(z, 0, -1)
     elif kind == "final":  # mu Y. close and (final or CPre(Y))
-        z, rank = attractor(None, product.final)
+        z, rank = attractor(product.final)
     else:  # nu Z. mu Y. close and ((accept and CPre(Z)) or CPre(Y))
         z = close.copy()
         while True:
-            y, rank = attractor(z, product.accept & game.cpre(z))
+            y, rank = attractor(product.accept & game.cpre(z))
             if (y == z).all():
                 break
             z = y
