@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from .errors import ParameterError
 
-__all__ = ["Network", "Timing", "timing"]
+__all__ = ["Network", "Timing", "timing", "hold_count"]
 
 #: a quotient Delta/tau within this of an integer counts as that integer
 RATIO_TOL = 1e-9
@@ -73,10 +75,24 @@ class Timing:
     n_max: int
 
 
-def _ceil_ratio(value: float, tau: float) -> int:
-    q = value / tau
-    nearest = round(q)
-    return int(nearest) if abs(q - nearest) <= RATIO_TOL * max(1.0, abs(q)) else math.ceil(q)
+def hold_count(delta, tau: float):
+    """`ceil(delta / tau)`, a quotient within `RATIO_TOL` of an integer counting as that integer.
+
+    Parameters
+    ----------
+    delta : float or ndarray
+        Durations [s].
+    tau : float
+        Sampling time [s].
+
+    Returns
+    -------
+    int or ndarray of int64
+    """
+    q = np.asarray(delta, dtype=float) / tau
+    nearest = np.round(q)
+    out = np.where(np.abs(q - nearest) <= RATIO_TOL * np.maximum(1.0, np.abs(q)), nearest, np.ceil(q))
+    return int(out) if out.ndim == 0 else out.astype(np.int64)
 
 
 def timing(network: Network, bits_x: int, bits_u: int) -> Timing:
@@ -103,7 +119,7 @@ def timing(network: Network, bits_x: int, bits_u: int) -> Timing:
     t_loss = send_sc + c_hi + send_ca + 2 * w + 2 * d_hi
     d_equiv = d_hi + network.dropouts_max * t_loss / 2  # dropouts as an equivalent delay (A.5)
     delta_max = send_sc + c_hi + send_ca + 2 * w + 2 * d_equiv
-    n_min, n_max = _ceil_ratio(delta_min, network.sampling), _ceil_ratio(delta_max, network.sampling)
+    n_min, n_max = hold_count(delta_min, network.sampling), hold_count(delta_max, network.sampling)
     if n_min < 1:
         raise ParameterError("Network", "N_min",
                              f"Delta_min = {delta_min:g} s gives N_min = 0 at tau = {network.sampling:g} s: "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Mapping, Sequence
@@ -172,7 +171,6 @@ def load(path) -> Problem:
     ParameterError
         On an impossible parameter (prefixed by the file name).
     """
-    from .errors import ProblemFileError
     from .spec.parser import load_problem_file
 
     pf = load_problem_file(path)

@@ -119,7 +119,7 @@ from scipy.integrate import solve_ivp
 
 from .controller import Controller
 from .errors import NcsbddError, ParameterError
-from .network import RATIO_TOL, Network
+from .network import Network, hold_count
 from .problem import Problem
 from .progress import progress
 
@@ -229,14 +229,6 @@ def hops(hops: tuple[int, int] = (4, 6), per_hop: tuple[float, float] = (0.0125,
 
     draw.__name__ = f"hops({k_lo}..{k_hi} x [{h_lo:g}, {h_hi:g}])"
     return draw
-
-
-def _ceil_ratio(values: np.ndarray) -> np.ndarray:
-    """`ceil` of quotients, a quotient within `RATIO_TOL` of an integer counting as it."""
-    values = np.asarray(values, dtype=float)
-    nearest = np.round(values)
-    close = np.abs(values - nearest) <= RATIO_TOL * np.maximum(1.0, np.abs(values))
-    return np.where(close, nearest, np.ceil(values)).astype(np.int64)
 
 
 def _t_loss(network: Network, send_sc: float, send_ca: float) -> float:
@@ -427,7 +419,7 @@ class _Loop:
         rtt = (c["wait_sc"] + self.send_sc + c["delay_sc"] + c["lost_sc"] * self.t_loss + c["compute"]
                + c["wait_ca"] + self.send_ca + c["delay_ca"] + c["lost_ca"] * self.t_loss)
         zero = np.zeros(rtt.size)
-        return {"holds": _ceil_ratio(rtt / self.tau), "wait_sc": c["wait_sc"], "delay_sc": c["delay_sc"],
+        return {"holds": hold_count(rtt, self.tau), "wait_sc": c["wait_sc"], "delay_sc": c["delay_sc"],
                 "compute": c["compute"], "wait_ca": c["wait_ca"], "delay_ca": c["delay_ca"],
                 "losses": c["lost_sc"] + c["lost_ca"], "round_trip": rtt,
                 "queue_sc": zero, "queue_ca": zero.copy(), "queue_cpu": zero.copy()}
@@ -955,11 +947,6 @@ def _simulate_chunk(loop: _Loop, run_ids: Sequence[int], x0s: np.ndarray, x0_ind
 # several loops on one medium and one CPU: a discrete-event network
 # --------------------------------------------------------------------------------------------
 
-def _ceil_scalar(value: float) -> int:
-    nearest = round(value)
-    return int(nearest) if abs(value - nearest) <= RATIO_TOL * max(1.0, abs(value)) else math.ceil(value)
-
-
 def _shared_timelines(loops: Sequence[_Loop], rng: np.random.Generator, bandwidth: float) -> list[dict]:
     """Iterations of every loop on one FIFO medium and one FIFO CPU, until each one's horizon.
 
@@ -1018,7 +1005,7 @@ def _shared_timelines(loops: Sequence[_Loop], rng: np.random.Generator, bandwidt
             push(cpu_free + c["wait_ca"][k], l, "ca")
         else:  # zoh
             rtt = t - A[l] * loops[l].tau
-            hold = _ceil_scalar(rtt / loops[l].tau)
+            hold = hold_count(rtt, loops[l].tau)
             r["round_trip"][k], r["holds"][k] = rtt, hold
             A[l] += max(hold, 1)  # a zero count is recorded (outside the model), time moves on
             k_it[l] += 1

@@ -1,5 +1,3 @@
-import math
-
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
@@ -53,7 +51,7 @@ def test_loop_b_tiny_matches_naive(tiny_b):
 
 def test_bdd_transitions_enumerated_back(tiny_a):
     states, transitions, model = check_against_naive(tiny_a)
-    v, gx, gu = model.vars, tiny_a.grid_x, tiny_a.grid_u
+    gx, gu = tiny_a.grid_x, tiny_a.grid_u
     rows = model.manager.to_tuples(model.transition_bdd(), model.transition_vectors)
 
     def state(r):

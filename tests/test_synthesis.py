@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import ncsbdd as nb
 from ncsbdd.abstraction import tubes_from_step
-from ncsbdd.spec import Automaton, BoxLabel, PointLabel, reach, safe, trajectory
+from ncsbdd.spec import Automaton, BoxLabel, reach, safe, trajectory
 from conftest import loop_a_problem, loop_b_problem
 
 INF = math.inf
@@ -93,7 +93,6 @@ def test_final_hand_solved(backend):
     won = entries(ctrl)
     for xi, a, b, n in all_states():
         tube = [xi] if n == 1 else [xi, xi + b]
-        reached = 3 in tube
         can = tube[-1] + b <= 3  # move right to 3, then stop
         for path in ("go", "target") if n == 1 else ("go,go", "go,target", "target,target"):
             labels = path.split(",")
