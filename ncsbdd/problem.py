@@ -56,6 +56,7 @@ class Problem:
         self.grid_x  # validates mu_x and the domain now, not deep inside a computation
         self.grid_u
         self.timing
+        self.a0
         if self.spec_precision is not None and not self.spec_precision > 0:
             raise ParameterError("Problem", "spec_precision", f"must be positive, got {self.spec_precision}")
         if self.spec is not None and self.spec not in self.specs:
