@@ -110,3 +110,19 @@ def test_concise_count_is_exact_integer():
     assert (problem.n_min, problem.n_max) == (2, 4)
     assert problem.concise_states == 100_000_000 * 50_001 ** 2 * 3
     assert isinstance(problem.concise_states, int)
+
+
+@pytest.mark.parametrize("order,reordering", [("blocked", False), ("interleaved", True)])
+def test_variable_orders_and_reordering_give_the_same_model(tiny_b, order, reordering):
+    base = nb.abstract(tiny_b)
+    other = nb.abstract(tiny_b, order=order, reordering=reordering)
+    assert (other.states, other.transitions) == (base.states, base.transitions)
+    v = base.vars
+    rows = base.manager.to_tuples(base.relation, (*v.state, *v.x_next))
+    assert np.array_equal(other.manager.to_tuples(other.relation, (*other.vars.state, *other.vars.x_next)), rows)
+    if order == "blocked":
+        names = other.var_order
+        assert names.index("x1_0") < names.index("x0'_0")  # all current bits above the next ones
+    else:
+        other.manager.reorder()  # sifting once keeps the functions
+        assert other.manager.count(other.valid, other.vars.state) == base.states
