@@ -558,27 +558,17 @@ class Manager:
         along a complemented edge.
         """
         cudd = self._backend == "cudd"
-        # A key for the regular node under an edge e, computed inline (this loop is the hot
-        # spot): cudd gives int(e) = pointer + 2 with the complement in bit 0, autoref +-node.
+        # A key for the regular node under an edge e: cudd gives int(e) = pointer + 2 with the
+        # complement in bit 0, autoref +-node.
         index = {}
         level, lo_i, lo_n, hi_i, hi_n = [-1], [0], [False], [0], [False]
         tk = int(self._bdd.true)
         index[tk >> 1 if cudd else abs(tk)] = 0
         stack = []
-        root_idx, root_neg = [], []
-        for r in roots:
-            k = int(r)
-            k = k >> 1 if cudd else abs(k)
-            i = index.get(k)
-            if i is None:
-                i = index[k] = len(level)
-                level.append(0); lo_i.append(0); lo_n.append(False); hi_i.append(0); hi_n.append(False)
-                stack.append((r, i))
-            root_idx.append(i)
-            root_neg.append(bool(r.negated))
         append = stack.append
+
         def child(c) -> int:
-            """Table index of child edge `c`, queued the first time its node is seen."""
+            """Table index of edge `c`'s node, queued the first time the node is seen."""
             k = int(c)
             k = k >> 1 if cudd else abs(k)
             j = index.get(k)
@@ -588,6 +578,8 @@ class Manager:
                 append((c, j))
             return j
 
+        root_idx = [child(r) for r in roots]
+        root_neg = [bool(r.negated) for r in roots]
         while stack:
             e, i = stack.pop()
             level[i] = e.level

@@ -758,16 +758,22 @@ class SimulationReport:
             data["per_run"] = self.per_run()
         return data
 
+    def outside_message(self) -> str | None:
+        """Which runs left `[N_min, N_max]`, in words; None when none did."""
+        outside = self.outside_hold_runs()
+        if not outside:
+            return None
+        h = self.holds
+        return (f"{len(outside)} of {len(self.runs)} runs realized hold counts {int(h.min())}..{int(h.max())} "
+                f"outside [N_min, N_max] = [{self.bounds.n_min}, {self.bounds.n_max}]: the simulated network "
+                "and the timing model disagree")
+
     def note(self) -> str:
         """What the figures mean, in a sentence or three."""
         parts = []
-        outside = self.outside_hold_runs()
+        outside = self.outside_message()
         if outside:
-            h = self.holds
-            parts.append(f"OUTSIDE THE MODEL: {len(outside)} of {len(self.runs)} runs realized hold counts "
-                         f"{int(h.min())}..{int(h.max())} outside [N_min, N_max] = "
-                         f"[{self.bounds.n_min}, {self.bounds.n_max}]: the simulated network and the timing "
-                         "model disagree, the guarantee does not apply to those runs")
+            parts.append(f"OUTSIDE THE MODEL: {outside}; the guarantee does not apply to those runs")
         else:
             bad = [r for r in self.runs if any(self.timing_checks(r).values())]
             if bad:
@@ -1126,13 +1132,9 @@ def _report(loop: _Loop, results: list[RunResult], theta, certified, note, seed,
         network_overridden=loop.network_overridden, draws=loop.draws.describe(),
         state_names=tuple(loop.problem.plant.state_names), input_names=tuple(loop.problem.plant.input_names),
         spec_labels=tuple(loop.spec.labels), seconds=seconds, workers=workers, extra=dict(extra or {}))
-    outside = report.outside_hold_runs()
+    outside = report.outside_message()
     if outside:
-        h = report.holds
-        warnings.warn(f"{loop.name}: {len(outside)} of {len(results)} runs realized hold counts "
-                      f"{int(h.min())}..{int(h.max())} outside [N_min, N_max] = "
-                      f"[{loop.bounds.n_min}, {loop.bounds.n_max}]: the simulated network is outside the "
-                      "timing model", SimulationWarning, stacklevel=3)
+        warnings.warn(f"{loop.name}: {outside}", SimulationWarning, stacklevel=3)
     return report
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import warnings
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,81 +17,25 @@ from ncsbdd.grid import Box
 from ncsbdd.model import abstract
 from ncsbdd.network import Network
 from ncsbdd.plant import Plant
-from ncsbdd.problem import Problem, from_problem_file
+from ncsbdd.problem import Problem, load
 from ncsbdd.simulate import (DISTRIBUTIONS, Draws, SimulationWarning, hops, simulate,
                              simulate_shared)
-from ncsbdd.spec import parse_problem, reach
+from ncsbdd.spec import reach
 from ncsbdd.synthesis import synthesize
 
-LOOP_A = """
-plant pendulum {
-    state x1 in [-pi/3, pi/3)
-    state x2 in [-1, 1)
-    input u  in [-5, 5]
-    der x1 = x2
-    der x2 = -5*sin(x1) - 4*x2 + u
-}
-network {
-    sampling = 0.2
-    bandwidth = 1000
-    compute = [0.001, 0.01]
-    delay = [0.05, 0.12]
-    wait_max = 0.1
-    dropouts_max = 0
-}
-quantize {
-    state = 0.05
-    input = 1
-}
-trajectory track_a over x1 {
-    0.5, 0.4, 0.3, 0.2, 0.1, 0, -0.2, -0.35, -0.5, -0.6, -0.7, -0.8, -0.8, -0.75, -0.7
-}
-synthesize {
-    spec = track_a
-    spec_precision = 0.1
-}
-"""
-
-LOOP_B = """
-plant g {
-    state z1 in [-1, 1)
-    state z2 in [-1, 1)
-    input v  in [-5, 5]
-    der z1 = -2.5*z1 + z2^2
-    der z2 = 2*z1 - 6*exp(z2) + v + 6
-}
-network {
-    sampling = 0.2
-    bandwidth = 1000
-    compute = [0.001, 0.01]
-    delay = [0.1, 0.24]
-    wait_max = 0.1
-    dropouts_max = 0
-}
-quantize {
-    state = 0.05
-    input = 1
-}
-trajectory track_b over z1, z2 {
-    (0.5, 0.5), (0.4, 0.3), (0.3, 0.2), (0.2, 0.1), (0.1, -0.1), (0, -0.25), (-0.1, -0.3),
-    (-0.1, -0.4), (-0.15, -0.4), (-0.15, -0.4), (0.1, -0.3), (0.2, -0.2), (0.2, -0.1),
-    (0.2, -0.1), (0.2, -0.05)
-}
-synthesize {
-    spec = track_b
-    spec_precision = 0.25
-}
-"""
+SPECS = Path(__file__).resolve().parent.parent / "specs"
 
 
-def _problem(text: str, name: str) -> Problem:
-    return replace(from_problem_file(parse_problem(text, f"<{name}>")), name=name)
+def _problem(path: str, name: str, **quantization) -> Problem:
+    """A shipped problem file (the ones the README and benchmarks use), renamed for reports."""
+    problem = load(SPECS / path)
+    return replace(problem.with_quantization(**quantization) if quantization else problem, name=name)
 
 
 @pytest.fixture(scope="module")
 def loop_a():
     """The paper's loop a at mu_x = 0.05, mu_u = 1, theta_s = 0.1: N = 1..3."""
-    problem = _problem(LOOP_A, "a")
+    problem = _problem("borri2012_loop_a_coarse.ncs", "a")
     ctrl = synthesize(abstract(problem, backend="explicit"))
     assert (problem.n_min, problem.n_max) == (1, 3) and ctrl.initial_winning > 0
     return problem, ctrl
@@ -99,7 +44,7 @@ def loop_a():
 @pytest.fixture(scope="module")
 def loop_b():
     """The paper's loop b at mu_x = 0.05, mu_u = 1, theta_s = 0.25: N = 2..4."""
-    problem = _problem(LOOP_B, "b")
+    problem = _problem("borri2012_loop_b_coarse.ncs", "b", mu_u=1.0)  # coarser inputs: faster tests
     ctrl = synthesize(abstract(problem, backend="explicit"))
     assert (problem.n_min, problem.n_max) == (2, 4) and ctrl.initial_winning > 0
     return problem, ctrl
