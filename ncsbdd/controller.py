@@ -16,6 +16,20 @@ __all__ = ["Controller", "CONTROLLER_FORMAT_VERSION"]
 CONTROLLER_FORMAT_VERSION = 1
 
 
+def encode_entry(n, xi, a, b, p, n_x: int, n_u: int, n_paths: int) -> np.ndarray:
+    """The key of product entries `(s, p)`, `s = (xi, a, b, N)`: sorted keys are the entry order."""
+    return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * n_paths + p
+
+
+def decode_entry(key, n_x: int, n_u: int, n_paths: int):
+    """`(n, xi, a, b, p)` of keys made by `encode_entry`."""
+    key, p = np.divmod(np.asarray(key, np.int64), n_paths)
+    key, b = np.divmod(key, n_u)
+    key, a = np.divmod(key, n_u)
+    n, xi = np.divmod(key, n_x)
+    return n, xi, a, b, p
+
+
 def _grid_meta(grid: Grid) -> dict:
     return {"lo": grid.box.lo.tolist(), "hi": grid.box.hi.tolist(), "closed": grid.box.closed.tolist(),
             "mu": grid.mu.tolist()}
@@ -92,18 +106,11 @@ class Controller:
         return int(self.path_length.size)
 
     def encode(self, n, xi, a, b, p) -> np.ndarray:
-        n_x, n_u = self.grid_x.size, self.grid_u.size
-        return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * self.n_paths + p
+        return encode_entry(n, xi, a, b, p, self.grid_x.size, self.grid_u.size, self.n_paths)
 
     def decode(self, key: np.ndarray):
         """`(n, xi, a, b, p)` of keys."""
-        n_x, n_u = self.grid_x.size, self.grid_u.size
-        key = np.asarray(key, np.int64)
-        key, p = np.divmod(key, self.n_paths)
-        key, b = np.divmod(key, n_u)
-        key, a = np.divmod(key, n_u)
-        n, xi = np.divmod(key, n_x)
-        return n, xi, a, b, p
+        return decode_entry(key, self.grid_x.size, self.grid_u.size, self.n_paths)
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         if not self.key.size:

@@ -70,11 +70,7 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
         key, rank, nodes = product.key[win], rank_all[win], None
     seconds = time.perf_counter() - t0
     arr = model.arrays
-    n, xi, a, b, _ = _decode(product, key)
-    xi_next = np.empty(key.size, dtype=np.int64)
-    for hold in np.unique(n):
-        sel = n == hold
-        xi_next[sel] = arr.successor_at(hold, xi[sel], a[sel], b[sel])
+    xi_next = product.xi_next[product.lookup(key)]
     initial = np.flatnonzero(np.isin(key, product.key[product.initial]))
     paths = product.paths
     ctrl = Controller(model.problem.grid_x, model.problem.grid_u, arr.n_min, arr.n_max, kind,
@@ -87,26 +83,15 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
     return ctrl
 
 
-def _decode(product: Product, key: np.ndarray):
-    n_x, n_u, n_p = product.arrays.n_x, product.arrays.n_u, product.paths.size
-    key, p = np.divmod(np.asarray(key, np.int64), n_p)
-    key, b = np.divmod(key, n_u)
-    key, a = np.divmod(key, n_u)
-    n, xi = np.divmod(key, n_x)
-    return n, xi, a, b, p
-
-
 def _solve_with_bdds(model: SymbolicModel, product: Product, kind: str, quiet: bool):
     win, layers, game, iterations = solve_bdd(model, product, kind, quiet)
     mgr, v = model.manager, model.vars
     gx = model.problem.grid_x
-    if kind == "safety":
-        controller = win & game.enabled(win)
-    else:
-        controller, below = layers[0] & game.enabled(win), layers[0]
-        for layer in layers[1:]:
-            controller |= layer & game.enabled(below)
-            below |= layer
+    # rank 0 (all of a safety game): every successor winning; rank k: every successor below k
+    controller, below = layers[0] & game.enabled(win), layers[0]
+    for layer in layers[1:]:
+        controller |= layer & game.enabled(below)
+        below |= layer
     entry_vectors = (*v.state, game.p)
 
     def keys_of(rows: np.ndarray) -> np.ndarray:

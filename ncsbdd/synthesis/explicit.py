@@ -54,10 +54,7 @@ class ExplicitGame:
     def build(cls, product: Product) -> "ExplicitGame":
         arr, paths = product.arrays, product.paths
         n_u, n_hold, n_p = arr.n_u, arr.n_max - arr.n_min + 1, paths.size
-        xi_next = np.empty(product.size, dtype=np.int64)
-        for n in np.unique(product.n):  # per hold count, vectorized over its entries
-            sel = product.n == n
-            xi_next[sel] = arr.successor_at(n, product.xi[sel], product.a[sel], product.b[sel])
+        xi_next = product.xi_next
         # classes (xi, a, p) of the entries
         class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
                                             return_inverse=True)

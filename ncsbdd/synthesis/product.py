@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..abstraction import ConciseArrays
+from ..controller import encode_entry
 from ..errors import SpecError
 from ..memory import guard
 from ..problem import Problem
@@ -56,6 +57,7 @@ class Product:
     b: np.ndarray
     p: np.ndarray
     key: np.ndarray
+    xi_next: np.ndarray  # G(s): the successors' first sample, -1 when it leaves X
     initial: np.ndarray
     in_range: np.ndarray
     final: np.ndarray
@@ -66,8 +68,7 @@ class Product:
         return int(self.key.size)
 
     def encode(self, n, xi, a, b, p) -> np.ndarray:
-        n_x, n_u, n_p = self.arrays.n_x, self.arrays.n_u, self.paths.size
-        return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * n_p + p
+        return encode_entry(n, xi, a, b, p, self.arrays.n_x, self.arrays.n_u, self.paths.size)
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """Entry index of each key, -1 where it is not an entry."""
@@ -104,15 +105,15 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
                       init[e_xi, e_a, e_b], np.full(e_xi.size, in_range)))
     n, xi, a, b, p, init, in_range = (np.concatenate([part[k] for part in parts]) if parts else
                                       np.zeros(0, np.int64) for k in range(7))
-    product = Product(arrays, paths, theta_s, a0, n.astype(np.int64), xi.astype(np.int64),
-                      a.astype(np.int64), b.astype(np.int64), p.astype(np.int64),
-                      np.zeros(0, np.int64), init.astype(bool), in_range.astype(bool),
-                      np.zeros(0, bool), np.zeros(0, bool))
-    key = product.encode(n, xi, a, b, p)
+    n, xi, a, b, p = (v.astype(np.int64) for v in (n, xi, a, b, p))
+    key = encode_entry(n, xi, a, b, p, n_x, n_u, paths.size)
     order = np.argsort(key, kind="stable")
-    for name in ("n", "xi", "a", "b", "p", "initial", "in_range"):
-        setattr(product, name, getattr(product, name)[order])
-    product.key = key[order]
-    product.final = paths.contains_state(automaton.final)[product.p]
-    product.accept = paths.contains_state(automaton.accept)[product.p]
+    n, xi, a, b, p, init, in_range = (v[order] for v in (n, xi, a, b, p, init, in_range))
+    xi_next = np.empty(key.size, dtype=np.int64)
+    for hold in np.unique(n):  # per hold count, vectorized over its entries
+        sel = n == hold
+        xi_next[sel] = arrays.successor_at(int(hold), xi[sel], a[sel], b[sel])
+    product = Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next,
+                      init.astype(bool), in_range.astype(bool),
+                      paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])
     return product
