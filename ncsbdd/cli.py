@@ -45,11 +45,10 @@ def _refuse_overwrite(path: Path, force: bool, what: str) -> None:
         raise NcsbddError(f"{path} exists; not overwriting the {what} (pass --force to replace it)")
 
 
-def _certificate(problem, args):
+def _certificate(problem, epsilon: float | None = None, metric: str | None = None):
+    """The Thm 5.4 certificate at the problem's own tau and mu_x (metric searched unless given)."""
     from .stability import certify
-    metric = "identity" if getattr(args, "metric", None) == "identity" else None
-    return certify(problem.plant, problem.tau, float(max(problem.grid_x.mu)),
-                   epsilon=getattr(args, "epsilon", None), metric=metric)
+    return certify(problem.plant, problem.tau, float(max(problem.grid_x.mu)), epsilon=epsilon, metric=metric)
 
 
 def cmd_check(args) -> int:
@@ -64,7 +63,7 @@ def cmd_check(args) -> int:
     for w in caught:
         print(f"warning: {w.message}", file=sys.stderr)
     if args.certify:
-        data.update(_certificate(problem, args).to_dict())
+        data.update(_certificate(problem, args.epsilon, args.metric).to_dict())
     _emit(data, args.json, f"{args.file}: OK")
     return 0
 
@@ -98,12 +97,8 @@ def cmd_synth(args) -> int:
         _refuse_overwrite(Path(args.winning_out), args.force, "winning set")
     model = _model(args, problem)
     ctrl = synthesize(model, args.spec, spec_precision=args.spec_precision, quiet=args.quiet)
-    certified = None
-    try:
-        cert = _certificate(problem, argparse.Namespace(metric=None, epsilon=None))
-        certified, theta = cert.certified, cert.theta
-    except ImportError:
-        theta = None
+    cert = _certificate(problem)
+    certified, theta = cert.certified, cert.theta
     ctrl.info.update({"certified": certified, "theta": theta,
                       "guarantee": None if theta is None else theta + ctrl.theta_s})
     ctrl.save(out)

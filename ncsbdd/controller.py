@@ -30,6 +30,14 @@ def decode_entry(key, n_x: int, n_u: int, n_paths: int):
     return n, xi, a, b, p
 
 
+def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:
+    """Index of each key in the sorted array `sorted_keys`, -1 where it is absent."""
+    if not sorted_keys.size:
+        return np.full(np.shape(keys), -1, dtype=np.int64)
+    pos = np.minimum(np.searchsorted(sorted_keys, keys), sorted_keys.size - 1)
+    return np.where(sorted_keys[pos] == keys, pos, -1)
+
+
 def _grid_meta(grid: Grid) -> dict:
     return {"lo": grid.box.lo.tolist(), "hi": grid.box.hi.tolist(), "closed": grid.box.closed.tolist(),
             "mu": grid.mu.tolist()}
@@ -113,10 +121,8 @@ class Controller:
         return decode_entry(key, self.grid_x.size, self.grid_u.size, self.n_paths)
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
-        if not self.key.size:
-            return np.full(np.shape(keys), -1, dtype=np.int64)
-        pos = np.minimum(np.searchsorted(self.key, keys), self.key.size - 1)
-        return np.where(self.key[pos] == keys, pos, -1)
+        """Winning-entry index of each key, -1 where it is not winning."""
+        return find_sorted(self.key, keys)
 
     def path_name(self, p: int) -> str:
         return ",".join(self.spec_states[q] for q in self.path_states[p, : self.path_length[p]])

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..progress import progress
+from ..controller import find_sorted
 from .product import Product
 
 __all__ = ["ExplicitGame", "solve_explicit"]
@@ -73,10 +74,7 @@ class ExplicitGame:
         keep = np.isin(entry, full)
         entry, p_next, n_next = entry[keep], p_next[keep], n_next[keep]
         keys = (xi_next[entry] * n_u + product.b[entry]) * n_p + p_next
-        pair_class = np.full(keys.size, -1, dtype=np.int64)
-        if class_keys.size:
-            pos = np.minimum(np.searchsorted(class_keys, keys), class_keys.size - 1)
-            pair_class = np.where(class_keys[pos] == keys, pos, -1)
+        pair_class = find_sorted(class_keys, keys)
         group = entry * n_hold + (n_next - arr.n_min)
         starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else group
         return cls(product, pair_class, starts, full, entry_class, int(class_keys.size), n_u, n_hold)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..abstraction import ConciseArrays
-from ..controller import encode_entry
+from ..controller import encode_entry, find_sorted
 from ..errors import SpecError
 from ..memory import guard
 from ..problem import Problem
@@ -72,10 +72,7 @@ class Product:
 
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """Entry index of each key, -1 where it is not an entry."""
-        if not self.size:
-            return np.full(np.shape(keys), -1, dtype=np.int64)
-        pos = np.minimum(np.searchsorted(self.key, keys), self.size - 1)
-        return np.where(self.key[pos] == keys, pos, -1)
+        return find_sorted(self.key, keys)
 
 
 def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: float) -> Product:
@@ -113,7 +110,6 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
     for hold in np.unique(n):  # per hold count, vectorized over its entries
         sel = n == hold
         xi_next[sel] = arrays.successor_at(int(hold), xi[sel], a[sel], b[sel])
-    product = Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next,
-                      init.astype(bool), in_range.astype(bool),
-                      paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])
-    return product
+    return Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next,
+                   init.astype(bool), in_range.astype(bool),
+                   paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])
