@@ -41,7 +41,6 @@ class BddGame:
     hold_range: BDD
     final: BDD
     accept: BDD
-    initial: BDD
 
     @classmethod
     def build(cls, model: SymbolicModel, product: Product) -> "BddGame":
@@ -68,7 +67,7 @@ class BddGame:
         relation = relation & mgr.exist([p], close)
         return cls(model, product, p, p_next, close, relation, post,
                    mgr.range(v.n_next, model.n_min, model.n_max), entries(product.final),
-                   entries(product.accept), entries(product.initial))
+                   entries(product.accept))
 
     @property
     def manager(self) -> Manager:

@@ -59,13 +59,17 @@ class Product:
     key: np.ndarray
     xi_next: np.ndarray  # G(s): the successors' first sample, -1 when it leaves X
     initial: np.ndarray
-    in_range: np.ndarray
     final: np.ndarray
     accept: np.ndarray
 
     @property
     def size(self) -> int:
         return int(self.key.size)
+
+    @property
+    def in_range(self) -> np.ndarray:
+        """Entries whose `N` is in `[N_min..N_max]` (the others are initial blocks)."""
+        return self.n >= self.arrays.n_min
 
     def encode(self, n, xi, a, b, p) -> np.ndarray:
         return encode_entry(n, xi, a, b, p, self.arrays.n_x, self.arrays.n_u, self.paths.size)
@@ -99,17 +103,17 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
         keep = ok if in_range else init
         e_xi, e_a, e_b = np.nonzero(keep)
         parts.append((np.full(e_xi.size, length), xi[e_xi], e_a, e_b, np.full(e_xi.size, p),
-                      init[e_xi, e_a, e_b], np.full(e_xi.size, in_range)))
-    n, xi, a, b, p, init, in_range = (np.concatenate([part[k] for part in parts]) if parts else
-                                      np.zeros(0, np.int64) for k in range(7))
+                      init[e_xi, e_a, e_b]))
+    n, xi, a, b, p, init = (np.concatenate([part[k] for part in parts]) if parts else
+                            np.zeros(0, np.int64) for k in range(6))
     n, xi, a, b, p = (v.astype(np.int64) for v in (n, xi, a, b, p))
     key = encode_entry(n, xi, a, b, p, n_x, n_u, paths.size)
     order = np.argsort(key, kind="stable")
-    n, xi, a, b, p, init, in_range = (v[order] for v in (n, xi, a, b, p, init, in_range))
+    n, xi, a, b, p, init = (v[order] for v in (n, xi, a, b, p, init))
     xi_next = np.empty(key.size, dtype=np.int64)
     for hold in np.unique(n):  # per hold count, vectorized over its entries
         sel = n == hold
         xi_next[sel] = arrays.successor_at(int(hold), xi[sel], a[sel], b[sel])
     return Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next,
-                   init.astype(bool), in_range.astype(bool),
+                   init.astype(bool),
                    paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])
