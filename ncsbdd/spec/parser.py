@@ -9,21 +9,20 @@ from __future__ import annotations
 
 import functools
 import math
-import re
 import warnings
 from importlib import resources
 from pathlib import Path
-from typing import Mapping, NoReturn, Optional, Union
+from typing import Mapping, Optional, Union
 
 import numpy as np
 from lark import Lark, Token, Tree
-from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
+from lark.exceptions import UnexpectedInput
 from lark.lark import PostLex
-from lark.lexer import PatternStr
 
-from ..errors import ProblemFileError, SpecError
+from ..errors import SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+from .diagnostics import TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 
 __all__ = ["parse_problem", "load_problem_file"]
@@ -31,24 +30,11 @@ __all__ = ["parse_problem", "load_problem_file"]
 # a line that ends with one of these continues on the next (the value of a non-NAME token)
 _CONTINUATION = frozenset(["{", "(", "[", ",", "=", "->", "+", "-", "*", "/", "^", "x"])
 
-_NUMBER = re.compile(r"(\d+(\.\d*)?|\.\d+)([eE][+-]?\d+)?")
-
 _BINARY = {"add": "+", "sub": "-", "mul": "*", "div": "/", "pow": "^"}
 
-# words for the named terminals in "expected ..." messages
-_TERMINAL_WORDS = {
-    "NUMBER": "a number", "NAME": "a name", "_NL": "a line break", "$END": "end of file",
-}
-_EXPRESSION_START = frozenset(["NUMBER", "NAME", "LPAR", "MINUS", "PLUS"])
-_OPERATORS = frozenset(["PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX"])
-_TOP_LEVEL = frozenset(["param", "plant", "network", "quantize", "trajectory", "automaton",
-                        "safe", "reach", "synthesize"])
 # words that start a statement are reserved everywhere (elsewhere the lexer is contextual):
 # a line continued by mistake into the next statement then fails at its first word
-_RESERVED = _TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept"}
-# the unknown-key message names the block, found by a key the parser would accept there
-_BLOCK_KEYS = (("SAMPLING", "network key"), ("SPEC", "synthesize key"),
-               ("DER", "plant statement"), ("STATE", "quantize key"))
+_RESERVED = TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept"}
 
 
 class _Layout(PostLex):
@@ -110,7 +96,7 @@ def parse_problem(text: str, filename: str = "<string>") -> ProblemFile:
     try:
         tree = _lark().parse(text + "\n")
     except UnexpectedInput as error:
-        compiler.syntax_error(error)
+        compiler.syntax_error(error, _lark())
     return compiler.problem(tree)
 
 
@@ -138,13 +124,8 @@ def load_problem_file(path: Union[str, Path]) -> ProblemFile:
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as error:
-        line = data[:error.start].count(b"\n") + 1
-        column = error.start - (data.rfind(b"\n", 0, error.start) + 1) + 1
-        raise ProblemFileError("not UTF-8 text", str(path), line, column) from None
+        raise utf8_error(data, error, str(path)) from None
     return parse_problem(text, filename=str(path))
-
-
-Where = Union[Token, Tree, tuple]
 
 
 class _Scope:
@@ -174,63 +155,8 @@ class _Scope:
         return ", ".join(kinds[:-1]) + " or " + kinds[-1]
 
 
-class _Compiler:
-    """Turns the parse tree into a `ProblemFile`, checking as it goes."""
-
-    def __init__(self, source: str, filename: str):
-        self.source, self.filename = source, filename
-
-    # ------------------------------------------------------------ errors
-    def fail(self, where: Where, message: str) -> NoReturn:
-        if isinstance(where, Token):
-            line, column = where.line, where.column
-        elif isinstance(where, Tree):
-            line, column = where.meta.line, where.meta.column
-        else:
-            line, column = where
-        raise ProblemFileError(message, self.filename, line, column, self.source) from None
-
-    def end_of_file(self) -> tuple[int, int]:
-        """Position just after the last non-blank character (line 1 for an empty file)."""
-        lines = self.source.splitlines()
-        for number in range(len(lines), 0, -1):
-            text = lines[number - 1].rstrip()
-            if text:
-                return number, len(text) + 1
-        return 1, 1
-
-    def syntax_error(self, error: UnexpectedInput) -> NoReturn:
-        expected = _accepts(error)
-        if isinstance(error, UnexpectedToken):
-            token = error.token
-            if token.type == "BAD_NUMBER":
-                if not _NUMBER.fullmatch(token.value):
-                    self.fail(token, f"malformed number {token.value!r}; expected a number "
-                                     f"such as 2, 0.25 or 2e-4")
-                token = Token.new_borrow_pos("NUMBER", token.value, token)
-            found = _describe_token(token)
-            hint = ""
-            if token.type != "NAME" and token.value in _TOP_LEVEL and "RBRACE" in expected:
-                hint = " (is a '}' missing before it?)"
-            if token.type == "NAME":
-                for key, what in _BLOCK_KEYS:
-                    if key in expected:
-                        self.fail(token, f"unknown {what} {token.value!r}; expected "
-                                         f"{_describe_expected(expected)}")
-            message = f"unexpected {found}; expected {_describe_expected(expected)}{hint}"
-            if token.type == "$END":
-                self.fail(self.end_of_file(), message)
-            self.fail(token, message)
-        if isinstance(error, UnexpectedCharacters):
-            char = error.char
-            hint = ""
-            if char == ".":
-                hint = " (attribute access is not part of the format)"
-            elif char in "\"'":
-                hint = " (strings are not part of the format)"
-            self.fail((error.line, error.column),
-                      f"unexpected character {char!r}{hint}; expected {_describe_expected(expected)}")
-        self.fail((getattr(error, "line", 1), getattr(error, "column", 1)), str(error))
+class _Compiler(Reporter):
+    """Turns the parse tree into a `ProblemFile`, checking as it goes (errors: `Reporter`)."""
 
     # ------------------------------------------------------- expressions
     def expr(self, tree: Tree, scope: _Scope) -> Expr:
@@ -671,57 +597,3 @@ class _Compiler:
 
 def _count(n: int, word: str) -> str:
     return f"{n} {word}{'' if n == 1 else 's'}"
-
-
-def _accepts(error: UnexpectedInput) -> set[str]:
-    """Terminals the parser would have accepted where `error` happened."""
-    try:
-        return set(error.interactive_parser.accepts())
-    except (AttributeError, TypeError, UnexpectedInput):  # none: the parse table's row
-        pass
-    try:
-        state = error.state
-        return {t for t in state.parse_conf.parse_table.states[state.position] if t.isupper()}
-    except (AttributeError, KeyError, TypeError):
-        return set(getattr(error, "expected", None) or getattr(error, "allowed", None) or ())
-
-
-def _describe_token(token: Token) -> str:
-    if token.type == "$END":
-        return "end of file"
-    if token.type == "_NL":
-        return "';'" if token.value.startswith(";") else "end of line"
-    if token.type == "NAME":
-        return f"name {token.value!r}"
-    if token.type == "NUMBER":
-        return f"number {token.value}"
-    return f"'{token.value}'"
-
-
-def _describe_expected(names) -> str:
-    names = set(names) - {"BAD_NUMBER"}
-    words: list[str] = []
-    if {"NUMBER", "NAME", "LPAR"} <= names:
-        words.append("an expression")
-        names -= _EXPRESSION_START
-    if _OPERATORS <= names:
-        words.append("an operator")
-        names -= _OPERATORS
-    literals, others = [], []
-    for name in names:
-        try:
-            pattern = _lark().get_terminal(name).pattern
-        except KeyError:
-            pattern = None
-        if isinstance(pattern, PatternStr):
-            literals.append(f"'{pattern.value}'")
-        else:
-            others.append(_TERMINAL_WORDS.get(name, name))
-    order = {"a number": 0, "a name": 1, "a line break": 3, "end of file": 4}
-    words += sorted(literals, key=lambda w: (not w[1].isalpha(), w))
-    words += sorted(others, key=lambda w: order.get(w, 2))
-    if not words:
-        return "nothing more"
-    if len(words) == 1:
-        return words[0]
-    return "one of " + ", ".join(words)
