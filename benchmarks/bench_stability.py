@@ -40,10 +40,9 @@ def run(quick: bool = False) -> list[dict]:
     rows = []
     for name, spec, eps in CASES:
         problem = nb.load(ROOT / spec)
-        plant, tau, mu_x = problem.plant, problem.tau, problem.mu_x
-        base_s, _ = _timed(lambda: decrease_rate(plant, max_boxes=1), repeat)
-        for mode in ("identity", None):
-            secs, c = _timed(lambda: certify(plant, tau, mu_x, epsilon=eps, metric=mode), repeat)
+        base_s, _ = _timed(lambda: decrease_rate(problem.plant, max_boxes=1), repeat)
+        for mode in ("identity", None):  # tau and mu_x from the problem
+            secs, c = _timed(lambda: certify(problem, epsilon=eps, metric=mode), repeat)
             rows.append({"loop": name, "metric": "I/2" if mode else "search",
                          "lambda_sound": c.lambda_sound, "lambda_sampled": c.lambda_sampled,
                          "certified": c.certified, "epsilon_min": c.epsilon_min,

@@ -133,9 +133,9 @@ def test_paper_claim_lambda_a_refuted_for_identity():
 def test_loop_a_metric_search(cert_a_search):
     c = cert_a_search
     assert c.metric_searched and any("metric search" in note for note in c.notes)
-    if not c.certified:  # honest failure: says what fails
-        assert c.failure
-        return
+    # I/2 fails on loop a (test above); the searched metric certifies it at the paper's
+    # epsilon_a = pi/20 (an honest failure of the search is tested on the upright pendulum)
+    assert c.certified and c.failure is None and c.theta == c.epsilon_min
     assert 0 < c.lambda_sound <= c.lambda_sampled
     M = np.array(c.metric)
     # brute force over the only variable the Jacobian reads
@@ -178,6 +178,27 @@ def test_shipped_problem_files_give_the_same_certificates(cert_a_search, cert_b)
         c = certify(problem.plant, problem.tau, problem.mu_x, epsilon=eps, metric=ref.metric)
         assert c.certified == ref.certified is True
         assert c.lambda_sound == pytest.approx(ref.lambda_sound, rel=1e-9)
+
+
+def test_certify_takes_a_problem(cert_b):
+    # a Problem stands for its plant, tau and mu_x (grid_x.mu, the largest entry used)
+    root = Path(__file__).resolve().parent.parent
+    problem = nb.load(root / "specs" / "borri2012_loop_b.ncs")
+    c = nb.certify(problem, epsilon=0.2, metric="identity")
+    assert (c.tau, c.mu_x) == (TAU, MU_X)
+    ref = certify(problem.plant, problem.tau, problem.grid_x.mu, epsilon=0.2, metric="identity")
+    assert c.to_dict() == ref.to_dict()
+    assert c.certified and c.lambda_sound == pytest.approx(cert_b.lambda_sound, rel=1e-9)
+    # what is given wins over the problem's; a per-dimension mu_x enters as its largest value
+    finer = problem.with_quantization(mu_x=[MU_X / 2, MU_X])
+    c2 = certify(finer, tau=TAU / 2, epsilon=0.2, metric="identity")
+    assert (c2.tau, c2.mu_x) == (TAU / 2, MU_X)
+    assert c2.epsilon_min > c.epsilon_min  # a shorter tau contracts less per sample
+    assert certify(problem, mu_x=2 * MU_X, epsilon=0.2, metric="identity").mu_x == 2 * MU_X
+    for args, parameter in (((), "tau"), ((TAU,), "mu_x")):  # a Plant has neither
+        with pytest.raises(ParameterError) as info:
+            certify(problem.plant, *args)
+        assert info.value.parameter == parameter
 
 
 def test_mu_x_too_coarse_is_reported(cert_b):
