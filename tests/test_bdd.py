@@ -412,5 +412,37 @@ def test_cudd_is_default_and_quiet():
         assert Manager().backend == "cudd"
 
 
-def test_errors_are_ncsbdd_errors():
-    assert issubclass(ParameterError, NcsbddError)
+def test_refusals_name_the_method_and_the_parameter():
+    # every refusal is an NcsbddError (and a ValueError) that says which call and which argument
+    mgr = Manager()
+    (a,) = mgr.declare([[("a", 5)]])
+    cases = [(lambda: mgr.vector("nope"), "Manager.vector", "name"),
+             (lambda: mgr.var("b_0"), "Manager.var", "bit"),
+             (lambda: mgr.equal_const(a, 8), "Manager.equal_const", "value"),
+             (lambda: mgr.from_tuples([a], [[5]]), "Manager.from_tuples", "values"),
+             (lambda: mgr.to_tuples(mgr.true, [BitVector("b", 5)]), "Manager.to_tuples", "vectors"),
+             (lambda: Manager(backend="buddy"), "Manager", "backend")]
+    for call, owner, parameter in cases:
+        with pytest.raises(NcsbddError) as info:
+            call()
+        assert isinstance(info.value, ValueError)
+        assert (info.value.owner, info.value.parameter) == (owner, parameter)
+        assert str(info.value).startswith(f"{owner}: {parameter}: ")
+
+
+def test_dd_is_imported_in_one_module():
+    # STYLE.md: one module imports dd; rows and counts over node tables are plain numpy
+    import ast
+    from pathlib import Path
+
+    import ncsbdd
+
+    root = Path(ncsbdd.__file__).parent
+    importers = set()
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
+                [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
+            if any(n == "dd" or n.startswith("dd.") for n in names):
+                importers.add(path.relative_to(root).as_posix())
+    assert importers == {"bdd/manager.py"}

@@ -1,16 +1,13 @@
-"""Bit-vector BDDs over the ``dd`` package: the only module of ncsbdd that imports ``dd``.
+"""The BDD manager over the ``dd`` package: the only module of ncsbdd that imports ``dd``.
 
-Everything else in the package speaks of bit vectors (`BitVector`) and of sets of integer
-tuples; this module turns those into BDDs and back, in bulk, with numpy.
+`Manager` declares `BitVector` s as BDD variables, builds predicates and relations on them
+(in bulk from rows of tuples, with `rows`), quantifies and renames, reads BDDs back as rows or
+counts (with `rows` and `count`), and saves and loads them.
 
-Encoding
+Backends
 --------
-A `BitVector` named ``x`` with ``size`` values encodes ``0..size-1`` in
-``width = max(1, ceil(log2(size)))`` bits named ``x_0, x_1, ...``; ``x_0`` is the MOST
-significant bit.  Codes ``size..2**width-1`` exist in the BDD but are not valid values; the
-caller intersects with `Manager.valid` where it matters.  Primed copies are just other vectors
-(``"xi0'"`` has bits ``"xi0'_0", ...``); ``dd`` takes such names as they are because this module
-never parses expressions.
+``dd.cudd`` by default; when CUDD is unavailable, ``dd.autoref`` (pure Python, much slower)
+with a warning.  `_import_backend` is the one place that chooses.
 
 Variable order
 --------------
@@ -35,14 +32,16 @@ from __future__ import annotations
 import os
 import warnings
 from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ncsbdd.errors import NcsbddError, ParameterError
+from ..errors import ParameterError
+from .count import _count
+from .rows import _as_int, _decode, _encode, _expand, _int_matrix, _reduce, _unique_rows
+from .vector import BitVector
 
-__all__ = ["BDD", "BitVector", "Manager", "FORMAT_VERSION"]
+__all__ = ["BDD", "Manager", "FORMAT_VERSION"]
 
 #: A BDD as the backend gives it (a ``dd.cudd.Function`` or ``dd.autoref.Function``); supports
 #: ``& | ~``, ``==``, ``u.implies(v)`` and ``u.equiv(v)``.  Only this module makes or inspects them.
@@ -50,54 +49,6 @@ BDD = Any
 
 #: Version of the ``.npz`` layout written by `Manager.dump`.
 FORMAT_VERSION = 1
-
-_MASK32 = np.uint64(0xFFFFFFFF)
-
-
-# --------------------------------------------------------------------------------------------
-# Bit vectors
-
-
-@dataclass(frozen=True)
-class BitVector:
-    """A finite-domain variable encoded in binary.
-
-    Parameters
-    ----------
-    name : str
-        The vector's name; bit ``k`` is named ``f"{name}_{k}"``.
-    size : int
-        The number of values; the values are ``0..size-1``.
-    bits : tuple of str, optional
-        The bit names, most significant first.  Derived from `name` and `size` when omitted;
-        when given it must equal the derived tuple.
-    """
-
-    name: str
-    size: int
-    bits: tuple[str, ...] = field(default=())
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ParameterError("BitVector", "name", f"must be a non-empty string, got {self.name!r}")
-        if isinstance(self.size, bool) or not isinstance(self.size, (int, np.integer)) or self.size < 1:
-            raise ParameterError("BitVector", "size", f"must be an integer >= 1, got {self.size!r}")
-        object.__setattr__(self, "size", int(self.size))
-        expected = tuple(f"{self.name}_{k}" for k in range(_width(self.size)))
-        if not self.bits:
-            object.__setattr__(self, "bits", expected)
-        elif tuple(self.bits) != expected:
-            raise ParameterError("BitVector", "bits", f"must be {expected}, got {tuple(self.bits)}")
-
-    @property
-    def width(self) -> int:
-        """Number of bits, ``max(1, ceil(log2(size)))``."""
-        return len(self.bits)
-
-
-def _width(size: int) -> int:
-    # (size - 1).bit_length() == ceil(log2(size)) exactly, without floating point.
-    return max(1, (size - 1).bit_length())
 
 
 # --------------------------------------------------------------------------------------------
@@ -126,16 +77,6 @@ def _import_backend(backend: str | None) -> tuple[str, Any]:
 
     return "autoref", autoref
 
-
-def _clz64(x: np.ndarray) -> np.ndarray:
-    """Leading zeros of nonzero uint64 values, by binary search (exact, no floats)."""
-    x = x.astype(np.uint64, copy=True)
-    n = np.zeros(x.shape, dtype=np.int64)
-    for s in (32, 16, 8, 4, 2, 1):
-        top_zero = (x >> np.uint64(64 - s)) == 0
-        n += np.where(top_zero, s, 0)
-        x = np.where(top_zero, x << np.uint64(s), x)
-    return n
 
 
 # --------------------------------------------------------------------------------------------
@@ -504,22 +445,10 @@ class Manager:
         if m == 0 or not vecs:
             return self.false if m == 0 else self.true
         layout, n = self._layout(vecs)
-        words = self._encode(vals, vecs, layout, n)
+        words = _encode(vals, vecs, layout, n)
         words = _unique_rows(words)
         levels, lows, highs, root = _reduce(words, n)
         return self._build(levels, lows, highs, root, [b for _, _, b in layout])
-
-    def _encode(self, vals: np.ndarray, vecs: Sequence[BitVector], layout, n: int) -> np.ndarray:
-        # Column r of the bit string (r-th bit by level) goes to word r // 64, bit 63 - r % 64,
-        # so sorting the words lexicographically sorts the rows in level order.
-        nwords = (n + 63) // 64
-        words = np.zeros((vals.shape[0], nwords), dtype=np.uint64)
-        cols = [vals[:, j].astype(np.uint64) for j in range(len(vecs))]
-        one = np.uint64(1)
-        for r, (j, k, _) in enumerate(layout):
-            bit = (cols[j] >> np.uint64(vecs[j].width - 1 - k)) & one
-            words[:, r // 64] |= bit << np.uint64(63 - r % 64)
-        return words
 
     def _build(self, levels: np.ndarray, lows: np.ndarray, highs: np.ndarray, root: int,
                names: Sequence[str]) -> BDD:
@@ -639,34 +568,8 @@ class Manager:
         layout, n = self._layout(vecs)
         level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
         rank, _ = self._ranks(level, layout)
-        nwords = max(1, (n + 63) // 64)
-        node = root_idx.copy()
-        pol = root_neg.copy()  # True: the path's function is the node's negation
-        words = np.zeros((1, nwords), dtype=np.uint64)
-        one = np.uint64(1)
-        for p in range(n):
-            at = rank[node] == p
-            skip = ~at
-            na, pa, wa = node[at], pol[at], words[at]
-            l_node, l_pol = lo_i[na], pa ^ lo_n[na]
-            h_node, h_pol = hi_i[na], pa ^ hi_n[na]
-            keep_l = ~((l_node == 0) & l_pol)  # drop edges to false
-            keep_h = ~((h_node == 0) & h_pol)
-            ns, ps, ws = node[skip], pol[skip], words[skip]
-            w1 = np.concatenate([ws, wa[keep_h]])
-            w1[:, p // 64] |= one << np.uint64(63 - p % 64)
-            node = np.concatenate([ns, l_node[keep_l], ns, h_node[keep_h]])
-            pol = np.concatenate([ps, l_pol[keep_l], ps, h_pol[keep_h]])
-            words = np.concatenate([ws, wa[keep_l], w1])
-        if node.size and (np.any(node != 0) or np.any(pol)):
-            raise NcsbddError("to_tuples: inconsistent node table")  # cannot happen
-        out = np.zeros((words.shape[0], k), dtype=np.int64)
-        for r, (j, b, _) in enumerate(layout):
-            bit = (words[:, r // 64] >> np.uint64(63 - r % 64)) & one
-            out[:, j] |= bit.astype(np.int64) << (vecs[j].width - 1 - b)
-        if k:
-            out = out[np.lexsort(out.T[::-1])]
-        return out
+        words = _expand(rank, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg, n)
+        return _decode(words, vecs, layout)
 
     def count(self, u: BDD, vectors: Sequence[BitVector]) -> int:
         """Return the exact number of assignments to the bits of `vectors` that satisfy `u`.
@@ -689,28 +592,7 @@ class Manager:
                 return int(fast)
         level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
         rank, _ = self._ranks(level, layout)
-        # Exact counts: uint64 holds 2**63, beyond that numpy object arrays of Python ints.
-        dtype = np.uint64 if n <= 63 else object
-        pow2 = np.array([1 << e for e in range(n + 1)], dtype=dtype)
-        c = np.zeros(rank.size, dtype=dtype)
-        c[0] = 1  # true, over no bits
-
-        def edge(j: np.ndarray, neg: np.ndarray, p: int) -> np.ndarray:
-            # Models over bits p..n-1 of the edges' functions: complement w.r.t. the bits below
-            # the child where the edge is complemented, then each skipped bit doubles.
-            r = rank[j]
-            cj = c[j]
-            cj = np.where(neg, pow2[n - r] - cj, cj)
-            return cj * pow2[r - p]
-
-        # Children sit at larger ranks, so deepest rank first is a topological order.
-        order = np.argsort(rank, kind="stable")
-        bounds = np.searchsorted(rank[order], np.arange(n + 1))
-        for r in range(n - 1, -1, -1):
-            sel = order[bounds[r]:bounds[r + 1]]
-            if sel.size:
-                c[sel] = edge(lo_i[sel], lo_n[sel], r + 1) + edge(hi_i[sel], hi_n[sel], r + 1)
-        return int(edge(root_idx, root_neg, 0)[0])
+        return _count(rank, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg, n)
 
     # ---- saving and loading ------------------------------------------------------------------
 
@@ -841,108 +723,3 @@ class Manager:
         """Make a fresh manager with the saved variables, vectors and order, and load `path`."""
         mgr = cls(reordering=reordering, backend=backend)
         return mgr, mgr.load(path)
-
-
-# --------------------------------------------------------------------------------------------
-# numpy helpers
-
-
-def _as_int(owner: str, param: str, x: Any) -> int:
-    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
-        raise ParameterError(owner, param, f"must be an integer, got {x!r}")
-    return int(x)
-
-
-def _int_matrix(owner: str, param: str, values: Any, k: int) -> np.ndarray:
-    a = np.asarray(values)
-    if a.ndim == 1 and k == 1:
-        a = a.reshape(-1, 1)
-    if a.ndim == 2 and a.shape[0] == 0 and a.shape[1] in (0, k):
-        return np.zeros((0, k), dtype=np.int64)
-    if a.size == 0 and a.ndim == 1:
-        return np.zeros((0, k), dtype=np.int64)
-    if a.ndim != 2 or a.shape[1] != k:
-        raise ParameterError(owner, param, f"must have shape (M, {k}), got {a.shape}")
-    if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
-        raise ParameterError(owner, param, f"must hold integers, got dtype {a.dtype}")
-    if a.dtype == np.uint64 and a.size and a.max() > np.iinfo(np.int64).max:
-        raise ParameterError(owner, param, "holds values beyond int64")
-    return a.astype(np.int64, copy=False)
-
-
-def _unique_rows(words: np.ndarray) -> np.ndarray:
-    """Sort rows of uint64 words lexicographically and drop duplicates."""
-    if words.shape[1] == 1:  # sort + neighbour test: faster than np.unique's hashing here
-        s = np.sort(words[:, 0])
-        keep = np.ones(s.size, dtype=bool)
-        keep[1:] = s[1:] != s[:-1]
-        return s[keep][:, None]
-    s = words[np.lexsort(words.T[::-1])]
-    keep = np.ones(s.shape[0], dtype=bool)
-    keep[1:] = np.any(s[1:] != s[:-1], axis=1)
-    return s[keep]
-
-
-def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Reduce sorted unique bit strings to a BDD node table, bottom level first.
-
-    Returns ``(level, low, high, root)``: per new node its bit position and child ids, in
-    creation order; ids 0 and 1 are false and true, node ``i`` of the table has id ``i + 2``.
-    """
-    m = words.shape[0]
-    # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
-    # prefix of length i are consecutive, and a new prefix group of length i starts at r iff
-    # fd[r] < i, so fd alone gives the trie level by level.
-    fd = np.full(m, -1, dtype=np.int64)
-    if m > 1:
-        x = words[1:] ^ words[:-1]
-        wi = np.argmax(x != 0, axis=1)
-        xv = x[np.arange(m - 1), wi]
-        fd[1:] = wi * 64 + _clz64(xv)
-    start = np.arange(m)          # first row of each prefix group (length i + 1)
-    ids = np.ones(m, dtype=np.int64)  # the group's subfunction: all full rows are "true"
-    levels, lows, highs = [], [], []
-    next_id = 2
-    one = np.uint64(1)
-    for i in range(n - 1, -1, -1):
-        new = fd[start] < i
-        bit = ((words[start, i // 64] >> np.uint64(63 - i % 64)) & one).astype(bool)
-        g = np.cumsum(new) - 1
-        ng = int(g[-1]) + 1
-        lo = np.zeros(ng, dtype=np.int64)
-        hi = np.zeros(ng, dtype=np.int64)
-        lo[g[~bit]] = ids[~bit]
-        hi[g[bit]] = ids[bit]
-        start = start[new]
-        ids = lo.copy()  # where lo == hi the node is its child (a don't-care bit)
-        # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
-        # their child id in a dense table (no sort).  The rest go through numpy.unique.
-        for side, child, other in ((0, lo, hi), (1, hi, lo)):
-            one_sided = other == 0
-            if not one_sided.any():
-                continue
-            c = child[one_sided]
-            present = np.zeros(next_id, dtype=bool)
-            present[c] = True
-            uc = np.flatnonzero(present)
-            local = np.empty(next_id, dtype=np.int64)
-            local[uc] = np.arange(uc.size)
-            ids[one_sided] = next_id + local[c]
-            levels.append(np.full(uc.size, i, dtype=np.int64))
-            zero = np.zeros(uc.size, dtype=np.int64)
-            lows.append(zero if side else uc)
-            highs.append(uc if side else zero)
-            next_id += uc.size
-        both = (lo != hi) & (lo != 0) & (hi != 0)
-        if both.any():
-            key = (lo[both].astype(np.uint64) << np.uint64(32)) | hi[both].astype(np.uint64)
-            uk, inv = np.unique(key, return_inverse=True)
-            ids[both] = next_id + inv.reshape(-1)
-            levels.append(np.full(uk.size, i, dtype=np.int64))
-            lows.append((uk >> np.uint64(32)).astype(np.int64))
-            highs.append((uk & _MASK32).astype(np.int64))
-            next_id += uk.size
-        if next_id >= 1 << 32:
-            raise NcsbddError("from_tuples: more than 2**32 nodes")
-    cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64))
-    return cat(levels), cat(lows), cat(highs), int(ids[0])

@@ -1,0 +1,198 @@
+"""Rows of integer tuples as bit strings, and bit strings as a reduced node table: pure numpy.
+
+A row of values of some bit vectors becomes a bit string in level order (the ``r``-th bit by
+level is bit ``63 - r % 64`` of word ``r // 64``, so sorting the uint64 words lexicographically
+sorts the rows in level order).  `_reduce` turns sorted unique bit strings into the node table
+of their BDD, bottom level first; `_expand` walks a node table back into bit strings, and
+`_decode` turns those into rows of values.  The `Manager` creates and reads the nodes in the
+backend; nothing here knows of ``dd``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ..errors import NcsbddError, ParameterError
+from .vector import BitVector
+
+_MASK32 = np.uint64(0xFFFFFFFF)
+
+
+def _clz64(x: np.ndarray) -> np.ndarray:
+    """Leading zeros of nonzero uint64 values, by binary search (exact, no floats)."""
+    x = x.astype(np.uint64, copy=True)
+    n = np.zeros(x.shape, dtype=np.int64)
+    for s in (32, 16, 8, 4, 2, 1):
+        top_zero = (x >> np.uint64(64 - s)) == 0
+        n += np.where(top_zero, s, 0)
+        x = np.where(top_zero, x << np.uint64(s), x)
+    return n
+
+
+
+def _as_int(owner: str, param: str, x: Any) -> int:
+    if isinstance(x, bool) or not isinstance(x, (int, np.integer)):
+        raise ParameterError(owner, param, f"must be an integer, got {x!r}")
+    return int(x)
+
+
+def _int_matrix(owner: str, param: str, values: Any, k: int) -> np.ndarray:
+    a = np.asarray(values)
+    if a.ndim == 1 and k == 1:
+        a = a.reshape(-1, 1)
+    if a.ndim == 2 and a.shape[0] == 0 and a.shape[1] in (0, k):
+        return np.zeros((0, k), dtype=np.int64)
+    if a.size == 0 and a.ndim == 1:
+        return np.zeros((0, k), dtype=np.int64)
+    if a.ndim != 2 or a.shape[1] != k:
+        raise ParameterError(owner, param, f"must have shape (M, {k}), got {a.shape}")
+    if a.dtype == bool or not np.issubdtype(a.dtype, np.integer):
+        raise ParameterError(owner, param, f"must hold integers, got dtype {a.dtype}")
+    if a.dtype == np.uint64 and a.size and a.max() > np.iinfo(np.int64).max:
+        raise ParameterError(owner, param, "holds values beyond int64")
+    return a.astype(np.int64, copy=False)
+
+
+
+def _encode(vals: np.ndarray, vecs: Sequence[BitVector], layout, n: int) -> np.ndarray:
+    """Rows of values (M, len(vecs)) as bit strings in level order, packed in uint64 words.
+
+    ``layout`` lists the bits by level as ``(vector column, bit index, bit name)``.
+    """
+    # Column r of the bit string (r-th bit by level) goes to word r // 64, bit 63 - r % 64,
+    # so sorting the words lexicographically sorts the rows in level order.
+    nwords = (n + 63) // 64
+    words = np.zeros((vals.shape[0], nwords), dtype=np.uint64)
+    cols = [vals[:, j].astype(np.uint64) for j in range(len(vecs))]
+    one = np.uint64(1)
+    for r, (j, k, _) in enumerate(layout):
+        bit = (cols[j] >> np.uint64(vecs[j].width - 1 - k)) & one
+        words[:, r // 64] |= bit << np.uint64(63 - r % 64)
+    return words
+
+
+def _unique_rows(words: np.ndarray) -> np.ndarray:
+    """Sort rows of uint64 words lexicographically and drop duplicates."""
+    if words.shape[1] == 1:  # sort + neighbour test: faster than np.unique's hashing here
+        s = np.sort(words[:, 0])
+        keep = np.ones(s.size, dtype=bool)
+        keep[1:] = s[1:] != s[:-1]
+        return s[keep][:, None]
+    s = words[np.lexsort(words.T[::-1])]
+    keep = np.ones(s.shape[0], dtype=bool)
+    keep[1:] = np.any(s[1:] != s[:-1], axis=1)
+    return s[keep]
+
+
+def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """Reduce sorted unique bit strings to a BDD node table, bottom level first.
+
+    Returns ``(level, low, high, root)``: per new node its bit position and child ids, in
+    creation order; ids 0 and 1 are false and true, node ``i`` of the table has id ``i + 2``.
+    """
+    m = words.shape[0]
+    # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
+    # prefix of length i are consecutive, and a new prefix group of length i starts at r iff
+    # fd[r] < i, so fd alone gives the trie level by level.
+    fd = np.full(m, -1, dtype=np.int64)
+    if m > 1:
+        x = words[1:] ^ words[:-1]
+        wi = np.argmax(x != 0, axis=1)
+        xv = x[np.arange(m - 1), wi]
+        fd[1:] = wi * 64 + _clz64(xv)
+    start = np.arange(m)          # first row of each prefix group (length i + 1)
+    ids = np.ones(m, dtype=np.int64)  # the group's subfunction: all full rows are "true"
+    levels, lows, highs = [], [], []
+    next_id = 2
+    one = np.uint64(1)
+    for i in range(n - 1, -1, -1):
+        new = fd[start] < i
+        bit = ((words[start, i // 64] >> np.uint64(63 - i % 64)) & one).astype(bool)
+        g = np.cumsum(new) - 1
+        ng = int(g[-1]) + 1
+        lo = np.zeros(ng, dtype=np.int64)
+        hi = np.zeros(ng, dtype=np.int64)
+        lo[g[~bit]] = ids[~bit]
+        hi[g[bit]] = ids[bit]
+        start = start[new]
+        ids = lo.copy()  # where lo == hi the node is its child (a don't-care bit)
+        # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
+        # their child id in a dense table (no sort).  The rest go through numpy.unique.
+        for side, child, other in ((0, lo, hi), (1, hi, lo)):
+            one_sided = other == 0
+            if not one_sided.any():
+                continue
+            c = child[one_sided]
+            present = np.zeros(next_id, dtype=bool)
+            present[c] = True
+            uc = np.flatnonzero(present)
+            local = np.empty(next_id, dtype=np.int64)
+            local[uc] = np.arange(uc.size)
+            ids[one_sided] = next_id + local[c]
+            levels.append(np.full(uc.size, i, dtype=np.int64))
+            zero = np.zeros(uc.size, dtype=np.int64)
+            lows.append(zero if side else uc)
+            highs.append(uc if side else zero)
+            next_id += uc.size
+        both = (lo != hi) & (lo != 0) & (hi != 0)
+        if both.any():
+            key = (lo[both].astype(np.uint64) << np.uint64(32)) | hi[both].astype(np.uint64)
+            uk, inv = np.unique(key, return_inverse=True)
+            ids[both] = next_id + inv.reshape(-1)
+            levels.append(np.full(uk.size, i, dtype=np.int64))
+            lows.append((uk >> np.uint64(32)).astype(np.int64))
+            highs.append((uk & _MASK32).astype(np.int64))
+            next_id += uk.size
+        if next_id >= 1 << 32:
+            raise NcsbddError("from_tuples: more than 2**32 nodes")
+    cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64))
+    return cat(levels), cat(lows), cat(highs), int(ids[0])
+
+
+def _expand(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarray,
+            hi_n: np.ndarray, root_idx: np.ndarray, root_neg: np.ndarray, n: int) -> np.ndarray:
+    """The satisfying bit strings of a node table's root, packed in uint64 words as `_encode`.
+
+    ``rank`` is each node's bit position (``n`` for the constant true node 0); edges are
+    (node index, complemented).  The paths are expanded level by level, top down: a path at a
+    node of this level splits into its low and high children, a path that skips the level is
+    doubled.
+    """
+    nwords = max(1, (n + 63) // 64)
+    node = root_idx.copy()
+    pol = root_neg.copy()  # True: the path's function is the node's negation
+    words = np.zeros((1, nwords), dtype=np.uint64)
+    one = np.uint64(1)
+    for p in range(n):
+        at = rank[node] == p
+        skip = ~at
+        na, pa, wa = node[at], pol[at], words[at]
+        l_node, l_pol = lo_i[na], pa ^ lo_n[na]
+        h_node, h_pol = hi_i[na], pa ^ hi_n[na]
+        keep_l = ~((l_node == 0) & l_pol)  # drop edges to false
+        keep_h = ~((h_node == 0) & h_pol)
+        ns, ps, ws = node[skip], pol[skip], words[skip]
+        w1 = np.concatenate([ws, wa[keep_h]])
+        w1[:, p // 64] |= one << np.uint64(63 - p % 64)
+        node = np.concatenate([ns, l_node[keep_l], ns, h_node[keep_h]])
+        pol = np.concatenate([ps, l_pol[keep_l], ps, h_pol[keep_h]])
+        words = np.concatenate([ws, wa[keep_l], w1])
+    if node.size and (np.any(node != 0) or np.any(pol)):
+        raise NcsbddError("to_tuples: inconsistent node table")  # cannot happen
+    return words
+
+
+def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
+    """Bit strings in level order back to rows of values, sorted lexicographically."""
+    k = len(vecs)
+    one = np.uint64(1)
+    out = np.zeros((words.shape[0], k), dtype=np.int64)
+    for r, (j, b, _) in enumerate(layout):
+        bit = (words[:, r // 64] >> np.uint64(63 - r % 64)) & one
+        out[:, j] |= bit.astype(np.int64) << (vecs[j].width - 1 - b)
+    if k:
+        out = out[np.lexsort(out.T[::-1])]
+    return out
