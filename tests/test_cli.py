@@ -1,3 +1,5 @@
+"""The `ncsbdd` command, run in-process through `ncsbdd.cli.main` (one test starts the real command)."""
+
 import json
 import subprocess
 import sys
@@ -19,6 +21,48 @@ def run(capsys, *argv):
     return code, out, err
 
 
+# (|[X]|, |[U]|, N_min, N_max, concise_states) counted by hand from each shipped file, with the
+# grid [A]_mu = {k mu in A} (DESIGN.md Sec. 1) and the timing of Sec. 2.
+#
+# Coarse pendulum (borri2012_loop_a_coarse, pendulum_safe, pendulum_reach: same plant, network,
+# quantize): x1 in [-pi/3, pi/3) at 0.05: pi/3 / 0.05 = 20.94, k = -20..20, 41 points; x2 in
+# [-1, 1) at 0.05: k = -20..19 (1 excluded), 40 points; |[X]| = 1,640. u in [-5, 5] at 1: 11.
+# bits 11 (2^11 = 2048 >= 1640) and 4; send 0.011 + 0.004 s at 1000 bit/s.
+# Delta_min = 0.011 + 0.001 + 0.004 + 2*0.05 = 0.116 s, /0.2 = 0.58: N_min = 1.
+# Delta_max = 0.011 + 0.01 + 0.004 + 2*0.1 + 2*0.12 = 0.465 s, /0.2 = 2.325: N_max = 3.
+# Concise: 1,640 * 11^2 * 3 = 595,320.
+#
+# Coarse loop b: z1, z2 in [-1, 1) at 0.05: 40 x 40 = 1,600; v in [-5, 5] at 0.5: k = -10..10, 21.
+# bits 11 and 5 (2^5 = 32 >= 21); send 0.011 + 0.005 s.
+# Delta_min = 0.011 + 0.001 + 0.005 + 2*0.1 = 0.217 s, /0.2 = 1.085: N_min = 2.
+# Delta_max = 0.011 + 0.01 + 0.005 + 2*0.1 + 2*0.24 = 0.706 s, /0.2 = 3.53: N_max = 4.
+# Concise: 1,600 * 21^2 * 3 = 2,116,800.
+#
+# Paper's loop a: x1 at 2e-4: pi/3 / 2e-4 = 5235.99, k = -5235..5235, 10,471; x2: k = -5000..4999,
+# 10,000; |[X]| = 104,710,000. u at 0.0024: 5 / 0.0024 = 2083.3, k = -2083..2083, 4,167.
+# bits 27 (2^27 = 134,217,728) and 13 (2^13 = 8192); send 0.027 + 0.013 s.
+# Delta_min = 0.027 + 0.001 + 0.013 + 0.1 = 0.141 s: N_min = 1; Delta_max = 0.027 + 0.01 + 0.013
+# + 0.2 + 0.24 = 0.49 s, /0.2 = 2.45: N_max = 3 (the paper's Sec. 7: N = 1..3).
+#
+# Paper's loop b: z1, z2 at 2e-4: 10,000 each, 10^8; v at 2e-4: k = -25000..25000, 50,001.
+# bits 27 and 16 (2^16 = 65,536); send 0.027 + 0.016 s.
+# Delta_min = 0.027 + 0.001 + 0.016 + 0.2 = 0.244 s, /0.2 = 1.22: N_min = 2; Delta_max = 0.027
+# + 0.01 + 0.016 + 0.2 + 0.48 = 0.733 s, /0.2 = 3.665: N_max = 4 (the paper's N = 2..4).
+_COARSE_PENDULUM = (1_640, 11, 1, 3, 595_320)
+BY_HAND = {
+    "borri2012_loop_a_coarse.ncs": _COARSE_PENDULUM,
+    "pendulum_safe.ncs": _COARSE_PENDULUM,
+    "pendulum_reach.ncs": _COARSE_PENDULUM,
+    "borri2012_loop_b_coarse.ncs": (1_600, 21, 2, 4, 2_116_800),
+    "borri2012_loop_a.ncs": (104_710_000, 4_167, 1, 3, 104_710_000 * 4_167 ** 2 * 3),
+    "borri2012_loop_b.ncs": (100_000_000, 50_001, 2, 4, 100_000_000 * 50_001 ** 2 * 3),
+}
+
+
+def test_hand_counts_are_of_shipped_files():
+    assert set(BY_HAND) <= {p.name for p in SPECS}
+
+
 @pytest.mark.parametrize("path", SPECS, ids=lambda p: p.name)
 def test_check_every_shipped_file(capsys, path):
     code, out, err = run(capsys, "check", path, "--json")
@@ -27,7 +71,9 @@ def test_check_every_shipped_file(capsys, path):
     for key in ("states_grid", "inputs_grid", "bits_x", "bits_u", "send_sc", "send_ca", "delta_min",
                 "delta_max", "n_min", "n_max", "concise_states", "flow_error"):
         assert key in data
-    assert data["concise_states"] == data["states_grid"] * data["inputs_grid"] ** 2 * (data["n_max"] - data["n_min"] + 1)
+    if path.name in BY_HAND:
+        assert (data["states_grid"], data["inputs_grid"], data["n_min"], data["n_max"],
+                data["concise_states"]) == BY_HAND[path.name]
 
 
 def test_check_paper_numbers(capsys):
@@ -39,14 +85,47 @@ def test_check_paper_numbers(capsys):
         (100_000_000, 50_001, 27, 16, 2, 4)
 
 
+def _location(path: Path) -> str:
+    """`LINE:COL` from the malformed file's first line, `# expect: LINE:COL`."""
+    return path.read_text().splitlines()[0].split("expect:")[1].strip()
+
+
+def _assert_reported(err: str, path: Path) -> None:
+    """`err` names `path` at its expected line and column and puts the caret under that column."""
+    assert "Traceback" not in err
+    location = _location(path)
+    assert f"{path}:{location}: " in err
+    lines = err.splitlines()
+    carets = [i for i, line in enumerate(lines) if line.strip() == "^"]
+    assert carets, err
+    column = int(location.split(":")[1])
+    # the error shows the line indented by 4, then the caret under column `column`
+    assert lines[carets[0]].index("^") == 4 + column - 1, err
+
+
 @pytest.mark.parametrize("path", MALFORMED, ids=lambda p: p.name)
-def test_malformed_files_exit_2_without_traceback(path):
-    proc = subprocess.run([sys.executable, "-m", "ncsbdd.cli", "check", str(path)], capture_output=True, text=True)
-    assert proc.returncode == 2
-    assert "Traceback" not in proc.stderr
-    expect = path.read_text().splitlines()[0].split("expect:")[1].strip()
-    assert f"{path.name}:{expect}" in proc.stderr.replace(str(path.parent) + "/", "")
-    assert "^" in proc.stderr
+def test_malformed_files_exit_2_without_traceback(capsys, path):
+    code, out, err = run(capsys, "check", path)
+    assert code == 2 and out == ""
+    assert err.startswith("ncsbdd check: error: ")
+    _assert_reported(err, path)
+
+
+def test_the_installed_command_on_a_malformed_file():
+    """The one subprocess: `python -m ncsbdd.cli` exits 2, located, with a caret, no traceback."""
+    path = MALFORMED[0]
+    proc = subprocess.run([sys.executable, "-m", "ncsbdd.cli", "check", str(path)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    _assert_reported(proc.stderr, path)
+
+
+def test_usage_errors_exit_2_through_argparse(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["check"])
+    assert exit_.value.code == 2
+    assert "the following arguments are required: file" in capsys.readouterr().err
 
 
 def test_missing_file_and_model_too_large_exit_2(capsys, tmp_path):

@@ -61,7 +61,11 @@ def test_two_loops_on_one_medium(solved):
     for name, loop in summary["loops"].items():
         assert set(loop["delays"]) >= {"wait", "delay", "compute", "round_trip", "hold_count"}
         assert loop["delays"]["hold_count"]["inside"] == summary["hold_counts_inside"][name]
-        assert summary["delays_inside_model"][name] == loop["network_inside_model"]
+        # two computations of one verdict: per-iteration bound checks (delays_inside_model)
+        # against the realized ranges of every network time (each "inside" flag)
+        inside = [value["inside"] for value in loop["delays"].values() if "inside" in value]
+        assert len(inside) >= 6  # wait, delay, compute, losses, round trip, hold count
+        assert summary["delays_inside_model"][name] == all(inside)
         # queueing on the shared medium may stretch a wait past wait_max, but at B = 1000 the
         # round trips, hence the hold counts, stay inside each loop's model
         assert summary["hold_counts_inside"][name] and loop["delays"]["round_trip"]["inside"]
