@@ -2,10 +2,12 @@
 
 A state is `s = (xi, a, b, N)`. With `F(x, u) = [phi(tau, x, u)]_mu_x` the quantized one-step
 map on the grid, its tube is `x_1 = xi`, `x_{i+1} = F(x_i, a)` for `i = 1..N-2`,
-`x_N = F(x_{N-1}, b)`, and its successor first sample is `xi' = F(x_N, b)`. Every transition is
-`s --u--> (xi', b, u, N')` for every `N'` in range, so the whole model is the table `F`, the
-tube ends `x_N(s)` and the successor map `G(s) = xi'`: no transition is ever listed. Those are gathers
-from tables of size `n_x * n_u` (see `ConciseArrays`). Both backends consume these arrays.
+`x_N = F(x_{N-1}, b)`. Every transition is `s --u--> (xi', b, u, N')` for every `N'` in range,
+with `xi' = G(s) = F(x_N, b)` when `N' >= 2` and `xi' = F(x_N, u)` when `N' = 1` (DESIGN.md
+Sec. 4: with a hold count of 1, `b` is held one interval only and `u` already drives
+`x_N -> xi'`). So the whole model is the table `F`, the tube ends `x_N(s)` and the successor
+map `G(s)`: no transition is ever listed. Those are gathers from tables of size `n_x * n_u`
+(see `ConciseArrays`). Both backends consume these arrays.
 """
 
 from __future__ import annotations
@@ -94,11 +96,27 @@ class ConciseArrays:
         return self._apply(self.step, self._before_last(n, xi, a), b)
 
     def successor_at(self, n: int, xi, a, b) -> np.ndarray:
-        """`G(xi, a, b, n)`: the successor's first sample; -1 if the state is invalid or it leaves X."""
+        """`G(xi, a, b, n)`: the first sample of the successors with `N' >= 2`; -1 if the state is
+        invalid or it leaves X."""
         if n == 1:
             return self._apply(self.step, np.broadcast_to(np.asarray(xi), np.broadcast_shapes(
                 np.shape(xi), np.shape(a), np.shape(b))), b)
         return self._apply(self.step2, self._before_last(n, xi, a), b)
+
+    def step_at(self, x, u) -> np.ndarray:
+        """`F(x, u)` on broadcast index arrays, -1 in and -1 out."""
+        return self._apply(self.step, x, u)
+
+    def successor_one_at(self, n: int, xi, a, b, u) -> np.ndarray:
+        """`F(x_N, u)`: the first sample of the successor with `N' = 1` under input `u`."""
+        return self.step_at(self.tube_end_at(n, xi, a, b), u)
+
+    def next_sample(self, n: int, xi, a, b, u, n_next: int) -> np.ndarray:
+        """The successor's first sample for hold count `n_next` (DESIGN.md Sec. 4)."""
+        if n_next == 1:
+            return self.successor_one_at(n, xi, a, b, u)
+        return np.broadcast_to(self.successor_at(n, xi, a, b),
+                               np.broadcast_shapes(np.shape(xi), np.shape(a), np.shape(b), np.shape(u)))
 
     def _grid(self, xi=None):
         xi = np.arange(self.n_x) if xi is None else np.asarray(xi)
@@ -134,35 +152,41 @@ class ConciseArrays:
     # ---- counts, from per-point tables: O(n_x n_u (n_u + N)), nothing of size n_x n_u^2 --------
 
     def counts(self) -> tuple[int, int]:
-        """Exact `(states, transitions)` over `N` in `[n_min..n_max]` (DESIGN.md Sec. 4)."""
+        """Exact `(states, transitions)` over `N` in `[n_min..n_max]` (DESIGN.md Sec. 4).
+
+        A state `s` and an input `u` have one successor per `N'`: `(G(s), b, u, N')` for
+        `N' >= 2`, `(F(x_N, u), b, u, 1)` for `N' = 1` (a block of one sample is a state
+        wherever its sample lies in X).
+        """
         n_x, n_u = self.n_x, self.n_u
         inside = self.step >= 0
-        row_valid = np.append(inside.sum(axis=1, dtype=np.int64), 0)  # valid b per x_{N-1}; -1 -> 0
+        row_valid = np.append(inside.sum(axis=1, dtype=np.int64), 0)  # valid u per x; -1 -> 0
 
         def per_block(table: np.ndarray, n: int) -> int:
             """Sum of `table[x_{N-1}]` over every `(xi, a)` of blocks of length n >= 2."""
             return int(table[self.prefix[n - 2]].sum(dtype=np.int64)) if n > 2 else \
                 int(table[:-1].sum(dtype=np.int64)) * n_u
 
-        # out_degree(x', a') = #(b', N') making (x', a', b', N') a state
+        # out_degree(x', a') = #(b', N' >= 2) making (x', a', b', N') a state
         degree = np.zeros((n_x + 1, n_u), dtype=np.int64)
         for n in self.n_range:
-            if n == 1:
-                degree[:-1] += n_u
-            elif n == 2:
+            if n == 2:
                 degree[:-1] += row_valid[:-1, None]
-            else:
+            elif n > 2:
                 degree[:-1] += row_valid[self.prefix[n - 2]]
+        one = self.n_min == 1  # successors with N' = 1: #u with F(x_N, u) in X, i.e. row_valid[x_N]
         b = np.arange(n_u)[None, :]
         states = transitions = 0
         for n in self.n_range:
             if n == 1:
                 states += n_x * n_u * n_u
                 transitions += n_u * int(degree[self.step, b].sum(dtype=np.int64))
+                transitions += n_u * n_u * int(row_valid[:-1].sum(dtype=np.int64))
                 continue
-            # a state (.., n) with x_{N-1} = x exists for each b with F(x, b) in X; its
-            # successor is F2(x, b), of out-degree degree[F2(x, b), b]
-            leaving = np.append(np.where(inside, degree[self.step2, b], 0).sum(axis=1, dtype=np.int64), 0)
+            # a state (.., n) with x_{N-1} = x exists for each b with x_N = F(x, b) in X; its
+            # successors: G = F2(x, b) of out-degree degree[G, b], and row_valid[x_N] with N' = 1
+            out = degree[self.step2, b] + (row_valid[self.step] if one else 0)
+            leaving = np.append(np.where(inside, out, 0).sum(axis=1, dtype=np.int64), 0)
             states += per_block(row_valid, n)
             transitions += per_block(leaving, n)
         return states, transitions

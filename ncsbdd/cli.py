@@ -9,6 +9,7 @@ import warnings
 from pathlib import Path
 
 from .errors import NcsbddError
+from .memory import peak_memory_mb
 
 __all__ = ["main"]
 
@@ -69,7 +70,9 @@ def cmd_check(args) -> int:
 
 
 def _model(args, problem):
-    from .model import abstract
+    from .model import SymbolicModel, abstract
+    if getattr(args, "model", None):  # a saved model, refused unless it was made for this problem
+        return SymbolicModel.load(args.model, problem)
     return abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet)
 
 
@@ -80,6 +83,7 @@ def cmd_abstract(args) -> int:
         _refuse_overwrite(Path(args.save), args.force, "saved model")
     model = _model(args, problem)
     data = model.summary()
+    data["peak_memory_mb"] = peak_memory_mb()
     if args.save:
         model.save(args.save)
         data["saved"] = str(args.save)
@@ -108,7 +112,7 @@ def cmd_synth(args) -> int:
                  "synthesis_seconds": ctrl.info["synthesis_seconds"],
                  "iterations": ctrl.info["iterations"], "controller_bdd_nodes": ctrl.bdd_nodes,
                  "certified": certified, "theta": theta, "guarantee": ctrl.info["guarantee"],
-                 "controller": str(out)})
+                 "controller": str(out), "peak_memory_mb": peak_memory_mb()})
     if args.winning_out:
         data["winning_out"] = str(ctrl.export_winning(args.winning_out))
     _emit(data, args.json, f"{args.file}: controller for {ctrl.spec_name}")
@@ -123,7 +127,7 @@ def cmd_simulate(args) -> int:
     from .problem import load
     from .simulate import simulate
     problem = load(args.file)
-    ctrl = Controller.load(args.controller)
+    ctrl = Controller.load(args.controller, problem)  # refused unless made for this problem
     if args.plot:
         _refuse_overwrite(Path(args.plot), args.force, "plot")
     report = simulate(problem, ctrl, runs=args.runs, seed=args.seed, x0=args.x0,
@@ -148,7 +152,8 @@ def cmd_simulate_shared(args) -> int:
     if len(args.files) != len(args.controllers):
         raise NcsbddError(f"{len(args.files)} problem files but {len(args.controllers)} controllers: "
                           "give one controller folder per file, in the same order")
-    loops = [(load(f), Controller.load(c)) for f, c in zip(args.files, args.controllers)]
+    problems = [load(f) for f in args.files]
+    loops = [(p, Controller.load(c, p)) for p, c in zip(problems, args.controllers)]
     if args.plot:
         _refuse_overwrite(Path(args.plot), args.force, "plot")
     report = simulate_shared(loops, runs=args.runs, seed=args.seed, quiet=args.quiet,
@@ -188,6 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--spec-precision", type=float, default=None)
     synth.add_argument("--out", default="controller")
     synth.add_argument("--winning-out", default=None)
+    synth.add_argument("--model", default=None, help="a model saved by `abstract --save` (instead of abstracting)")
     synth.set_defaults(run=cmd_synth)
 
     def simulation_options(p):

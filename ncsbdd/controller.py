@@ -1,4 +1,11 @@
-"""`Controller`: the maximal robust controller C* as a table over its winning product states."""
+"""`Controller`: the maximal robust controller C* over its winning product states.
+
+One interface, two representations of the enabled inputs: `TableController` (a boolean table,
+winning entries x inputs) and `BddController` (the BDD the BDD solver computed, queried one
+entry at a time; a table is built only on export). Both keep the winning entries as sorted
+keys with their attractor rank, and what the next symbolic state needs: `G(s)` for hold counts
+`N' >= 2`, and for `N' = 1` the rows `F(x_N, .)` of the tube ends (DESIGN.md Sec. 4).
+"""
 
 from __future__ import annotations
 
@@ -8,34 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
+from .entries import decode_entry, encode_entry, find_sorted
 from .errors import NcsbddError, ParameterError
+from .fingerprint import check_fingerprint
 from .grid import Box, Grid
 
-__all__ = ["Controller", "CONTROLLER_FORMAT_VERSION"]
+__all__ = ["Controller", "TableController", "BddController", "CONTROLLER_FORMAT_VERSION"]
 
-CONTROLLER_FORMAT_VERSION = 1
-
-
-def encode_entry(n, xi, a, b, p, n_x: int, n_u: int, n_paths: int) -> np.ndarray:
-    """The key of product entries `(s, p)`, `s = (xi, a, b, N)`: sorted keys are the entry order."""
-    return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * n_paths + p
-
-
-def decode_entry(key, n_x: int, n_u: int, n_paths: int):
-    """`(n, xi, a, b, p)` of keys made by `encode_entry`."""
-    key, p = np.divmod(np.asarray(key, np.int64), n_paths)
-    key, b = np.divmod(key, n_u)
-    key, a = np.divmod(key, n_u)
-    n, xi = np.divmod(key, n_x)
-    return n, xi, a, b, p
-
-
-def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:
-    """Index of each key in the sorted array `sorted_keys`, -1 where it is absent."""
-    if not sorted_keys.size:
-        return np.full(np.shape(keys), -1, dtype=np.int64)
-    pos = np.minimum(np.searchsorted(sorted_keys, keys), sorted_keys.size - 1)
-    return np.where(sorted_keys[pos] == keys, pos, -1)
+#: 2: problem fingerprint; successor rows for hold count 1; table or BDD representation
+CONTROLLER_FORMAT_VERSION = 2
 
 
 def _grid_meta(grid: Grid) -> dict:
@@ -71,18 +59,24 @@ def _automaton_from(meta: dict):
                      tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]))
 
 
-@dataclass
+#: arrays every controller saves, by name
+_ARRAYS = ("path_states", "path_length", "post", "key", "rank", "xi_next", "one_row", "one_rows",
+           "initial_entries")
+
+
+@dataclass(kw_only=True, repr=False)
 class Controller:
     """The maximal controller: every admissible input at each winning product state.
 
     A product state is `(xi, a, b, N, p)`: first sample `xi`, inputs `a = u^-`, `b = u^+`,
-    hold count `N` (grid indices) and spec path `p`. `enabled[i, u]` says whether input `u`
-    is admissible at winning entry `i`. For `final` and `accept` games an input is enabled
-    only when it brings every successor strictly closer (in attractor rank) to a final or
-    accepting state; at rank 0 it must keep every successor winning.
+    hold count `N` (grid indices) and spec path `p`. For `final` and `accept` games an input
+    is enabled only when it brings every successor strictly closer (in attractor rank) to a
+    final or accepting state; at rank 0 it must keep every successor winning.
 
     Deterministic choice (`choose`): among the enabled inputs, the one nearest the input
     now held (`b`, infinity norm on grid integers), ties to the smallest flat index.
+
+    `Controller.load(path)` reads either representation.
     """
 
     grid_x: Grid
@@ -96,16 +90,38 @@ class Controller:
     path_length: np.ndarray  # (P,)
     post: np.ndarray  # (E, 2)
     key: np.ndarray  # (W,) sorted keys of winning entries, over (n, xi, a, b, p)
-    enabled_table: np.ndarray  # (W, n_u) bool
     rank: np.ndarray  # (W,)
-    xi_next: np.ndarray  # (W,) successor first sample G(s)
+    xi_next: np.ndarray  # (W,) G(s): first sample of the successors with N' >= 2
+    one_row: np.ndarray  # (W,) row of one_rows for the successor with N' = 1 (empty if N_min > 1)
+    one_rows: np.ndarray  # (R, n_u) F(x_N, u) of the tube ends x_N
     initial_entries: np.ndarray  # indices into key of winning initial entries
     a0: int
     theta_s: float
     backend: str
+    fingerprint: dict
     bdd_nodes: int | None = None
     info: dict = field(default_factory=dict)
     spec: object = None  # the Automaton enforced (labels included), saved with the controller
+
+    representation = ""
+
+    def __repr__(self) -> str:
+        return (f"{type(self).__name__}(spec={self.spec_name!r}, game={self.kind!r}, backend={self.backend!r}, "
+                f"N={self.n_min}..{self.n_max}, winning={self.winning:,}, initial_winning={self.initial_winning:,})")
+
+    # ---- the representation's part -----------------------------------------------------------
+
+    def enabled_inputs(self, i: int) -> np.ndarray:
+        """Flat indices of the inputs enabled at winning entry `i`, ascending."""
+        raise NotImplementedError
+
+    @property
+    def enabled_table(self) -> np.ndarray:
+        """`(W, n_u)` booleans: input `u` is enabled at winning entry `i`."""
+        raise NotImplementedError
+
+    def _save_enabled(self, directory: Path) -> None:
+        raise NotImplementedError
 
     # ---- decoding --------------------------------------------------------------------------
 
@@ -163,6 +179,10 @@ class Controller:
         xi = np.unique(self.decode(self.key[self.initial_entries])[1])
         return self.grid_x.unflat(xi)
 
+    def check_problem(self, problem) -> None:
+        """Refuse `problem` unless this controller was synthesized for it (`FingerprintError`)."""
+        check_fingerprint(self.fingerprint, problem, "controller", self.info.get("saved_to", "controller"))
+
     # ---- queries ---------------------------------------------------------------------------
 
     def entry(self, xi: int, a: int, b: int, n: int, p: int) -> int:
@@ -186,7 +206,7 @@ class Controller:
         i = self.entry(*self._indices(xi, u_prev, u_next), n, self.path_index(spec_path))
         if i < 0:
             return np.zeros((0, self.grid_u.dim))
-        return self.grid_u.points(self.grid_u.unflat(np.flatnonzero(self.enabled_table[i])))
+        return self.grid_u.points(self.grid_u.unflat(self.enabled_inputs(i)))
 
     def _indices(self, xi, u_prev, u_next) -> tuple[int, int, int]:
         out = []
@@ -200,7 +220,7 @@ class Controller:
 
     def choose(self, i: int) -> int:
         """The deterministic choice at winning entry `i`: flat input index, or -1 if none."""
-        options = np.flatnonzero(self.enabled_table[i])
+        options = self.enabled_inputs(i)
         if not options.size:
             return -1
         b = self.decode(self.key[i])[3]
@@ -208,19 +228,29 @@ class Controller:
         dist = np.abs(gu.unflat(options) - gu.unflat(np.array([b]))).max(axis=1)
         return int(options[np.argmin(dist)])
 
+    def next_sample(self, i: int, u: int, n_next: int) -> int:
+        """First sample of the successor of winning entry `i` under `u` with hold count `n_next`:
+        `G(s)` for `n_next >= 2`, `F(x_N, u)` for `n_next = 1` (flat index, -1 outside X)."""
+        if n_next == 1:
+            return int(self.one_rows[self.one_row[i], u])
+        return int(self.xi_next[i])
+
     def next_entry(self, i: int, u: int, n_next: int, xi: int | None = None) -> int:
         """Winning entry after playing `u` at entry `i` and observing hold count `n_next`.
 
-        The next symbolic state is `(G(s), b, u, n_next)`, or `(xi, b, u, n_next)` when a
-        measured first sample `xi` (flat grid index; -1 outside) is given; the spec path is the `p'` in
-        `Post(p)` of length `n_next` that keeps the pair winning with the least attractor rank
-        (the one an enabled input of a `final` or `accept` game brought closer), ties to the
-        smallest index. -1 if there is none.
+        The next symbolic state is `(xi', b, u, n_next)` with `xi' = next_sample(i, u, n_next)`,
+        or `(xi, b, u, n_next)` when a measured first sample `xi` (flat grid index; -1
+        outside) is given; the spec path is the `p'` in `Post(p)` of length `n_next` that keeps
+        the pair winning with the least attractor rank (the one an enabled input of a `final`
+        or `accept` game brought closer), ties to the smallest index. -1 if there is none.
         """
         _, _, _, b, p = self.decode(self.key[i])
         cand = self.post[self.post[:, 0] == p, 1]
         cand = cand[self.path_length[cand] == n_next]
-        xi = self.xi_next[i] if xi is None else xi
+        if xi is None:
+            if not self.n_min <= n_next <= self.n_max:
+                return -1
+            xi = self.next_sample(i, u, n_next)
         if xi < 0:
             return -1
         hits = self.lookup(self.encode(n_next, xi, b, u, cand))
@@ -251,39 +281,135 @@ class Controller:
         return path
 
     def save(self, directory: str | Path) -> Path:
-        """Write the controller to a folder (`controller.json`, `controller.npz`)."""
+        """Write the controller to a folder (`controller.json`, `controller.npz`, and the enabled
+        inputs as a packed table or a BDD)."""
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        meta = {"format_version": CONTROLLER_FORMAT_VERSION, "grid_x": _grid_meta(self.grid_x),
+        meta = {"format_version": CONTROLLER_FORMAT_VERSION, "representation": self.representation,
+                "fingerprint": self.fingerprint, "grid_x": _grid_meta(self.grid_x),
                 "grid_u": _grid_meta(self.grid_u), "n_min": self.n_min, "n_max": self.n_max,
                 "kind": self.kind, "spec_name": self.spec_name, "spec_states": list(self.spec_states),
                 "a0": self.a0, "theta_s": self.theta_s, "backend": self.backend,
                 "bdd_nodes": self.bdd_nodes, "info": self.info,
                 "spec": None if self.spec is None else _automaton_meta(self.spec)}
         (directory / "controller.json").write_text(json.dumps(meta, indent=1))
-        np.savez_compressed(directory / "controller.npz", path_states=self.path_states,
-                            path_length=self.path_length, post=self.post, key=self.key,
-                            enabled=np.packbits(self.enabled_table, axis=1), n_u=self.grid_u.size,
-                            rank=self.rank, xi_next=self.xi_next, initial_entries=self.initial_entries)
+        np.savez_compressed(directory / "controller.npz", **{k: getattr(self, k) for k in _ARRAYS})
+        self._save_enabled(directory)
         return directory
 
     @classmethod
-    def load(cls, directory: str | Path) -> "Controller":
-        """Read a controller written by `save`."""
+    def load(cls, directory: str | Path, problem=None) -> "Controller":
+        """Read a controller written by `save`; with `problem`, check it was made for it.
+
+        Raises
+        ------
+        FingerprintError
+            When it was saved before problems were fingerprinted, or (with `problem`) for
+            another problem: the message names the field that differs.
+        """
         directory = Path(directory)
         try:
             meta = json.loads((directory / "controller.json").read_text())
-            data = np.load(directory / "controller.npz")
         except (OSError, ValueError) as exc:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        if meta.get("format_version") != CONTROLLER_FORMAT_VERSION:
-            raise NcsbddError(f"{directory}: controller format {meta.get('format_version')}, "
-                              f"this ncsbdd reads {CONTROLLER_FORMAT_VERSION}")
-        n_u = int(data["n_u"])
-        enabled = np.unpackbits(data["enabled"], axis=1, count=n_u).astype(bool)
-        return cls(_grid_from(meta["grid_x"]), _grid_from(meta["grid_u"]), meta["n_min"], meta["n_max"],
-                   meta["kind"], meta["spec_name"], tuple(meta["spec_states"]), data["path_states"],
-                   data["path_length"], data["post"], data["key"], enabled, data["rank"],
-                   data["xi_next"], data["initial_entries"], meta["a0"], meta["theta_s"],
-                   meta["backend"], meta["bdd_nodes"], meta["info"],
-                   None if meta.get("spec") is None else _automaton_from(meta["spec"]))
+        if meta.get("format_version") != CONTROLLER_FORMAT_VERSION or not meta.get("fingerprint"):
+            raise NcsbddError(f"{directory}: controller format {meta.get('format_version')} without a "
+                              f"record of its problem (this ncsbdd reads format {CONTROLLER_FORMAT_VERSION}); "
+                              "re-run the synthesis to make it again")
+        try:
+            data = np.load(directory / "controller.npz")
+            arrays = {k: data[k] for k in _ARRAYS}
+        except (OSError, ValueError, KeyError) as exc:
+            raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
+        kind = BddController if meta["representation"] == BddController.representation else TableController
+        info = dict(meta["info"], saved_to=str(directory))
+        common = dict(grid_x=_grid_from(meta["grid_x"]), grid_u=_grid_from(meta["grid_u"]),
+                      n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"], spec_name=meta["spec_name"],
+                      spec_states=tuple(meta["spec_states"]), a0=meta["a0"], theta_s=meta["theta_s"],
+                      backend=meta["backend"], fingerprint=meta["fingerprint"], bdd_nodes=meta["bdd_nodes"],
+                      info=info, spec=None if meta.get("spec") is None else _automaton_from(meta["spec"]),
+                      **arrays)
+        ctrl = kind._load_enabled(directory, common)
+        if problem is not None:
+            ctrl.check_problem(problem)
+        return ctrl
+
+
+@dataclass(kw_only=True, repr=False)
+class TableController(Controller):
+    """Enabled inputs as a `(W, n_u)` boolean table."""
+
+    table: np.ndarray
+    representation = "table"
+
+    def enabled_inputs(self, i: int) -> np.ndarray:
+        return np.flatnonzero(self.table[i])
+
+    @property
+    def enabled_table(self) -> np.ndarray:
+        return self.table
+
+    def _save_enabled(self, directory: Path) -> None:
+        np.savez_compressed(directory / "enabled.npz", bits=np.packbits(self.table, axis=1))
+
+    @classmethod
+    def _load_enabled(cls, directory: Path, common: dict) -> "TableController":
+        n_u = common["grid_u"].size
+        bits = np.load(directory / "enabled.npz")["bits"]
+        return cls(table=np.unpackbits(bits, axis=1, count=n_u).astype(bool), **common)
+
+
+@dataclass(kw_only=True, repr=False)
+class BddController(Controller):
+    """Enabled inputs as a BDD over the entry vectors `(x per dim, a, b, N, p)` and the input.
+
+    `enabled_inputs` restricts the BDD to one entry's cube; nothing of size (W, n_u) is built
+    but by `enabled_table` (export, tests).
+    """
+
+    manager: object
+    enabled_bdd: object
+    entry_vectors: tuple
+    input_vector: object
+    representation = "bdd"
+
+    def _cube(self, i: int):
+        n, xi, a, b, p = (int(v) for v in self.decode(self.key[i]))
+        mgr, gx = self.manager, self.grid_x
+        values = [*(gx.unflat(np.array([xi]))[0] - gx.k_lo), a, b, n, p]
+        cube = mgr.true
+        for vec, value in zip(self.entry_vectors, values):
+            cube &= mgr.equal_const(vec, int(value))
+        return cube
+
+    def enabled_inputs(self, i: int) -> np.ndarray:
+        mgr = self.manager
+        inputs = mgr.exist(self.entry_vectors, self.enabled_bdd & self._cube(i))
+        rows = mgr.to_tuples(inputs & mgr.valid(self.input_vector), (self.input_vector,))
+        return rows[:, 0]
+
+    @property
+    def enabled_table(self) -> np.ndarray:
+        gx, mgr = self.grid_x, self.manager
+        rows = mgr.to_tuples(self.enabled_bdd, (*self.entry_vectors, self.input_vector))
+        d = gx.dim
+        keys = self.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3])
+        table = np.zeros((self.key.size, self.grid_u.size), dtype=bool)
+        hit = self.lookup(keys)
+        table[hit[hit >= 0], rows[hit >= 0, -1]] = True
+        return table
+
+    def _save_enabled(self, directory: Path) -> None:
+        self.manager.dump(directory / "enabled_bdd.npz", {"enabled": self.enabled_bdd})
+        names = {"entry_vectors": [v.name for v in self.entry_vectors], "input_vector": self.input_vector.name}
+        (directory / "enabled_bdd.json").write_text(json.dumps(names))
+
+    @classmethod
+    def _load_enabled(cls, directory: Path, common: dict) -> "BddController":
+        from .bdd import Manager
+
+        names = json.loads((directory / "enabled_bdd.json").read_text())
+        mgr, roots = Manager.from_file(directory / "enabled_bdd.npz")
+        return cls(manager=mgr, enabled_bdd=roots["enabled"],
+                   entry_vectors=tuple(mgr.vector(n) for n in names["entry_vectors"]),
+                   input_vector=mgr.vector(names["input_vector"]), **common)

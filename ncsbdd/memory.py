@@ -6,7 +6,7 @@ import os
 
 from .errors import ModelTooLargeError
 
-__all__ = ["available_bytes", "guard"]
+__all__ = ["available_bytes", "guard", "peak_memory_mb"]
 
 
 def available_bytes() -> int:
@@ -28,3 +28,9 @@ def guard(estimate: int, what: str, knobs: str, fraction: float = 0.8) -> None:
         raise ModelTooLargeError(
             f"{what} needs about {estimate / 2**30:.3g} GiB, but only {free / 2**30:.3g} GiB is "
             f"available: {knobs}")
+
+
+def peak_memory_mb() -> float:
+    """Peak resident memory of this process so far, in MiB (`getrusage`; kB on Linux)."""
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024

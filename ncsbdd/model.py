@@ -1,4 +1,10 @@
-"""`SymbolicModel`: the concise model S*(Sigma) on the BDD or the explicit backend."""
+"""`SymbolicModel`: the concise model S*(Sigma), one class per backend behind one interface.
+
+`ExplicitModel` is the arrays of `abstraction.py` alone; `BddModel` adds the BDDs the BDD
+solver quantifies over: the valid states, the relation `xi' = G(s)` of the successors with
+`N' >= 2` and, when `N_min = 1`, the tube ends `x_N(s)` and the one-step map `F(x, u)` that
+give the successors with `N' = 1` (`xi' = F(x_N, u)`, DESIGN.md Sec. 4).
+"""
 
 from __future__ import annotations
 
@@ -12,16 +18,18 @@ import numpy as np
 from .abstraction import ConciseArrays, compute_arrays, estimate_bytes, tubes_from_step
 from .bdd import BitVector, Manager
 from .errors import NcsbddError, ParameterError
+from .fingerprint import check_fingerprint, fingerprint
 from .memory import guard
 from .problem import Problem
 
-__all__ = ["SymbolicModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
+__all__ = ["SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
 
 BACKENDS = ("bdd", "explicit")
 #: "interleaved": each state dimension's current and next bits alternate; "blocked": all
 #: current bits above all next bits
 ORDERS = ("interleaved", "blocked")
-MODEL_FORMAT_VERSION = 1
+#: 2: a fingerprint of the problem is saved and checked (and the hold-count-1 successor rule)
+MODEL_FORMAT_VERSION = 2
 #: rows handed to `Manager.from_tuples` per call
 ROWS_PER_CALL = 1 << 22
 
@@ -68,41 +76,49 @@ def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelV
 class SymbolicModel:
     """The concise symbolic model of a problem, on one backend.
 
+    `SymbolicModel(problem, arrays, backend)` makes the backend's class (`ExplicitModel` or
+    `BddModel`); `SymbolicModel.load(path, problem)` reads either.
+
     Attributes
     ----------
     states, transitions : int
         Exact counts over `N` in `[N_min..N_max]` (DESIGN.md Sec. 4).
     bdd_nodes : int or None
-        Nodes of the transition relation `xi' = G(s)` (BDD backend).
+        Nodes of the transition relation (BDD backend).
     """
 
-    def __init__(self, problem: Problem, arrays: ConciseArrays, backend: str = "bdd",
-                 order: str = "interleaved", reordering: bool = False):
-        if backend not in BACKENDS:
-            raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
+    backend = ""
+
+    def __new__(cls, problem=None, arrays=None, backend: str = "bdd", *args, **kwargs):
+        if cls is SymbolicModel:
+            if backend not in BACKENDS:
+                raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
+            cls = BddModel if backend == "bdd" else ExplicitModel
+        return super().__new__(cls)
+
+    def __init__(self, problem: Problem, arrays: ConciseArrays, backend: str = "", order: str = "interleaved",
+                 reordering: bool = False):
         if order not in ORDERS:
             raise ParameterError("abstract", "order", f"expected one of {ORDERS}, got {order!r}")
-        self.problem, self.arrays, self.backend, self.order = problem, arrays, backend, order
+        self.problem, self.arrays, self.order = problem, arrays, order
         self.flow_seconds, self.abstraction_seconds = arrays.flow_seconds, arrays.seconds
-        self.manager = self.vars = self.valid = self.relation = None
+        self._counts, self.count_seconds = None, None
         t0 = time.perf_counter()
-        if backend == "bdd":
-            self.manager = Manager(reordering=reordering)
-            self.vars = declare_model_vars(self.manager, problem, order)
-            self.valid, self.relation = self._build_bdds()
+        self._build(reordering)
         self.backend_seconds = time.perf_counter() - t0
         self.abstraction_seconds += self.backend_seconds
-        self._counts, self.count_seconds = None, None
+
+    def _build(self, reordering: bool) -> None:
+        """The backend's own representation, from `self.arrays`."""
+
+    def _count(self) -> tuple[int, int]:
+        return self.arrays.counts()
 
     def counts(self) -> tuple[int, int]:
         """Exact `(states, transitions)`, counted once on the backend's own representation."""
         if self._counts is None:
             t0 = time.perf_counter()
-            if self.backend == "bdd":
-                self._counts = (self.manager.count(self.valid, self.vars.state),
-                                self.manager.count(self.transition_bdd(), self.transition_vectors))
-            else:
-                self._counts = self.arrays.counts()
+            self._counts = self._count()
             self.count_seconds = time.perf_counter() - t0
         return self._counts
 
@@ -124,73 +140,7 @@ class SymbolicModel:
 
     @property
     def bdd_nodes(self) -> int | None:
-        return None if self.relation is None else self.manager.node_count(self.relation)
-
-    @property
-    def var_order(self) -> list[str] | None:
-        return None if self.manager is None else self.manager.var_order()
-
-    def state_rows(self, n: int, with_successor: bool):
-        """Chunks `(vectors, rows)` of the valid states of hold count `n`, as rows
-        `(x per dim, [a,] b, N[, x' per dim])`.
-
-        Blocks of one or two samples do not depend on `a` (their tube and successor are
-        functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
-        the BDD leaves `a` free.
-        """
-        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
-        free_a = n <= 2
-        if free_a:  # rows over (xi, b) only
-            valid = arr.tube_end_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
-            if with_successor:
-                valid &= arr.successor_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
-            xi, b = np.nonzero(valid)
-            a = np.zeros_like(xi)
-        else:
-            valid = arr.valid(n)
-            if with_successor:
-                valid &= arr.successor(n) >= 0
-            xi, a, b = np.nonzero(valid)
-        vectors = (*v.x, *(() if free_a else (v.a,)), v.b, v.n, *(v.x_next if with_successor else ()))
-        for start in range(0, xi.size, ROWS_PER_CALL):
-            sl = slice(start, start + ROWS_PER_CALL)
-            cols = [gx.unflat(xi[sl]) - gx.k_lo, *(() if free_a else (a[sl, None],)), b[sl, None],
-                    np.full((xi[sl].size, 1), n)]
-            if with_successor:
-                cols.append(gx.unflat(arr.successor_at(n, xi[sl], a[sl], b[sl])) - gx.k_lo)
-            yield vectors, np.hstack(cols)
-
-    def rows_to_bdd(self, n_values, with_successor: bool):
-        """The union of `state_rows` over `n_values`, as one BDD."""
-        mgr, a = self.manager, self.vars.a
-        u = mgr.false
-        for n in n_values:
-            for vectors, rows in self.state_rows(n, with_successor):
-                part = mgr.from_tuples(vectors, rows)
-                u |= part if a in vectors else part & mgr.valid(a)  # a free, but a valid input
-        return u
-
-    def _build_bdds(self):
-        valid = self.rows_to_bdd(self.arrays.n_range, with_successor=False)
-        relation = self.rows_to_bdd(self.arrays.n_range, with_successor=True)
-        return valid, relation
-
-    def transition_bdd(self):
-        """`T(s, x', b', N') = Valid(s) and x' = G(s) and Valid(x', b, b', N')`.
-
-        The successor `(x', a', b', N')` has `a' = b`, so `a'` is substituted rather than
-        constrained, and `b'` is the input `u`: `T` has one satisfying row per transition.
-        """
-        mgr, v = self.manager, self.vars
-        valid_next = mgr.rename(self.valid, {**dict(zip(v.x, v.x_next)), v.a: v.b, v.b: v.b_next,
-                                             v.n: v.n_next})
-        return self.relation & valid_next
-
-    @property
-    def transition_vectors(self) -> tuple:
-        """The vectors `transition_bdd` is over."""
-        v = self.vars
-        return (*v.state, *v.x_next, v.b_next, v.n_next)
+        return None
 
     def summary(self) -> dict:
         return {
@@ -204,49 +154,188 @@ class SymbolicModel:
     # ---- persistence ---------------------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write the model to a folder: `model.json`, `arrays.npz` and, for BDDs, `bdds.npz`."""
+        """Write the model to a folder: `model.json` (with the problem's fingerprint),
+        `arrays.npz` and, for BDDs, `bdds.npz`."""
         path = Path(path)
         path.mkdir(parents=True, exist_ok=True)
         arr = self.arrays
         meta = {"format_version": MODEL_FORMAT_VERSION, "backend": self.backend, "order": self.order,
-                "n_min": arr.n_min, "n_max": arr.n_max, "states": self.states,
-                "transitions": self.transitions, "grid_x_shape": list(arr.grid_x.shape),
-                "grid_u_shape": list(arr.grid_u.shape), "flow_seconds": arr.flow_seconds,
-                "seconds": arr.seconds}
+                "fingerprint": fingerprint(self.problem), "states": self.states,
+                "transitions": self.transitions, "flow_seconds": arr.flow_seconds, "seconds": arr.seconds}
         (path / "model.json").write_text(json.dumps(meta, indent=1))
         np.savez_compressed(path / "arrays.npz", step=arr.step)
-        if self.manager is not None:
-            self.manager.dump(path / "bdds.npz", {"valid": self.valid, "relation": self.relation})
+        self._save_backend(path)
         return path
+
+    def _save_backend(self, path: Path) -> None:
+        """Files of the backend's own representation."""
 
     @classmethod
     def load(cls, path: str | Path, problem: Problem) -> "SymbolicModel":
-        """Read a model saved by `save`, for the same problem (grids are checked)."""
+        """Read a model saved by `save`, for the problem it was saved for.
+
+        Raises
+        ------
+        FingerprintError
+            When the problem differs from the saved one (the message names the field), or
+            the model was saved before fingerprints were kept.
+        """
         path = Path(path)
         try:
             meta = json.loads((path / "model.json").read_text())
         except (OSError, ValueError) as exc:
             raise NcsbddError(f"{path}: not a saved model ({exc})") from None
+        check_fingerprint(meta.get("fingerprint"), problem, "model", path)
         if meta.get("format_version") != MODEL_FORMAT_VERSION:
             raise NcsbddError(f"{path}: model format {meta.get('format_version')}, "
-                              f"this ncsbdd reads {MODEL_FORMAT_VERSION}")
-        if meta["grid_x_shape"] != list(problem.grid_x.shape) or meta["grid_u_shape"] != list(problem.grid_u.shape):
-            raise NcsbddError(f"{path}: saved for other grids than this problem's")
+                              f"this ncsbdd reads {MODEL_FORMAT_VERSION}; re-run to make it again")
         step = np.load(path / "arrays.npz")["step"]
         arrays = tubes_from_step(problem, step, meta["flow_seconds"])
         arrays.seconds = meta["seconds"]
-        model = cls.__new__(cls)
-        model.problem, model.arrays, model.backend, model.order = problem, arrays, meta["backend"], meta["order"]
+        kind = BddModel if meta["backend"] == "bdd" else ExplicitModel
+        model = object.__new__(kind)
+        model.problem, model.arrays, model.order = problem, arrays, meta["order"]
         model.flow_seconds, model.abstraction_seconds = meta["flow_seconds"], meta["seconds"]
-        model.manager = model.vars = model.valid = model.relation = None
         model._counts, model.count_seconds = None, None  # recounted from what was loaded
         model.backend_seconds = 0.0
-        if model.backend == "bdd":
-            model.manager = Manager()
-            model.vars = declare_model_vars(model.manager, problem, model.order)
-            roots = model.manager.load(path / "bdds.npz")
-            model.valid, model.relation = roots["valid"], roots["relation"]
+        model._load_backend(path)
         return model
+
+    def _load_backend(self, path: Path) -> None:
+        """Read the files `_save_backend` wrote."""
+
+
+class ExplicitModel(SymbolicModel):
+    """The concise model as the arrays of `abstraction.py`: the explicit solver's input."""
+
+    backend = "explicit"
+
+
+class BddModel(SymbolicModel):
+    """The concise model with its BDDs (see the module docstring)."""
+
+    backend = "bdd"
+
+    def _build(self, reordering: bool) -> None:
+        self.manager = Manager(reordering=reordering)
+        self.vars = declare_model_vars(self.manager, self.problem, self.order)
+        n_range = self.arrays.n_range
+        self.valid = self.rows_to_bdd(n_range, "state")
+        self.relation = self.rows_to_bdd(n_range, "successor")
+        self.end, self.step = None, None
+        if self.n_min == 1:
+            self.end = self.rows_to_bdd(n_range, "tube_end")
+            self.step = self._step_bdd()
+
+    @property
+    def bdd_nodes(self) -> int:
+        return self.manager.node_count(self.relation)
+
+    @property
+    def var_order(self) -> list[str]:
+        return self.manager.var_order()
+
+    def state_rows(self, n: int, column: str):
+        """Chunks `(vectors, rows)` of the valid states of hold count `n`, as rows
+        `(x per dim, [a,] b, N[, x' per dim])`, `x'` the successor's first sample `G(s)`
+        (`column="successor"`, states whose `G(s)` is in X) or the tube end `x_N`
+        (`column="tube_end"`); `column="state"`: no `x'`.
+
+        Blocks of one or two samples do not depend on `a` (their tube and successor are
+        functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
+        the BDD leaves `a` free.
+        """
+        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
+        free_a = n <= 2
+        of = {"successor": arr.successor_at, "tube_end": arr.tube_end_at}.get(column)
+        if free_a:  # rows over (xi, b) only
+            xi_all, b_all = np.arange(arr.n_x)[:, None], np.arange(arr.n_u)[None, :]
+            valid = arr.tube_end_at(n, xi_all, 0, b_all) >= 0
+            if column == "successor":
+                valid &= arr.successor_at(n, xi_all, 0, b_all) >= 0
+            xi, b = np.nonzero(valid)
+            a = np.zeros_like(xi)
+        else:
+            valid = arr.valid(n)
+            if column == "successor":
+                valid &= arr.successor(n) >= 0
+            xi, a, b = np.nonzero(valid)
+        vectors = (*v.x, *(() if free_a else (v.a,)), v.b, v.n, *(v.x_next if of else ()))
+        for start in range(0, xi.size, ROWS_PER_CALL):
+            sl = slice(start, start + ROWS_PER_CALL)
+            cols = [gx.unflat(xi[sl]) - gx.k_lo, *(() if free_a else (a[sl, None],)), b[sl, None],
+                    np.full((xi[sl].size, 1), n)]
+            if of:
+                cols.append(gx.unflat(of(n, xi[sl], a[sl], b[sl])) - gx.k_lo)
+            yield vectors, np.hstack(cols)
+
+    def rows_to_bdd(self, n_values, column: str):
+        """The union of `state_rows` over `n_values`, as one BDD."""
+        mgr, a = self.manager, self.vars.a
+        u = mgr.false
+        for n in n_values:
+            for vectors, rows in self.state_rows(n, column):
+                part = mgr.from_tuples(vectors, rows)
+                u |= part if a in vectors else part & mgr.valid(a)  # a free, but a valid input
+        return u
+
+    def _step_bdd(self):
+        """`F(x, b', x')`: the one-step map, the input as `b'` (the successor's input `u`)."""
+        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
+        x, u = np.nonzero(arr.step >= 0)
+        rows = np.hstack([gx.unflat(x) - gx.k_lo, u[:, None], gx.unflat(arr.step[x, u]) - gx.k_lo])
+        return self.manager.from_tuples((*v.x, v.b_next, *v.x_next), rows)
+
+    def _valid_next(self):
+        mgr, v = self.manager, self.vars
+        return mgr.rename(self.valid, {**dict(zip(v.x, v.x_next)), v.a: v.b, v.b: v.b_next, v.n: v.n_next})
+
+    def transition_bdd(self):
+        """`T(s, x', b', N')` for `N' >= 2`: `Valid(s) and x' = G(s) and Valid(x', b, b', N')`.
+
+        The successor `(x', a', b', N')` has `a' = b`, so `a'` is substituted rather than
+        constrained, and `b'` is the input `u`: `T` has one satisfying row per transition.
+        The transitions with `N' = 1` are `one_transition_bdd`.
+        """
+        mgr, v = self.manager, self.vars
+        return self.relation & self._valid_next() & mgr.range(v.n_next, max(2, self.n_min), self.n_max)
+
+    def one_transition_bdd(self):
+        """`T1(s, b')`: `Valid(s)` and the successor `(F(x_N, b'), b, b', 1)` is a state (N_min = 1).
+
+        A block of one sample is a state wherever its sample is in X, so `T1` holds where the
+        one-step map is defined at the tube end: `exists x'. End(s, x') and Def(x', b')`.
+        """
+        mgr, v = self.manager, self.vars
+        if self.end is None:
+            return mgr.false
+        defined = mgr.rename(mgr.exist(list(v.x_next), self.step), dict(zip(v.x, v.x_next)))
+        return mgr.and_exists(self.end, defined, list(v.x_next))
+
+    @property
+    def transition_vectors(self) -> tuple:
+        """The vectors `transition_bdd` is over."""
+        v = self.vars
+        return (*v.state, *v.x_next, v.b_next, v.n_next)
+
+    def _count(self) -> tuple[int, int]:
+        mgr, v = self.manager, self.vars
+        return (mgr.count(self.valid, v.state),
+                mgr.count(self.transition_bdd(), self.transition_vectors)
+                + mgr.count(self.one_transition_bdd(), (*v.state, v.b_next)))
+
+    def _save_backend(self, path: Path) -> None:
+        roots = {"valid": self.valid, "relation": self.relation}
+        if self.end is not None:
+            roots.update(end=self.end, step=self.step)
+        self.manager.dump(path / "bdds.npz", roots)
+
+    def _load_backend(self, path: Path) -> None:
+        self.manager = Manager()
+        self.vars = declare_model_vars(self.manager, self.problem, self.order)
+        roots = self.manager.load(path / "bdds.npz")
+        self.valid, self.relation = roots["valid"], roots["relation"]
+        self.end, self.step = roots.get("end"), roots.get("step")
 
 
 def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",

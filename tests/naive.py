@@ -1,7 +1,9 @@
 """A deliberately naive construction of S*(Sigma): tuples and transitions one by one, as Sec. 5 writes them.
 
 It shares nothing with `abstraction.py` but the plant's `flow` on single points and the grid's
-quantizer: every state is a tuple `(x_1, ..., x_N)` built sample by sample.
+quantizer: every state is a tuple `(x_1, ..., x_N)` built sample by sample, and every
+successor follows DESIGN.md Sec. 4 literally: `xi' = [phi(x_N, b)]` when `N' >= 2`,
+`xi' = [phi(x_N, u)]` when `N' = 1`.
 """
 
 from __future__ import annotations
@@ -41,10 +43,36 @@ def naive_model(problem):
             states[(xi, a, b, n)] = t
     transitions = set()
     for (xi, a, b, n), t in states.items():
-        xi_next = step(t[-1], b)
-        if xi_next is None:
-            continue
         for u, n_next in itertools.product(inputs, holds):
-            if (xi_next, b, u, n_next) in states:
+            # b is held N' intervals from x_{N-1} on: for N' = 1, u already drives x_N -> xi'
+            xi_next = step(t[-1], b if n_next >= 2 else u)
+            if xi_next is not None and (xi_next, b, u, n_next) in states:
                 transitions.add(((xi, a, b, n), u, (xi_next, b, u, n_next)))
     return states, transitions
+
+
+def naive_safety(problem, states, transitions, lo, hi):
+    """Winning states of the safety game `safe [lo, hi]`, by the fixed point of Sec. 6 on tuples.
+
+    A state is in the product when every tube point lies in the box; it wins when some input
+    has, for every hold count N', a successor that is a winning state.
+    """
+    gx = problem.grid_x
+    lo, hi = np.asarray(lo) - 1e-9, np.asarray(hi) + 1e-9
+
+    def inside(x):
+        point = gx.points(np.array([x]))[0]
+        return bool(np.all((point >= lo) & (point <= hi)))
+
+    holds = set(range(problem.n_min, problem.n_max + 1))
+    succ = {}  # s -> u -> N' -> successor
+    for s, u, s_next in transitions:
+        succ.setdefault(s, {}).setdefault(u, {})[s_next[3]] = s_next
+    win = {s for s, tube in states.items() if all(inside(x) for x in tube)}
+    while True:
+        keep = {s for s in win
+                if any(set(nxt) == holds and all(t in win for t in nxt.values())
+                       for nxt in succ.get(s, {}).values())}
+        if keep == win:
+            return win
+        win = keep

@@ -57,9 +57,13 @@ def test_bdd_transitions_enumerated_back(tiny_a):
     def state(r):
         return (tuple(r[:2] + gx.k_lo), tuple(r[2:3] + gu.k_lo), tuple(r[3:4] + gu.k_lo), int(r[4]))
 
-    # rows (s, x', b' = u, N'); the successor's a' is s's b
+    # rows (s, x', b' = u, N' >= 2); the successor's a' is s's b
     back = {(state(r[:5]), tuple(r[7:8] + gu.k_lo), state([*r[5:7], r[3], r[7], r[8]])) for r in rows}
-    assert back == transitions
+    assert back == {t for t in transitions if t[2][3] >= 2}
+    # N' = 1: rows (s, b' = u) of the pairs whose successor (F(x_N, u), b, u, 1) is a state
+    ones = model.manager.to_tuples(model.one_transition_bdd(), (*model.vars.state, model.vars.b_next))
+    assert {(state(r[:5]), tuple(r[5:6] + gu.k_lo)) for r in ones} == \
+        {(s, u) for s, u, s_next in transitions if s_next[3] == 1}
 
 
 @st.composite
@@ -126,3 +130,23 @@ def test_variable_orders_and_reordering_give_the_same_model(tiny_b, order, reord
     else:
         other.manager.reorder()  # sifting once keeps the functions
         assert other.manager.count(other.valid, other.vars.state) == base.states
+
+
+def one_sample_problem():
+    """Loop a with a network whose round trip stays below tau: N = 1..1."""
+    problem = loop_a_problem(mu_x=0.2, mu_u=2.5)
+    net = nb.Network(sampling=0.5, bandwidth=1000, compute=(0.001, 0.01), delay=(0.01, 0.05), wait_max=0.05)
+    return nb.Problem(problem.plant, net, mu_x=0.2, mu_u=2.5, name="loop a, N = 1")
+
+
+def test_hold_count_one_only_matches_naive_and_reads_xi_prime_from_u():
+    problem = one_sample_problem()
+    assert (problem.n_min, problem.n_max) == (1, 1)
+    states, transitions, _ = check_against_naive(problem)
+    # DESIGN.md Sec. 4 for N_min = N_max = 1: xi' = [phi(xi, u)], whatever b is
+    gx, gu = problem.grid_x, problem.grid_u
+    x = gx.points(np.array([s[0] for s, _, _ in transitions]))
+    u = gu.points(np.array([u for _, u, _ in transitions]))
+    expected = gx.quantize(problem.plant.flow(problem.tau, x, u))
+    assert np.array_equal(expected, np.array([s_next[0] for _, _, s_next in transitions]))
+    assert len({s[2] for s, _, _ in transitions}) == gu.size  # and b varies: it is not what drives xi'

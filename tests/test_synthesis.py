@@ -14,18 +14,18 @@ from conftest import loop_a_problem, loop_b_problem
 INF = math.inf
 
 
-def line_problem():
-    """x in {0..4}, u in {0, 1}, tau = 1 and N in {1, 2}."""
+def line_problem(delay_max=0.6):
+    """x in {0..4}, u in {0, 1}, tau = 1 and N in {1, 2} (N = 1 only for `delay_max < 0.49`)."""
     plant = nb.Plant(lambda x, u: np.zeros_like(x), nb.Box([0], [4]), nb.Box([0], [1]), ("x",), ("u",))
-    net = nb.Network(sampling=1.0, bandwidth=1000, compute=(0.01, 0.01), delay=(0.0, 0.6))
+    net = nb.Network(sampling=1.0, bandwidth=1000, compute=(0.01, 0.01), delay=(0.0, delay_max))
     problem = nb.Problem(plant, net, mu_x=1.0, mu_u=1.0, initial_input=[0])
-    assert (problem.n_min, problem.n_max) == (1, 2)
+    assert (problem.n_min, problem.n_max) == ((1, 2) if delay_max >= 0.5 else (1, 1))
     return problem
 
 
-def line_model(move, backend):
+def line_model(move, backend, delay_max=0.6):
     """The model of `F(x, u) = move(x, u)` (flat indices; -1 outside), on a backend."""
-    problem = line_problem()
+    problem = line_problem(delay_max)
     x, u = np.meshgrid(np.arange(5), np.arange(2), indexing="ij")
     step = np.asarray(move(x, u))
     step = np.where((step >= 0) & (step <= 4), step, -1).astype(np.int32)
@@ -73,14 +73,25 @@ def test_safety_hand_solved_empty(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_robustness_an_input_good_for_one_hold_count_only_is_not_enabled(backend):
     ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend), safe("x", [0], [3]))
-    # at (2, 0, 0, 1): u = 1 leads to (2, 0, 1, 1), winning, when N' = 1, but to (2, 0, 1, 2),
-    # whose tube (2, 3) is followed by 4, when N' = 2
+    # at (2, 0, 0, 1): u = 1 leads to (3, 0, 1, 1) when N' = 1 (xi' = x_N + u = 3, then 3 + 1
+    # leaves with N'' = 2), and to (2, 0, 1, 2), whose tube (2, 3) is followed by 4, when N' = 2
     assert (2, 0, 1, 1, "safe") in entries(ctrl)
     assert (2, 0, 1, 2, "safe,safe") not in entries(ctrl)
     i = ctrl.entry(2, 0, 0, 1, ctrl.path_index("safe"))
     assert i >= 0
     assert ctrl.enabled_table[i].tolist() == [True, False]
     assert ctrl.inputs([2.0], [0.0], [0.0], 1, "safe").tolist() == [[0.0]]
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_hold_count_one_the_input_acts_at_once(backend):
+    # N = 1 only: xi' = F(xi, u) = xi + u (DESIGN.md Sec. 4), so u = 0 keeps every xi <= 3, whatever
+    # b is. The paper's rule xi' = xi + b would also need xi + b <= 3 (10 of these 16 entries).
+    ctrl = nb.synthesize(line_model(lambda x, u: x + u, backend, delay_max=0.3), safe("x", [0], [3]))
+    assert entries(ctrl) == {(xi, a, b, 1, "safe") for xi in range(4) for a in range(2) for b in range(2)}
+    i = ctrl.entry(3, 0, 1, 1, ctrl.path_index("safe"))
+    assert ctrl.enabled_table[i].tolist() == [True, False]  # at 3: u = 1 would step to 4 at once
+    assert ctrl.next_entry(i, 0, 1) == ctrl.entry(3, 1, 0, 1, ctrl.path_index("safe"))
 
 
 def reach_three():
@@ -227,3 +238,29 @@ def test_backends_agree_with_more_than_64_inputs():
     c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in BACKENDS]
     same_controller(*c)
     assert c[0].enabled_table[:, 64:].any() and c[0].enabled_table[:, :64].any()
+
+
+@pytest.mark.parametrize("make", [
+    lambda: loop_a_problem(mu_x=0.2, mu_u=2.5),  # N = 1..3
+    lambda: loop_b_problem(mu_x=0.25, mu_u=5.0),  # N = 2..4
+    lambda: nb.Problem(loop_a_problem().plant, nb.Network(sampling=0.5, bandwidth=1000, compute=(0.001, 0.01),
+                                                          delay=(0.01, 0.05), wait_max=0.05),
+                       mu_x=0.2, mu_u=2.5),  # N = 1..1
+], ids=["N=1..3", "N=2..4", "N=1..1"])
+def test_safety_winning_sets_match_the_naive_construction(make):
+    from naive import naive_model, naive_safety
+
+    problem = make()
+    names = problem.plant.state_names
+    lo, hi = [-0.6, -0.6], [0.6, 0.6]
+    states, transitions = naive_model(problem)
+    expected = naive_safety(problem, states, transitions, lo, hi)
+    assert expected  # a real game: something wins, something loses
+    assert len(expected) < len(states)
+    gx, gu = problem.grid_x, problem.grid_u
+    for backend in BACKENDS:
+        ctrl = nb.synthesize(nb.abstract(problem, backend=backend), safe(names, lo, hi))
+        n, xi, a, b, _ = ctrl.decode(ctrl.key[ctrl.in_range])
+        got = {(tuple(x), tuple(ua), tuple(ub), int(k))
+               for x, ua, ub, k in zip(gx.unflat(xi), gu.unflat(a), gu.unflat(b), n)}
+        assert got == expected, backend

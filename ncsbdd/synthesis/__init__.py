@@ -6,15 +6,17 @@ import time
 
 import numpy as np
 
-from ..controller import Controller
+from ..controller import BddController, Controller, TableController
 from ..errors import ParameterError, SpecError
+from ..fingerprint import fingerprint
 from ..model import SymbolicModel
-from .bdd import BddGame, solve_bdd
-from .explicit import ExplicitGame, enabled_ranked, solve_explicit
+from ..progress import progress
+from . import fixpoint
+from .bdd import BddGame
+from .explicit import ExplicitGame
 from .product import Product, build_product, game_kind
 
-__all__ = ["synthesize", "Product", "build_product", "game_kind", "solve_bdd", "solve_explicit",
-           "BddGame", "ExplicitGame"]
+__all__ = ["synthesize", "Product", "build_product", "game_kind", "BddGame", "ExplicitGame", "fixpoint"]
 
 
 def _resolve_spec(model: SymbolicModel, spec):
@@ -62,48 +64,61 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
     kind = game_kind(automaton)
     t0 = time.perf_counter()
     product = build_product(model.problem, model.arrays, automaton, theta_s)
+    game = BddGame.build(model, product) if model.backend == "bdd" else ExplicitGame.build(product)
+    bar = progress(desc=f"fixed point ({kind}, {model.backend})", quiet=quiet, unit="iter")
+    iterations = []
+
+    def step() -> None:
+        iterations.append(1)
+        bar.update()
+
+    win, layers = fixpoint.solve(game, kind, step)
+    bar.close()
+    enabled = fixpoint.strategy(game, layers)
     if model.backend == "bdd":
-        key, enabled, rank, iterations, nodes = _solve_with_bdds(model, product, kind, quiet)
+        key, rank, representation = _bdd_entries(game, layers, enabled)
     else:
-        win, rank_all, game, iterations = solve_explicit(product, kind, quiet)
-        enabled = enabled_ranked(game, win, rank_all)[win]
-        key, rank, nodes = product.key[win], rank_all[win], None
+        rank_all = np.full(product.size, -1, dtype=np.int64)
+        for k, layer in enumerate(layers):
+            rank_all[layer.bits] = k
+        key, rank = product.key[win.bits], rank_all[win.bits]
+        representation = {"table": enabled.bits[win.bits]}
     seconds = time.perf_counter() - t0
-    arr = model.arrays
-    xi_next = product.xi_next[product.lookup(key)]
-    initial = np.flatnonzero(np.isin(key, product.key[product.initial]))
+    idx = product.lookup(key)
+    one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
+    if model.n_min == 1:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
+        ends, one_row = np.unique(product.tube_end[idx], return_inverse=True)
+        one_rows = product.arrays.step[ends]
     paths = product.paths
-    ctrl = Controller(model.problem.grid_x, model.problem.grid_u, arr.n_min, arr.n_max, kind,
-                      automaton.name, tuple(automaton.states), paths.states, paths.length, paths.post,
-                      key, enabled, rank, xi_next, initial, product.a0, theta_s, model.backend, nodes,
-                      spec=automaton)
-    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
+    fields = dict(grid_x=model.problem.grid_x, grid_u=model.problem.grid_u, n_min=model.n_min,
+                  n_max=model.n_max, kind=kind, spec_name=automaton.name, spec_states=tuple(automaton.states),
+                  path_states=paths.states, path_length=paths.length, post=paths.post, key=key, rank=rank,
+                  xi_next=product.xi_next[idx], one_row=one_row, one_rows=one_rows,
+                  initial_entries=np.flatnonzero(np.isin(key, product.key[product.initial])),
+                  a0=product.a0, theta_s=theta_s, backend=model.backend,
+                  fingerprint=fingerprint(model.problem), spec=automaton, **representation)
+    ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
                       "product_states": int(product.in_range.sum()), "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
     return ctrl
 
 
-def _solve_with_bdds(model: SymbolicModel, product: Product, kind: str, quiet: bool):
-    win, layers, game, iterations = solve_bdd(model, product, kind, quiet)
-    mgr, v = model.manager, model.vars
-    gx = model.problem.grid_x
-    # rank 0 (all of a safety game): every successor winning; rank k: every successor below k
-    controller, below = layers[0] & game.enabled(win), layers[0]
-    for layer in layers[1:]:
-        controller |= layer & game.enabled(below)
-        below |= layer
-    entry_vectors = (*v.state, game.p)
+def _bdd_entries(game: BddGame, layers, enabled):
+    """Winning keys and ranks from the BDD layers; the enabled inputs stay a BDD."""
+    model, product = game.model, game.product
+    mgr, v, gx = model.manager, model.vars, model.problem.grid_x
+    entry_vectors = (*v.x, v.a, v.b, v.n, game.p)
 
-    def keys_of(rows: np.ndarray) -> np.ndarray:
+    def keys_of(bdd) -> np.ndarray:
+        rows = mgr.to_tuples(bdd, entry_vectors)
         d = gx.dim
-        xi = gx.flat(rows[:, :d] + gx.k_lo)
-        return product.encode(rows[:, d + 2], xi, rows[:, d], rows[:, d + 1], rows[:, d + 3])
+        return product.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1],
+                              rows[:, d + 3])
 
-    key = np.unique(keys_of(mgr.to_tuples(win, entry_vectors)))
-    rank = np.zeros(key.size, dtype=np.int64)
-    for k, layer in enumerate(layers[1:], start=1):  # layer 0 is rank 0 already (all of it for safety)
-        rank[np.searchsorted(key, keys_of(mgr.to_tuples(layer, entry_vectors)))] = k
-    rows = mgr.to_tuples(controller, (*entry_vectors, v.b_next))
-    enabled = np.zeros((key.size, model.arrays.n_u), dtype=bool)
-    enabled[np.searchsorted(key, keys_of(rows[:, :-1])), rows[:, -1]] = True
-    return key, enabled, rank, iterations, mgr.node_count(controller)
+    per_layer = [keys_of(layer) for layer in layers]
+    key = np.concatenate(per_layer)
+    rank = np.concatenate([np.full(k.size, r, dtype=np.int64) for r, k in enumerate(per_layer)])
+    order = np.argsort(key)
+    return key[order], rank[order], {"manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
+                                     "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}

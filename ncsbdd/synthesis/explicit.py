@@ -1,6 +1,7 @@
-"""The explicit solver: the games of DESIGN.md Sec. 6 with numpy over the product entries.
+"""The explicit backend's set algebra and CPre: masks over the product entries, numpy only.
 
-It is the reference for the BDD solver: same product, same fixed points, no BDDs.
+It is the reference for the BDD backend: same product, same fixed points (`fixpoint.py`),
+no BDDs.
 """
 
 from __future__ import annotations
@@ -9,33 +10,77 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..progress import progress
-from ..controller import find_sorted
+from ..entries import find_sorted
 from .product import Product
 
-__all__ = ["ExplicitGame", "solve_explicit"]
+__all__ = ["ExplicitGame", "Mask"]
 
 
-#: rank of a losing or missing successor
-LOST = np.iinfo(np.int32).max
+class Mask:
+    """A set of entries (shape (M,)) or of pairs (entry, input) (shape (M, n_u)) as booleans.
+
+    `&`, `|`, `~` as sets; `==` is set equality. A set of entries `&` a set of pairs keeps the
+    pairs of those entries.
+    """
+
+    __slots__ = ("bits",)
+
+    def __init__(self, bits: np.ndarray):
+        self.bits = bits
+
+    @staticmethod
+    def _align(a: np.ndarray, b: np.ndarray):
+        if a.ndim < b.ndim:
+            return a[:, None], b
+        if b.ndim < a.ndim:
+            return a, b[:, None]
+        return a, b
+
+    def __and__(self, other: "Mask") -> "Mask":
+        return Mask(np.logical_and(*self._align(self.bits, other.bits)))
+
+    def __or__(self, other: "Mask") -> "Mask":
+        return Mask(np.logical_or(*self._align(self.bits, other.bits)))
+
+    def __invert__(self) -> "Mask":
+        return Mask(~self.bits)
+
+    def __eq__(self, other) -> bool:
+        return isinstance(other, Mask) and np.array_equal(self.bits, other.bits)
+
+    __hash__ = None
+
+
+def _pack(hits: np.ndarray, words: int) -> np.ndarray:
+    """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64`."""
+    packed = np.packbits(hits, axis=1, bitorder="little")
+    out = np.zeros((hits.shape[0], words * 8), dtype=np.uint8)
+    out[:, :packed.shape[1]] = packed
+    return out.view("<u8").astype(np.uint64)
 
 
 @dataclass
 class ExplicitGame:
-    """Successor table of the product, built once.
+    """Successor tables of the product, built once.
 
     A successor of entry `i` under input `u` and spec path `p'` in `Post(p)` is the entry
-    `(xi', b, u, |p'|, p')`. Its *class* `(xi', a' = b, p')` does not depend on `u`, and a
-    class with an input is one entry at most; so the table lists the pairs `(i, p')` with the
-    class they lead to, sorted by `(i, |p'|)`, and a value per entry is looked up as
-    `table[class, u]` for all inputs at once.
+    `(xi', b, u, |p'|, p')`. For `|p'| >= 2`, `xi' = G(s)`: its *class* `(xi', a' = b, p')` does
+    not depend on `u`, and a class with an input is one entry at most; so the table lists the
+    pairs `(i, p')` with the class they lead to, sorted by `(i, |p'|)`, and a value per entry
+    is looked up as `table[class, u]` for all inputs at once. For `|p'| = 1`,
+    `xi' = F(x_N, u)` depends on `u`: those pairs keep their successor entry per input.
 
     Attributes
     ----------
     pair_class : ndarray (E,)
-        Class reached by each pair, -1 when no entry has it.
+        Class reached by each pair with `|p'| >= 2`, -1 when no entry has it.
     starts : ndarray (G,)
-        First pair of each group `(i, N')`; entry `full[k]` owns groups `k*n_hold..`.
+        First pair of each group `(i, N')`, `N' >= 2`; entry `full[k]` owns groups
+        `k * n_hold2 ..`.
+    one_entry : ndarray (E1, n_u) int32
+        For the pairs with `|p'| = 1`: the successor entry under each input (`M`: none).
+    one_starts : ndarray (F,)
+        First such pair of each entry of `full` (empty when `N_min > 1`).
     full : ndarray (F,)
         Entries whose `Post(p)` offers every hold count (the others lose at once).
     entry_class : ndarray (M,)
@@ -45,148 +90,111 @@ class ExplicitGame:
     product: Product
     pair_class: np.ndarray
     starts: np.ndarray
+    one_entry: np.ndarray
+    one_starts: np.ndarray
     full: np.ndarray
     entry_class: np.ndarray
     n_classes: int
     n_u: int
-    n_hold: int
+    n_hold2: int
 
     @classmethod
     def build(cls, product: Product) -> "ExplicitGame":
         arr, paths = product.arrays, product.paths
-        n_u, n_hold, n_p = arr.n_u, arr.n_max - arr.n_min + 1, paths.size
+        n_u, n_p, m = arr.n_u, paths.size, product.size
+        holds2 = [n for n in arr.n_range if n >= 2]
+        n_hold = arr.n_max - arr.n_min + 1
         xi_next = product.xi_next
-        # classes (xi, a, p) of the entries
         class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
                                             return_inverse=True)
         # pairs (i, p'), p' in Post(p_i), sorted by (i, |p'|): Post(p) as CSR over p
         post = paths.post[np.lexsort((paths.length[paths.post[:, 1]], paths.post[:, 0]))]
         first = np.searchsorted(post[:, 0], np.arange(n_p + 1))
-        fan = (first[product.p + 1] - first[product.p]) * (xi_next >= 0)
-        entry = np.repeat(np.arange(product.size), fan)
+        fan = first[product.p + 1] - first[product.p]
+        entry = np.repeat(np.arange(m), fan)
         offset = np.arange(entry.size) - np.repeat(np.cumsum(fan) - fan, fan)
         p_next = post[first[product.p][entry] + offset, 1]
         n_next = paths.length[p_next]
-        # an entry wins only if Post(p) has paths of every hold count
-        holds = np.zeros((product.size, n_hold), dtype=bool)
+        # a pair with N' >= 2 leads somewhere only if G(s) is in X
+        live = (n_next == 1) | (xi_next[entry] >= 0)
+        entry, p_next, n_next = entry[live], p_next[live], n_next[live]
+        # an entry can win only if Post(p) has paths of every hold count
+        holds = np.zeros((m, n_hold), dtype=bool)
         holds[entry, n_next - arr.n_min] = True
         full = np.flatnonzero(holds.all(axis=1))
         keep = np.isin(entry, full)
         entry, p_next, n_next = entry[keep], p_next[keep], n_next[keep]
-        keys = (xi_next[entry] * n_u + product.b[entry]) * n_p + p_next
-        pair_class = find_sorted(class_keys, keys)
-        group = entry * n_hold + (n_next - arr.n_min)
+        two = n_next >= 2
+        e2, p2, n2 = entry[two], p_next[two], n_next[two]
+        pair_class = find_sorted(class_keys, (xi_next[e2] * n_u + product.b[e2]) * n_p + p2)
+        group = e2 * len(holds2) + (n2 - 2)
         starts = np.flatnonzero(np.r_[True, group[1:] != group[:-1]]) if group.size else group
-        return cls(product, pair_class, starts, full, entry_class, int(class_keys.size), n_u, n_hold)
+        e1, p1 = entry[~two], p_next[~two]
+        u = np.arange(n_u)[None, :]
+        xi1 = product.next_sample(e1[:, None], u, 1)
+        hit = product.lookup(product.encode(1, xi1, product.b[e1, None], u, p1[:, None]))
+        hit = np.where((xi1 >= 0) & (hit >= 0), hit, m).astype(np.int32)
+        one_starts = np.flatnonzero(np.r_[True, e1[1:] != e1[:-1]]) if e1.size else e1
+        return cls(product, pair_class, starts, hit, one_starts, full, entry_class,
+                   int(class_keys.size), n_u, len(holds2))
 
-    def worst(self, value: np.ndarray) -> np.ndarray:
-        """`(M, n_u)`: `max over N' of min over p' in Post(p), |p'| = N', of value(successor)`.
+    # ---- the set protocol ------------------------------------------------------------------
 
-        `value` is an int per entry (`LOST` for entries outside the set at hand); entries
-        without every hold count get `LOST`.
-        """
-        table = np.full((self.n_classes + 1, self.n_u), LOST, dtype=np.int32)  # row -1: no entry
-        table[self.entry_class, self.product.b] = value
-        out = np.full((self.product.size, self.n_u), LOST, dtype=np.int32)
-        if self.starts.size:
-            best = table[self.pair_class]
-            if self.starts.size < best.shape[0]:  # some hold count has several paths p'
-                best = np.minimum.reduceat(best, self.starts, axis=0)
-            out[self.full] = best.reshape(self.full.size, self.n_hold, self.n_u).max(axis=1)
-        return out
+    @property
+    def close(self) -> Mask:
+        """Every entry: the product holds only entries that satisfy `Close`."""
+        return Mask(np.ones(self.product.size, dtype=bool))
+
+    @property
+    def false(self) -> Mask:
+        return Mask(np.zeros(self.product.size, dtype=bool))
+
+    @property
+    def final(self) -> Mask:
+        return Mask(self.product.final.copy())
+
+    @property
+    def accept(self) -> Mask:
+        return Mask(self.product.accept.copy())
 
     def _input_bits(self, z: np.ndarray) -> np.ndarray:
         """`(M, W)` uint64: bit `u` set when input `u` keeps every successor inside `z`.
 
-        The same quantifiers as `worst`, on bit sets of inputs (64 to a word): one word per
-        pair instead of `n_u` values.
+        `forall N': exists p' in Post(p), |p'| = N': z(successor)` on bit sets of inputs (64 to
+        a word): one word per pair instead of `n_u` values.
         """
         m, words = self.product.size, (self.n_u + 63) // 64
-        b = self.product.b
-        table = np.zeros((self.n_classes + 1) * words, dtype=np.uint64)  # last row: no entry
-        slot = self.entry_class * words + b // 64
-        order = np.argsort(slot, kind="stable")
-        vals = z[order].astype(np.uint64) << (b[order] % 64).astype(np.uint64)
-        if order.size:
-            first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]])
-            table[slot[order][first]] = np.bitwise_or.reduceat(vals, first)
-        table = table.reshape(self.n_classes + 1, words)
         out = np.zeros((m, words), dtype=np.uint64)
-        if self.starts.size:
+        if not self.full.size:
+            return out
+        acc = np.full((self.full.size, words), np.iinfo(np.uint64).max, dtype=np.uint64)
+        if self.n_hold2:
+            b = self.product.b
+            table = np.zeros((self.n_classes + 1) * words, dtype=np.uint64)  # last row: no entry
+            slot = self.entry_class * words + b // 64
+            order = np.argsort(slot, kind="stable")
+            vals = z[order].astype(np.uint64) << (b[order] % 64).astype(np.uint64)
+            if order.size:
+                first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]])
+                table[slot[order][first]] = np.bitwise_or.reduceat(vals, first)
+            table = table.reshape(self.n_classes + 1, words)
             hit = table[self.pair_class]
-            if self.starts.size < hit.shape[0]:
+            if self.starts.size < hit.shape[0]:  # some hold count has several paths p'
                 hit = np.bitwise_or.reduceat(hit, self.starts, axis=0)
-            out[self.full] = np.bitwise_and.reduce(hit.reshape(self.full.size, self.n_hold, words), axis=1)
+            acc &= np.bitwise_and.reduce(hit.reshape(self.full.size, self.n_hold2, words), axis=1)
+        if self.one_starts.size:
+            hit = np.append(z, False)[self.one_entry]
+            hit = np.logical_or.reduceat(hit, self.one_starts, axis=0)
+            acc &= _pack(hit, words)
+        out[self.full] = acc
         return out
 
-    def enabled(self, z: np.ndarray) -> np.ndarray:
+    def enabled(self, z: Mask) -> Mask:
         """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`."""
         u = np.arange(self.n_u)
-        bits = self._input_bits(z)[:, u // 64] >> (u % 64).astype(np.uint64)
-        return (bits & np.uint64(1)).astype(bool)
+        bits = self._input_bits(z.bits)[:, u // 64] >> (u % 64).astype(np.uint64)
+        return Mask((bits & np.uint64(1)).astype(bool))
 
-    def cpre(self, z: np.ndarray) -> np.ndarray:
+    def cpre(self, z: Mask) -> Mask:
         """The robust controllable predecessor of the entry set `z`."""
-        return (self._input_bits(z) != 0).any(axis=1)
-
-
-def solve_explicit(product: Product, kind: str, quiet: bool = True):
-    """Winning entries and ranks for `kind` in {"safety", "final", "accept"}.
-
-    Returns
-    -------
-    win : ndarray (M,) bool
-    rank : ndarray (M,) int
-        For `final`/`accept`: the attractor iteration at which an entry joined (0 for final /
-        accepting entries); 0 everywhere for safety. -1 where losing.
-    game : ExplicitGame
-    iterations : int
-    """
-    game = ExplicitGame.build(product)
-    close = np.ones(product.size, dtype=bool)  # every entry satisfies Close by construction
-    bar = progress(desc=f"fixed point ({kind}, explicit)", quiet=quiet, unit="iter")
-    iterations = 0
-
-    def attractor(base: np.ndarray):
-        """mu Y. close and (base or CPre(Y)), with the iteration each entry joined."""
-        nonlocal iterations
-        y = close & base
-        rank = np.where(y, 0, -1)
-        k = 0
-        while True:
-            k += 1
-            iterations += 1
-            bar.update()
-            y_next = close & (base | game.cpre(y))
-            if not (y_next & ~y).any():
-                return y, rank
-            rank[y_next & ~y] = k
-            y = y_next
-
-    if kind == "safety":  # nu Z. close and CPre(Z)
-        z = close.copy()
-        while True:
-            iterations += 1
-            bar.update()
-            z_next = close & game.cpre(z)
-            if (z_next == z).all():
-                break
-            z = z_next
-        rank = np.where(z, 0, -1)
-    elif kind == "final":  # mu Y. close and (final or CPre(Y))
-        z, rank = attractor(product.final)
-    else:  # nu Z. mu Y. close and ((accept and CPre(Z)) or CPre(Y))
-        z = close.copy()
-        while True:
-            y, rank = attractor(product.accept & game.cpre(z))
-            if (y == z).all():
-                break
-            z = y
-    bar.close()
-    return z, rank, game, iterations
-
-
-def enabled_ranked(game: ExplicitGame, win: np.ndarray, rank: np.ndarray) -> np.ndarray:
-    """`(M, n_u)` inputs of the controller: every successor winning and, above rank 0, of lower rank."""
-    worst = game.worst(np.where(win, rank, LOST))
-    return win[:, None] & np.where(rank[:, None] == 0, worst < LOST, worst < rank[:, None])
+        return Mask((self._input_bits(z.bits) != 0).any(axis=1))

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..abstraction import ConciseArrays
-from ..controller import encode_entry, find_sorted
+from ..entries import encode_entry, find_sorted
 from ..errors import SpecError
 from ..memory import guard
 from ..problem import Problem
@@ -57,7 +57,8 @@ class Product:
     b: np.ndarray
     p: np.ndarray
     key: np.ndarray
-    xi_next: np.ndarray  # G(s): the successors' first sample, -1 when it leaves X
+    xi_next: np.ndarray  # G(s): the first sample of the successors with N' >= 2, -1 when it leaves X
+    tube_end: np.ndarray  # x_N: the successor with N' = 1 under u starts at F(x_N, u)
     initial: np.ndarray
     final: np.ndarray
     accept: np.ndarray
@@ -77,6 +78,12 @@ class Product:
     def lookup(self, keys: np.ndarray) -> np.ndarray:
         """Entry index of each key, -1 where it is not an entry."""
         return find_sorted(self.key, keys)
+
+    def next_sample(self, i: np.ndarray, u, n_next: int) -> np.ndarray:
+        """First sample of the successors of entries `i` under `u` with hold count `n_next`."""
+        if n_next == 1:
+            return self.arrays.step_at(self.tube_end[i], u)
+        return np.broadcast_to(self.xi_next[i], np.broadcast_shapes(np.shape(i), np.shape(u)))
 
 
 def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: float) -> Product:
@@ -110,10 +117,11 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
     key = encode_entry(n, xi, a, b, p, n_x, n_u, paths.size)
     order = np.argsort(key, kind="stable")
     n, xi, a, b, p, init = (v[order] for v in (n, xi, a, b, p, init))
-    xi_next = np.empty(key.size, dtype=np.int64)
+    xi_next, tube_end = np.empty(key.size, dtype=np.int64), np.empty(key.size, dtype=np.int64)
     for hold in np.unique(n):  # per hold count, vectorized over its entries
         sel = n == hold
         xi_next[sel] = arrays.successor_at(int(hold), xi[sel], a[sel], b[sel])
-    return Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next,
+        tube_end[sel] = arrays.tube_end_at(int(hold), xi[sel], a[sel], b[sel])
+    return Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next, tube_end,
                    init.astype(bool),
                    paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])

@@ -1,0 +1,90 @@
+"""What a saved model or controller must agree on with the problem it is loaded for.
+
+A fingerprint holds the grids (bounds, closedness, `mu`), `tau`, the hold-count range, the RK4
+substeps, the semantics version and the flow at fixed probe points; a saved file whose
+fingerprint differs from the problem's in any field is refused, naming the field.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import NcsbddError
+
+__all__ = ["SEMANTICS_VERSION", "FingerprintError", "fingerprint", "check_fingerprint"]
+
+#: 2: DESIGN.md Sec. 4's successor for a hold count of 1 is `[phi(x_N, u)]` (was `[phi(x_N, b)]`)
+SEMANTICS_VERSION = 2
+#: fractions of each box side where the flow is probed (fixed, so every save probes the same)
+PROBES = (0.137, 0.5, 0.861)
+
+
+class FingerprintError(NcsbddError):
+    """A saved model or controller does not belong to the problem at hand."""
+
+
+def _grid(grid) -> dict:
+    box = grid.box
+    return {"lo": box.lo.tolist(), "hi": box.hi.tolist(), "closed": box.closed.tolist(),
+            "mu": grid.mu.tolist()}
+
+
+def fingerprint(problem) -> dict:
+    """The fields of `problem` a saved model or controller depends on (JSON-ready)."""
+    plant, gx, gu = problem.plant, problem.grid_x, problem.grid_u
+    frac = np.array(PROBES)
+
+    def probe(box) -> np.ndarray:  # probe points inside the box, one per fraction
+        lo, hi = box.lo, box.hi
+        return lo[None, :] + frac[:, None] * (hi - lo)[None, :]
+
+    with np.errstate(all="ignore"):
+        flow = plant.flow(problem.tau, probe(plant.states), probe(plant.inputs))
+    return {"semantics": SEMANTICS_VERSION, "grid_x": _grid(gx), "grid_u": _grid(gu),
+            "tau": float(problem.tau), "n_min": int(problem.n_min), "n_max": int(problem.n_max),
+            "substeps": int(plant.substeps), "flow_at_probes": [[None if not np.isfinite(v) else float(v) for v in row] for row in flow]}
+
+
+def _differs(saved, current) -> bool:
+    if isinstance(saved, dict) or isinstance(current, dict):
+        return not (isinstance(saved, dict) and isinstance(current, dict) and saved.keys() == current.keys()
+                    and not any(_differs(saved[k], current[k]) for k in saved))
+    if isinstance(saved, (list, tuple)) or isinstance(current, (list, tuple)):
+        return not (isinstance(saved, (list, tuple)) and isinstance(current, (list, tuple))
+                    and len(saved) == len(current) and not any(map(_differs, saved, current)))
+    if isinstance(saved, float) or isinstance(current, float):
+        if saved is None or current is None:
+            return saved is not current
+        return not np.isclose(saved, current, rtol=1e-9, atol=1e-12)
+    return saved != current
+
+
+def _leaves(d: dict, prefix: str = ""):
+    for key, value in d.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            yield from _leaves(value, name + ".")
+        else:
+            yield name, value
+
+
+def check_fingerprint(saved: dict | None, problem, what: str, path) -> None:
+    """Refuse a saved file whose fingerprint is missing or differs from `problem`'s.
+
+    Raises
+    ------
+    FingerprintError
+        Naming the first field that differs, with its saved and its current value.
+    """
+    if not saved:
+        raise FingerprintError(f"{path}: this {what} was saved by an older ncsbdd without a record of its "
+                               f"problem; re-run to make it again")
+    current = dict(_leaves(fingerprint(problem)))
+    old = dict(_leaves(saved))
+    if old.get("semantics") != current["semantics"]:
+        raise FingerprintError(f"{path}: this {what} follows semantics version {old.get('semantics')}, this "
+                               f"ncsbdd version {current['semantics']} (DESIGN.md Sec. 4); re-run to make it again")
+    for name in current:
+        if name not in old or _differs(old[name], current[name]):
+            raise FingerprintError(f"{path}: this {what} was saved for another problem: {name} is "
+                                   f"{old.get(name)!r} there and {current[name]!r} here")
