@@ -11,13 +11,15 @@ from .grid import Box, Grid
 from .network import Network, Timing, timing
 from .plant import FlowAccuracy, Plant
 from .problem import Problem, load
-from .spec import Automaton, BoxLabel, PointLabel, reach, safe, trajectory
+from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
 from .abstraction import ConciseArrays, compute_arrays
 from .model import SymbolicModel, abstract
 from .controller import Controller
 from .synthesis import synthesize
 from .stability import Certificate, certify
-from .simulate import Draws, SharedReport, SimulationReport, simulate, simulate_shared
+from .simulate import (Draws, SharedReport, SimulationReport, SimulationWarning, hops, simulate,
+                       simulate_shared)
+from .plot import plot_report
 
 __version__ = "0.1.0"
 
@@ -27,4 +29,5 @@ __all__ = [
     "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
+    "hops", "plot_report", "SimulationWarning", "SpecWarning",
 ]

@@ -3,8 +3,9 @@
 `plot_report` draws, per loop: each state against time (the highlighted run's continuous
 trajectory, a few other runs faintly) with the spec labels its path assigns to the samples and
 the guarantee band `theta + theta_s` around them; the held input; and the realized hold counts
-against `[N_min, N_max]`. It builds a `matplotlib.figure.Figure` with the Agg canvas, so it
-needs no display and leaves pyplot's global state alone.
+against `[N_min, N_max]`. It returns a `matplotlib.figure.Figure` built on the Agg canvas (a
+notebook shows it; `fig.savefig` writes it), so it needs no display and leaves pyplot's global
+state alone; given a path, it also writes the file.
 """
 
 from __future__ import annotations
@@ -54,7 +55,7 @@ def _plot_loop(axes, report, highlight: int, others: int) -> None:
             c = coords.index(name)
             t = np.arange(run.samples) * tau
             labels = [report.spec_labels[q] for q in run.spec_state]
-            if all(hasattr(lb, "point") for lb in labels):
+            if all(lb.is_point for lb in labels):
                 centre = np.array([lb.point[c] for lb in labels])
                 ax.errorbar(t, centre, yerr=band, fmt="x", color="C1", ms=5, elinewidth=4, alpha=0.35,
                             zorder=2, label=band_text)
@@ -64,8 +65,9 @@ def _plot_loop(axes, report, highlight: int, others: int) -> None:
                 ax.plot(t, centre, "x", color="C1", ms=5, zorder=4, label="spec points")
                 seen.append(centre)
             else:
-                lo = np.array([getattr(lb, "lo", (-np.inf,) * len(coords))[c] for lb in labels])
-                hi = np.array([getattr(lb, "hi", (np.inf,) * len(coords))[c] for lb in labels])
+                # a point label among boxes is the box of points within theta_s of it
+                lo = np.array([lb.point[c] - report.theta_s if lb.is_point else lb.lo[c] for lb in labels])
+                hi = np.array([lb.point[c] + report.theta_s if lb.is_point else lb.hi[c] for lb in labels])
                 g = report.guarantee or 0.0
                 ax.vlines(t, np.maximum(lo - g, -1e300), np.minimum(hi + g, 1e300), color="C1", lw=1.0,
                           alpha=0.35, zorder=0, label=f"spec box, widened by {g:.3g}" if g else "spec box")
@@ -116,15 +118,15 @@ def _plot_loop(axes, report, highlight: int, others: int) -> None:
                       + ("; OUTSIDE THE TIMING MODEL" if s["model_mismatch"] else ""), fontsize=8)
 
 
-def plot_report(report, path, *, run: int = 0, others: int = 20, dpi: int = 120) -> Path:
-    """Draw a simulation report to an image file (PNG by the suffix).
+def plot_report(report, path=None, *, run: int = 0, others: int = 20, dpi: int = 120):
+    """Draw a simulation report as a figure, and to an image file when `path` is given.
 
     Parameters
     ----------
     report : SimulationReport or SharedReport
         From `simulate` or `simulate_shared` (one column per loop).
-    path : str or Path
-        Output file; its suffix picks the format.
+    path : str or Path, optional
+        Also write the figure there; its suffix picks the format (e.g. PNG).
     run : int
         The run drawn in full (continuous trajectory, its spec labels and hold counts).
     others : int
@@ -133,8 +135,8 @@ def plot_report(report, path, *, run: int = 0, others: int = 20, dpi: int = 120)
 
     Returns
     -------
-    Path
-        `path`.
+    matplotlib.figure.Figure
+        One column per loop: the states, the held inputs, the realized hold counts.
     """
     Figure, FigureCanvasAgg = _matplotlib()
     reports = list(report.loops.values()) if hasattr(report, "loops") else [report]
@@ -150,6 +152,6 @@ def plot_report(report, path, *, run: int = 0, others: int = 20, dpi: int = 120)
         for ax in grid[used:, col]:
             ax.set_visible(False)
     fig.tight_layout()
-    path = Path(path)
-    fig.savefig(path)
-    return path
+    if path is not None:
+        fig.savefig(Path(path))
+    return fig

@@ -21,9 +21,12 @@ from ncsbdd.problem import Problem, load
 from ncsbdd.simulate import (DISTRIBUTIONS, Draws, SimulationWarning, hops, simulate,
                              simulate_shared)
 from ncsbdd.spec import reach
+from ncsbdd.stability import certify
 from ncsbdd.synthesis import synthesize
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
+#: the spec precision of specs/borri2012_loop_a_coarse.ncs (its `spec_precision`)
+THETA_S_A = 0.15
 
 
 def _problem(path: str, name: str, **quantization) -> Problem:
@@ -34,10 +37,11 @@ def _problem(path: str, name: str, **quantization) -> Problem:
 
 @pytest.fixture(scope="module")
 def loop_a():
-    """The paper's loop a at mu_x = 0.05, mu_u = 1, theta_s = 0.1: N = 1..3."""
+    """The paper's loop a at mu_x = 0.05, mu_u = 1, theta_s = 0.15: N = 1..3."""
     problem = _problem("borri2012_loop_a_coarse.ncs", "a")
     ctrl = synthesize(abstract(problem, backend="explicit"))
     assert (problem.n_min, problem.n_max) == (1, 3) and ctrl.initial_winning > 0
+    assert problem.theta_s == THETA_S_A
     return problem, ctrl
 
 
@@ -90,22 +94,24 @@ def test_timing_semantics_match_the_tubes_exactly():
     assert rep.summary()["ends"] == {"reached": 40}
 
 
-def test_hold_count_one_after_the_start_disagrees_with_the_concise_model():
-    """N' = 1 switches to u at T' - 1 while the tube's xi' = [phi(x_N, b)] keeps b: off by |u - b|."""
+def test_hold_count_one_after_the_start_agrees_with_the_model():
+    """N' = 1 switches to u at T' - 1, and the model's xi' = [phi(x_N, u)] (DESIGN.md Sec. 4) says so."""
     problem, ctrl = integrator(0.3)
     assert (problem.n_min, problem.n_max) == (1, 3)
     rep = simulate(problem, ctrl, runs=60, seed=2, jitter=False, certificate=False)
     with_n1 = [r for r in rep.runs if r.n1_blocks]
-    without = [r for r in rep.runs if not r.n1_blocks]
-    assert with_n1 and without
-    assert max(r.max_tube_deviation for r in without) < 1e-9
+    assert with_n1 and len(with_n1) < len(rep.runs)
+    switched = 0
     for r in with_n1:
-        first = r.block_start[1:][r.block_n[1:] == 1][0]
-        if r.tube_deviation[first] > 0.5:  # the switch changed the input: exactly one unit off
-            np.testing.assert_allclose(r.tube_deviation[first], 1.0, atol=1e-9)
-    assert max(r.max_tube_deviation for r in with_n1) == pytest.approx(1.0, abs=1e-9)
+        for k in np.flatnonzero(r.block_n[1:] == 1) + 1:
+            t, (b, u) = r.block_start[k], r.inputs[k - 1: k + 1, 0]  # block k is (xi', b, u, 1)
+            # x' = u on a unit grid: the step into the block adds the input chosen before it, u
+            assert r.tube[t, 0] == pytest.approx(r.tube[t - 1, 0] + u, abs=1e-9)
+            switched += u != b
+    assert switched > 0  # some of those blocks changed the input, where [phi(x_N, b)] would be off
     s = rep.summary()
-    assert s["runs_with_n1_blocks"] == len(with_n1) and s["max_tube_deviation_without_n1"] < 1e-9
+    assert s["runs_with_n1_blocks"] == len(with_n1)
+    assert s["max_tube_deviation"] < 1e-9 and s["max_tube_deviation_without_n1"] < 1e-9
 
 
 def test_dropouts_per_iteration_fit_the_model_and_consecutive_ones_do_not():
@@ -129,12 +135,15 @@ def test_dropouts_per_iteration_fit_the_model_and_consecutive_ones_do_not():
 
 def test_loop_a_inside_the_model_and_certified(loop_a):
     problem, ctrl = loop_a
-    rep = simulate(problem, ctrl, runs=150, seed=0)
+    cert = certify(problem.plant, problem.tau, 0.05)  # the default certificate, held by the test
+    assert cert.certified
+    rep = simulate(problem, ctrl, runs=150, seed=0, certificate=cert)
     s = rep.summary()
     json.dumps(s)  # JSON-ready as it is
     assert {"runs", "violations", "max_deviation", "guarantee", "n_realized_min", "n_realized_max"} <= set(s)
     assert s["runs"] == 150 and s["certified"]
-    assert s["guarantee"] == pytest.approx(s["theta"] + 0.1)
+    assert s["theta"] == cert.theta and s["theta_s"] == THETA_S_A
+    assert s["guarantee"] == pytest.approx(cert.theta + THETA_S_A)
     assert s["violations"] == 0 and s["max_deviation"] <= s["guarantee"]
     assert problem.n_min <= s["n_realized_min"] <= s["n_realized_max"] <= problem.n_max
     assert s["network_inside_model"] and not s["model_mismatch"]
@@ -156,25 +165,50 @@ def test_symbolic_mode_follows_the_controller(loop_a):
             u = ctrl.choose(entries[k - 1])
             assert entries[k] == ctrl.next_entry(entries[k - 1], u, r.block_n[k])
             assert r.inputs[k, 0] == pytest.approx(problem.grid_u.points(problem.grid_u.unflat([u]))[0, 0])
-            # the block's first tube point is the controller's successor sample G(s)
-            xi = ctrl.grid_x.points(ctrl.grid_x.unflat([ctrl.xi_next[entries[k - 1]]]))[0]
-            np.testing.assert_allclose(r.tube[r.block_start[k]], xi)
+            # the block is the successor's: its hold count, and its first sample as the tube's
+            n, xi = (int(v[0]) for v in ctrl.decode(ctrl.key[entries[k: k + 1]])[:2])
+            assert r.block_n[k] == n
+            np.testing.assert_allclose(r.tube[r.block_start[k]], ctrl.grid_x.points(ctrl.grid_x.unflat([xi]))[0])
 
 
 def test_uncertified_reports_deviations_without_a_verdict(loop_a):
     problem, ctrl = loop_a
-    s = simulate(problem, ctrl, runs=20, seed=0, certificate=False).summary()
+    rep = simulate(problem, ctrl, runs=20, seed=0, certificate=False)
+    s = rep.summary()
     assert s["guarantee"] is None and s["violations"] is None and not s["certified"]
     assert s["max_deviation"] > 0 and "no guarantee is established" in s["note"]
+    # a notebook shows a few lines, not the runs' arrays
+    text = repr(rep)
+    assert len(text.splitlines()) <= 4 and len(text) < 600
+    assert "20 runs" in text and "no guarantee" in text and f"{s['max_deviation']:.4g}" in text
+    assert "horizon 20" in text and "model [1, 3]" in text
+    assert repr(rep.runs[0]).count("\n") == 0 and len(repr(rep.runs[0])) < 200
 
 
 def test_tight_guarantee_counts_violations(loop_a):
     problem, ctrl = loop_a
     rep = simulate(problem, ctrl, runs=40, seed=0, certificate=_Cert(0.0))
     s = rep.summary()
-    expected = sum(r.max_deviation > 0.1 + 1e-9 for r in rep.runs)
-    assert s["guarantee"] == pytest.approx(0.1) and s["violations"] == expected > 0
-    assert sum(p["violated"] for p in rep.per_run()) == expected
+    assert s["guarantee"] == pytest.approx(0.0 + THETA_S_A) and s["violations"] > 0
+    assert sum(p["violated"] for p in rep.per_run()) == s["violations"]
+    loose = simulate(problem, ctrl, runs=40, seed=0, certificate=_Cert(0.3)).summary()
+    assert loose["guarantee"] == pytest.approx(0.3 + THETA_S_A) and loose["violations"] == 0
+
+
+def test_a_run_violates_when_a_deviation_exceeds_the_guarantee(loop_a):
+    """Runs with known deviations against theta + theta_s = 0.05 + 0.1, tolerance 1e-9."""
+    problem, ctrl = loop_a
+    rep = replace(simulate(problem, ctrl, runs=1, seed=0, certificate=False), theta=0.05, theta_s=0.1)
+    assert rep.guarantee == pytest.approx(0.15)
+    peaks = {0.0: False, 0.1: False, 0.15: False, 0.15 + 5e-10: False, 0.15 + 1e-6: True, 0.4: True}
+    runs = [replace(rep.runs[0], run=i, deviation=np.array([0.0, peak, 0.01]))
+            for i, peak in enumerate(peaks)]
+    made = replace(rep, runs=runs)
+    assert [made.violated(r) for r in runs] == list(peaks.values())
+    assert [p["violated"] for p in made.per_run()] == list(peaks.values())
+    assert made.violations == 2 and made.summary()["violations"] == 2
+    unknown = replace(made, theta=None)
+    assert unknown.guarantee is None and unknown.violations is None and unknown.violated(runs[-1]) is None
 
 
 def test_delays_beyond_the_model_are_reported_not_passed(loop_a):
@@ -254,13 +288,25 @@ def test_draws():
         Draws(wait="normal")
     with pytest.raises(ParameterError, match="loss_probability"):
         Draws(loss_probability=1.0)
-    assert set(DISTRIBUTIONS) >= {"uniform", "extremes"}
     omnet = hops((4, 6), (0.0125, 0.02))(rng, 0.0, 0.0, 5000)
     assert omnet.min() >= 4 * 0.0125 and omnet.max() <= 6 * 0.02
+
+
+def test_each_named_distribution_draws_as_named():
+    """Delays on [0.6, 1.2]: the variance of uniform is 0.6^2/12 = 0.03, of triangular 0.6^2/24."""
     problem, ctrl = integrator(0.6)
-    rep = simulate(problem, ctrl, runs=10, seed=0, certificate=False, draws=Draws(delay="extremes"))
-    delay = np.concatenate([r.iterations["delay_sc"] for r in rep.runs])
-    assert set(np.round(delay, 12)) == {0.6, 1.2}
+    seen = {}
+    for name in DISTRIBUTIONS:
+        rep = simulate(problem, ctrl, runs=40, seed=0, x0=[0.0], certificate=False, draws=Draws(delay=name))
+        delay = np.concatenate([np.r_[r.iterations["delay_sc"], r.iterations["delay_ca"]] for r in rep.runs])
+        assert delay.size > 300 and delay.min() >= 0.6 and delay.max() <= 1.2
+        seen[name] = delay
+    assert (seen["low"] == 0.6).all() and (seen["high"] == 1.2).all()
+    assert set(np.round(seen["extremes"], 12)) == {0.6, 1.2}
+    for name, variance in (("uniform", 0.03), ("triangular", 0.015)):
+        assert len(np.unique(seen[name])) == seen[name].size  # continuous
+        assert seen[name].mean() == pytest.approx(0.9, abs=0.03)
+        assert seen[name].var() == pytest.approx(variance, rel=0.25)
 
 
 # ---- two loops on one medium -------------------------------------------------------------------
@@ -280,6 +326,9 @@ def test_two_loops_share_the_medium_and_the_cpu(loop_a, loop_b):
     # queueing is what the shared medium adds: the realized waits are access waits + queueing
     a = rep.loops["a"].runs[0].iterations
     assert (a["queue_sc"] >= 0).all() and (a["queue_cpu"] >= 0).all()
+    text = repr(rep)
+    assert text.startswith("SharedReport(2 loops") and "80 runs" in text and len(text.splitlines()) == 5
+    assert "a: 0 violations" in text and "b: 0 violations" in text
 
 
 def test_fifo_medium_order():
@@ -310,11 +359,18 @@ def test_a_congested_medium_leaves_the_model(loop_a, loop_b):
 
 # ---- the figure ---------------------------------------------------------------------------------
 
-def test_plot_renders_headless(loop_a, loop_b, tmp_path):
+def test_plot_returns_a_figure_and_writes_when_asked(loop_a, loop_b, tmp_path):
     pytest.importorskip("matplotlib")
-    from ncsbdd.plot import plot_report
+    from matplotlib.figure import Figure
+    from ncsbdd import plot_report
     one = simulate(loop_a[0], loop_a[1], runs=8, seed=0, certificate=False)
-    path = plot_report(one, tmp_path / "a.png")
-    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fig = plot_report(one)
+    assert isinstance(fig, Figure) and not list(tmp_path.iterdir())
+    # loop a: x1, x2, the held u, the hold counts
+    assert [ax.get_ylabel() for ax in fig.axes] == ["x1", "x2", "u (held)", "hold count N"]
+    plot_report(one, tmp_path / "a.png")
+    assert (tmp_path / "a.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     both = simulate_shared([loop_a, loop_b], runs=4, seed=0, certificates=[False, False])
-    assert plot_report(both, tmp_path / "ab.png").stat().st_size > 10_000
+    fig = plot_report(both, tmp_path / "ab.png")
+    assert (tmp_path / "ab.png").stat().st_size > 10_000
+    assert len([ax for ax in fig.axes if ax.get_visible()]) == 4 + 4  # one column per loop

@@ -6,6 +6,10 @@ coordinates (a subset of the plant's states, named in `coords`):
 - `PointLabel`: the points within `spec_precision` (infinity norm) of one point;
 - `BoxLabel`: the points of a box, minus some *avoid* boxes.
 
+Both answer alike: `contains(points, spec_precision)`, `distance(points)` (how far points are
+from the label, the closed-loop simulation's *deviation*), `is_point`, and `to_dict()`, whose
+inverse is `label_from_dict` (the format controllers are saved with).
+
 Labels are tested with an absolute tolerance of `TOLERANCE` (1e-9), so that a grid point
 computed as `8*0.1 = 0.8000000000000002` lies in `[-0.8, 0.8]`.
 
@@ -26,7 +30,7 @@ import numpy as np
 from ..errors import SpecError
 
 __all__ = [
-    "TOLERANCE", "Label", "PointLabel", "BoxLabel", "Automaton", "SpecWarning",
+    "TOLERANCE", "Label", "PointLabel", "BoxLabel", "label_from_dict", "Automaton", "SpecWarning",
     "trajectory", "safe", "reach",
 ]
 
@@ -107,6 +111,31 @@ class PointLabel:
         distance = np.max(np.abs(array - np.asarray(self.point)), axis=1)
         return distance <= spec_precision + TOLERANCE
 
+    @property
+    def is_point(self) -> bool:
+        """True: a point label (satisfied within `spec_precision` of `point`)."""
+        return True
+
+    def distance(self, points) -> np.ndarray:
+        """Infinity-norm distance of each of `points` to `point`.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, dim)
+            Points on the automaton's coordinates.
+
+        Returns
+        -------
+        numpy.ndarray of float, shape (M,)
+            ``max_i |x_i - q_i|``; the label holds where it is at most `spec_precision`.
+        """
+        array = _as_points(points, self.dim, "PointLabel")
+        return np.max(np.abs(array - np.asarray(self.point)), axis=1)
+
+    def to_dict(self) -> dict:
+        """``{"point": [...]}``, JSON-ready; `label_from_dict` reads it back."""
+        return {"point": list(self.point)}
+
 
 @dataclass(frozen=True)
 class BoxLabel:
@@ -171,8 +200,73 @@ class BoxLabel:
             inside &= ~_in_box(array, a_lo, a_hi)
         return inside
 
+    @property
+    def is_point(self) -> bool:
+        """False: a box label (its own precision)."""
+        return False
+
+    def distance(self, points) -> np.ndarray:
+        """Infinity-norm distance of each of `points` to the label.
+
+        Parameters
+        ----------
+        points : array_like, shape (M, dim)
+            Points on the automaton's coordinates.
+
+        Returns
+        -------
+        numpy.ndarray of float, shape (M,)
+            0 inside the label; outside the box, the distance to it
+            (``max_i max(lo_i - x_i, x_i - hi_i, 0)``); inside an avoid box (with the
+            tolerance of `contains`), the larger of that and the distance to the avoid box's
+            boundary (``min_i min(x_i - a_lo_i, a_hi_i - x_i)``, 0 on the boundary).
+        """
+        array = _as_points(points, self.dim, "BoxLabel")
+        lo, hi = np.asarray(self.lo), np.asarray(self.hi)
+        out = np.maximum(np.maximum(lo - array, array - hi), 0.0).max(axis=1)
+        for a_lo, a_hi in self.avoid:
+            a_lo, a_hi = np.asarray(a_lo), np.asarray(a_hi)
+            depth = np.minimum(array - a_lo, a_hi - array).min(axis=1)
+            out = np.where(_in_box(array, a_lo, a_hi), np.maximum(out, np.maximum(depth, 0.0)), out)
+        return out
+
+    def to_dict(self) -> dict:
+        """``{"lo": [...], "hi": [...], "avoid": [[lo, hi], ...]}``, JSON-ready (infinite
+        corners stay floats); `label_from_dict` reads it back."""
+        return {"lo": list(self.lo), "hi": list(self.hi),
+                "avoid": [[list(a_lo), list(a_hi)] for a_lo, a_hi in self.avoid]}
+
 
 Label = Union[PointLabel, BoxLabel]
+
+
+def label_from_dict(data: dict) -> Label:
+    """The label that `to_dict` wrote: ``{"point": [...]}`` or ``{"lo", "hi", "avoid"}``.
+
+    Parameters
+    ----------
+    data : dict
+        ``{"point": [...]}`` for a `PointLabel`; ``{"lo": [...], "hi": [...], "avoid":
+        [[lo, hi], ...]}`` for a `BoxLabel` (``avoid`` may be left out).
+
+    Returns
+    -------
+    PointLabel or BoxLabel
+
+    Raises
+    ------
+    SpecError
+        Neither form, or values the label refuses.
+    """
+    if not isinstance(data, dict):
+        raise SpecError(f"label_from_dict: expected a dict, got {type(data).__name__}")
+    if "point" in data:
+        return PointLabel(tuple(data["point"]))
+    if "lo" in data and "hi" in data:
+        avoid = tuple((tuple(lo), tuple(hi)) for lo, hi in data.get("avoid", ()))
+        return BoxLabel(tuple(data["lo"]), tuple(data["hi"]), avoid)
+    raise SpecError("label_from_dict: expected {'point': [...]} or {'lo': [...], 'hi': [...], "
+                    f"'avoid': [...]}}, got the keys {sorted(data)}")
 
 
 def _check_box(lo: tuple[float, ...], hi: tuple[float, ...], owner: str) -> None:

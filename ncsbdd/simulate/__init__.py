@@ -1,0 +1,24 @@
+"""Closed-loop NCS simulation with random network realizations (the paper's OMNeT++ check).
+
+`simulate` runs one loop of paper Sec. 3 many times over random networks, `simulate_shared`
+several loops on one medium and one controller CPU (Sec. 7); both return reports whose
+`summary()` is JSON-ready. The parts, each with its semantics in its docstring:
+
+- `network`: the simulated network, plain numpy (draws `Draws`, `hops`, dropouts, one loop's
+  timelines, the shared medium's discrete-event timelines);
+- `closed_loop`: the controller against a timeline and the plant in lockstep; block timing,
+  the two controller modes, how a run ends, what is scored;
+- `report`: `RunResult`, `SimulationReport`, `SharedReport`; the guarantee and violations;
+- `driver`: `simulate`, `simulate_shared`, seeds, chunks and the process pool.
+"""
+
+from .closed_loop import DEFAULT_HORIZON
+from .driver import PARALLEL_MIN_RUNS, simulate, simulate_shared
+from .network import DISTRIBUTIONS, Draws, hops
+from .report import TOLERANCE, RunResult, SharedReport, SimulationReport, SimulationWarning
+
+__all__ = [
+    "simulate", "simulate_shared", "Draws", "hops", "SimulationReport", "SharedReport",
+    "RunResult", "SimulationWarning", "DISTRIBUTIONS", "DEFAULT_HORIZON", "TOLERANCE",
+    "PARALLEL_MIN_RUNS",
+]
