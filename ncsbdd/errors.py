@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
-__all__ = ["NcsbddError", "ParameterError", "ProblemFileError", "ModelTooLargeError", "SpecError"]
+import math
+
+__all__ = ["NcsbddError", "ParameterError", "ProblemFileError", "ModelTooLargeError", "SpecError",
+           "require_finite"]
 
 
 class NcsbddError(Exception):
@@ -45,3 +48,21 @@ class ModelTooLargeError(NcsbddError, MemoryError):
 
     The message gives the estimate and which knob (`mu_x`, `mu_u`, the domain) to turn.
     """
+
+
+def require_finite(owner: str, parameter: str, value) -> None:
+    """Raise `ParameterError` unless `value` is a real number, neither infinite nor nan.
+
+    Parameters
+    ----------
+    owner, parameter : str
+        Named in the message (``Network: sampling: must be a finite number, got inf``).
+    value : object
+        Anything `math.isfinite` takes (Python and numpy numbers); text and None are refused.
+    """
+    try:
+        ok = math.isfinite(value)
+    except TypeError:  # None, text, a sequence
+        ok = False
+    if not ok:
+        raise ParameterError(owner, parameter, f"must be a finite number, got {value}")

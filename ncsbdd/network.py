@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, require_finite
 
 __all__ = ["Network", "Timing", "timing", "hold_count"]
 
@@ -47,16 +46,16 @@ class Network:
             if not ok:
                 raise ParameterError("Network", name, why)
 
-        need(math.isfinite(self.sampling) and self.sampling > 0, "sampling",
-             f"the sampling time tau must be positive, got {self.sampling}")
-        need(math.isfinite(self.bandwidth) and self.bandwidth > 0, "bandwidth",
-             f"B_max must be positive, got {self.bandwidth}")
+        for name in ("sampling", "bandwidth", "wait_max", "dropouts_max"):
+            require_finite("Network", name, getattr(self, name))
+        need(self.sampling > 0, "sampling", f"the sampling time tau must be positive, got {self.sampling}")
+        need(self.bandwidth > 0, "bandwidth", f"B_max must be positive, got {self.bandwidth}")
         for name in ("compute", "delay"):
             lo, hi = getattr(self, name)
-            need(0 <= lo <= hi and math.isfinite(hi), name,
-                 f"expected an interval 0 <= lo <= hi, got [{lo}, {hi}]")
-        need(math.isfinite(self.wait_max) and self.wait_max >= 0, "wait_max",
-             f"must be >= 0, got {self.wait_max}")
+            require_finite("Network", f"{name} (lower bound)", lo)
+            require_finite("Network", f"{name} (upper bound)", hi)
+            need(0 <= lo <= hi, name, f"expected an interval 0 <= lo <= hi, got [{lo}, {hi}]")
+        need(self.wait_max >= 0, "wait_max", f"must be >= 0, got {self.wait_max}")
         need(float(self.dropouts_max).is_integer() and self.dropouts_max >= 0, "dropouts_max",
              f"must be a non-negative integer, got {self.dropouts_max}")
 

@@ -1,3 +1,5 @@
+import math
+
 import pytest
 
 from ncsbdd import Network, ParameterError, timing
@@ -48,3 +50,26 @@ def test_impossible_network_parameters(kwargs, word):
 def test_n_min_zero_is_refused():
     with pytest.raises(ParameterError, match="N_min"):
         timing(Network(0.2, 1e30), 0, 0)
+
+
+@pytest.mark.parametrize("kwargs,word", [
+    (dict(sampling=math.inf), "sampling"),
+    (dict(sampling=math.nan), "sampling"),
+    (dict(bandwidth=math.inf), "bandwidth"),  # an infinite bandwidth is no network model
+    (dict(bandwidth=-math.inf), "bandwidth"),
+    (dict(compute=(0.001, math.inf)), "compute"),
+    (dict(compute=(math.nan, 0.01)), "compute"),
+    (dict(delay=(-math.inf, 0.1)), "delay"),
+    (dict(delay=(0.05, math.nan)), "delay"),
+    (dict(wait_max=math.inf), "wait_max"),
+    (dict(wait_max=math.nan), "wait_max"),
+    (dict(dropouts_max=math.inf), "dropouts_max"),
+    (dict(dropouts_max=math.nan), "dropouts_max"),
+    (dict(sampling=None), "sampling"),
+])
+def test_non_finite_network_parameters_are_refused(kwargs, word):
+    args = dict(sampling=0.2, bandwidth=1000, compute=(0.001, 0.01), delay=(0.05, 0.12), wait_max=0.1)
+    args.update(kwargs)
+    with pytest.raises(ParameterError, match="finite") as err:
+        Network(**args)
+    assert err.value.parameter.startswith(word)

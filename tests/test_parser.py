@@ -311,6 +311,33 @@ def test_malformed_file_is_reported_where_expected(path):
     assert rendered[2] == "    " + " " * (column - 1) + "^"
 
 
+@pytest.mark.parametrize("value, says", [
+    ("1e309", "1e309 is not finite"),                 # beyond the largest double
+    ("-1e309", "1e309 is not finite"),
+    ("1e309 - 1e309", "1e309 is not finite"),         # the literal, before any nan
+    ("0 * 1e309", "1e309 is not finite"),
+    ("0/0", "(0.0 / 0.0) has no finite value"),
+    ("exp(710)", "exp(710.0) has no finite value"),   # e^710 > 1.8e308
+    ("inf", "unknown name 'inf'"),                    # the format has no inf or nan names
+    ("nan", "unknown name 'nan'"),
+])
+def test_non_finite_values_are_refused_naming_the_key(value, says):
+    text = TEMPLATE.format(der="x2", extra="").replace("sampling = 0.2", f"sampling = {value}")
+    with pytest.raises(ProblemFileError) as caught:
+        parse_problem(text, "test.ncs")
+    assert says in caught.value.message
+    assert caught.value.message.startswith("network: sampling: ") or "unknown name" in says
+    assert caught.value.line == 9
+
+
+def test_large_finite_values_are_accepted():
+    text = TEMPLATE.format(der="x2 * 1e308", extra="").replace("sampling = 0.2", "sampling = 1.7e308")
+    pf = parse_problem(text)
+    assert pf.network.sampling == 1.7e308 and pf.plant.ders[0] == Binary("*", Var("x2"), Num(1e308))
+    assert problem(extra="synthesize {\n  spec_precision = exp(709)\n}").synthesize.spec_precision \
+        == pytest.approx(math.exp(709))
+
+
 def test_error_renders_for_a_string_source():
     with pytest.raises(ProblemFileError) as caught:
         parse_problem("plant p {\n  state x1 in [0, 1)\n  bogus\n}", filename="mine.ncs")

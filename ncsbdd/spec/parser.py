@@ -159,11 +159,21 @@ class _Compiler(Reporter):
     """Turns the parse tree into a `ProblemFile`, checking as it goes (errors: `Reporter`)."""
 
     # ------------------------------------------------------- expressions
-    def expr(self, tree: Tree, scope: _Scope) -> Expr:
-        """The expression tree of `tree`, with constant subexpressions folded."""
+    def expr(self, tree: Tree, scope: _Scope, what: str) -> Expr:
+        """The expression tree of `tree`, with constant subexpressions folded.
+
+        `what` names the key or line being read (``network: sampling``, ``der x2``), for
+        the messages: a literal or a constant part that is not finite (``1e309``,
+        ``0/0``) is refused here, so every number of a `ProblemFile` is finite.
+        """
         kind = tree.data
         if kind == "number":
-            return Num(float(tree.children[0]))
+            token = tree.children[0]
+            value = float(token)
+            if not math.isfinite(value):
+                self.fail(token, f"{what}: {token} is not finite (the largest number is about "
+                                 f"1.8e308); expected a finite number")
+            return Num(value)
         if kind == "name":
             return self.name(tree.children[0], scope)
         if kind == "call":
@@ -177,17 +187,17 @@ class _Compiler(Reporter):
             if len(args) != FUNCTIONS[name]:
                 self.fail(function, f"{name} takes {_count(FUNCTIONS[name], 'argument')}, "
                                     f"got {len(args)}")
-            node = Call(name, tuple(self.expr(arg, scope) for arg in args))
-            return self.fold(node, tree) if all(isinstance(a, Num) for a in node.args) else node
+            node = Call(name, tuple(self.expr(arg, scope, what) for arg in args))
+            return self.fold(node, tree, what) if all(isinstance(a, Num) for a in node.args) else node
         if kind == "neg":
-            arg = self.expr(tree.children[0], scope)
+            arg = self.expr(tree.children[0], scope, what)
             return Num(-arg.value) if isinstance(arg, Num) else Unary("-", arg)
         if kind == "pos":
-            return self.expr(tree.children[0], scope)
+            return self.expr(tree.children[0], scope, what)
         if kind in _BINARY:
-            left, right = (self.expr(child, scope) for child in tree.children)
+            left, right = (self.expr(child, scope, what) for child in tree.children)
             node = Binary(_BINARY[kind], left, right)
-            return self.fold(node, tree) if isinstance(left, Num) and isinstance(right, Num) else node
+            return self.fold(node, tree, what) if isinstance(left, Num) and isinstance(right, Num) else node
         if kind == "tuple":
             self.fail(tree, "expected one number here, got a tuple")
         if kind in ("closed_interval", "half_open_interval"):
@@ -209,22 +219,23 @@ class _Compiler(Reporter):
                              f"expected {scope.expected()}")
         self.fail(token, f"unknown name {name!r}; expected {scope.expected()}")
 
-    def fold(self, node: Expr, where: Where) -> Num:
+    def fold(self, node: Expr, where: Where, what: str) -> Num:
+        """`node`, whose arguments are numbers, as one number; refused unless finite."""
         with np.errstate(all="ignore"):
             try:
                 value = float(node.evaluate({}))
             except (ZeroDivisionError, OverflowError, ValueError):
                 value = math.nan
         if not math.isfinite(value):
-            self.fail(where, f"{node} has no finite value; expected a finite number")
+            self.fail(where, f"{what}: {node} has no finite value; expected a finite number")
         return Num(value)
 
     def number(self, tree: Tree, scope: _Scope, what: str) -> float:
-        """A constant: `tree` folded to one float."""
+        """A constant: `tree` folded to one finite float."""
         if tree.data in ("tuple", "closed_interval", "half_open_interval"):
             shape = "a tuple" if tree.data == "tuple" else "an interval"
             self.fail(tree, f"{what} expects one number, got {shape}")
-        value = self.expr(tree, scope)
+        value = self.expr(tree, scope, what)
         if not isinstance(value, Num):  # `scope` has variables: a constant is needed here
             self.fail(tree, f"{what} must be a constant; expected {_Scope(scope.params).expected()}")
         return value.value
@@ -375,7 +386,7 @@ class _Compiler(Reporter):
                         else "not a state")
                 self.fail(token, f"der {name}: {name!r} is {what}; expected one of the "
                                  f"states {', '.join(state_names)}")
-            compiled[name] = self.expr(body, scope)
+            compiled[name] = self.expr(body, scope, f"der {name}")
             first_line[name] = token.line
         for token, _ in states:
             if str(token) not in compiled:
@@ -502,10 +513,12 @@ class _Compiler(Reporter):
             result.append(name)
         return tuple(result)
 
-    def point(self, tree: Tree, scope: _Scope, coords: tuple[str, ...]) -> tuple[float, ...]:
+    def point(self, tree: Tree, scope: _Scope, coords: tuple[str, ...],
+              what: str) -> tuple[float, ...]:
+        """A point label over `coords`; `what` names it in messages (``trajectory t: point``)."""
         if tree.data in ("closed_interval", "half_open_interval"):
             self.fail(tree, "expected a point, got an interval")
-        point = self.numbers(tree, scope, "point")
+        point = self.numbers(tree, scope, what)
         if len(point) != len(coords):
             shape = ("a number" if len(coords) == 1
                      else f"a point ({', '.join('abcdefghijklmnopqrstuvwxyz'[:len(coords)])})")
@@ -513,13 +526,15 @@ class _Compiler(Reporter):
                             f"with {_count(len(coords), 'coordinate')} (over {', '.join(coords)})")
         return point
 
-    def box(self, tree: Tree, scope: _Scope, coords: tuple[str, ...]) -> tuple[tuple, tuple]:
+    def box(self, tree: Tree, scope: _Scope, coords: tuple[str, ...],
+            what: str) -> tuple[tuple, tuple]:
+        """A box label over `coords` as (lo, hi); `what` names it in messages (``safe s``)."""
         if len(tree.children) != len(coords):
             self.fail(tree, f"box has {_count(len(tree.children), 'interval')}; expected "
                             f"{len(coords)} (over {', '.join(coords)}), joined by 'x'")
         lo, hi = [], []
         for coord, interval in zip(coords, tree.children):
-            a, b, closed = self.interval(interval, scope, f"box on {coord}")
+            a, b, closed = self.interval(interval, scope, f"{what}: box on {coord}")
             if not closed:
                 self.fail(interval, "labels are closed sets; expected ']' to end the interval")
             lo.append(a)
@@ -533,12 +548,15 @@ class _Compiler(Reporter):
         scope = _Scope(params, others=self.state_kinds)
         try:
             if item.data == "trajectory":
-                return trajectory(coords, [self.point(p, scope, coords) for p in body], name=name)
+                points = [self.point(p, scope, coords, f"trajectory {name}: point") for p in body]
+                return trajectory(coords, points, name=name)
             if item.data == "safe":
-                return safe(coords, *self.box(body[0], scope, coords), name=name)
+                return safe(coords, *self.box(body[0], scope, coords, f"safe {name}"), name=name)
             if item.data == "reach":
-                target, *avoid = (self.box(b, scope, coords) for b in body)
-                return reach(coords, *target, avoid=avoid, name=name)
+                target, *avoid = body
+                return reach(coords, *self.box(target, scope, coords, f"reach {name}: target"),
+                             avoid=[self.box(box, scope, coords, f"reach {name}: avoid")
+                                    for box in avoid], name=name)
             return self.automaton(item, name, coords, body, scope)
         except SpecError as error:  # the checks above should leave none; keep the location
             self.fail(item, str(error))
@@ -559,10 +577,11 @@ class _Compiler(Reporter):
                 if str(token) in labels:
                     self.fail(token, f"a second state named {str(token)!r} (the first is on "
                                      f"line {tokens[str(token)].line})")
+                what = f"automaton {name}: state {token}"
                 if kind == "point_state":
-                    labels[str(token)] = PointLabel(self.point(label, scope, coords))
+                    labels[str(token)] = PointLabel(self.point(label, scope, coords, what))
                 else:
-                    labels[str(token)] = BoxLabel(*self.box(label, scope, coords))
+                    labels[str(token)] = BoxLabel(*self.box(label, scope, coords, what))
                 tokens[str(token)] = token
             elif kind in ("init", "final", "accept"):
                 group = statement.children[0].children

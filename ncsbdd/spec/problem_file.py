@@ -1,7 +1,7 @@
 """What a problem file (`.ncs`, DESIGN.md section 8) says, as plain frozen dataclasses.
 
-`parser.parse_problem` fills them in, with every value checked and constant-folded; the
-library builds its `Plant`, `Network` and grids from them.
+`parser.parse_problem` fills them in, with every value checked (every number is finite) and
+constant-folded; the library builds its `Plant`, `Network` and grids from them.
 """
 
 from __future__ import annotations
