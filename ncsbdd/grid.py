@@ -13,6 +13,11 @@ __all__ = ["Box", "Grid"]
 
 #: relative tolerance on grid bounds, so that 1/2e-4 counts as exactly 5000
 GRID_RTOL = 1e-9
+#: the largest integer coordinate a grid may have; a point quantized beyond it is outside
+K_MAX = 2 ** 62
+#: the integer coordinate `Grid.quantize` gives a point that is not finite or beyond `K_MAX`:
+#: no grid contains it, so `Grid.flat` and `Grid.locate` say -1 (outside) there
+OUTSIDE = np.iinfo(np.int64).min
 
 
 def _vector(value, dim: int | None, owner: str, name: str) -> np.ndarray:
@@ -84,7 +89,11 @@ class Grid:
         self.mu = _vector(mu, box.dim, "Grid", "mu")
         if np.any(self.mu <= 0):
             raise ParameterError("Grid", "mu", f"must be positive, got {self.mu.tolist()}")
-        lo_q, hi_q = box.lo / self.mu, box.hi / self.mu
+        with np.errstate(over="ignore"):  # a tiny mu: box / mu is inf, refused just below
+            lo_q, hi_q = box.lo / self.mu, box.hi / self.mu
+        if not np.all((np.abs(lo_q) < K_MAX) & (np.abs(hi_q) < K_MAX)):
+            raise ParameterError("Grid", "mu", f"{self.mu.tolist()} is too fine for {box!r}: integer "
+                                 f"coordinates beyond 2^62 do not fit 64 bits")
         tol_lo = GRID_RTOL * np.maximum(1.0, np.abs(lo_q))
         tol_hi = GRID_RTOL * np.maximum(1.0, np.abs(hi_q))
         self.k_lo = np.ceil(lo_q - tol_lo).astype(np.int64)
@@ -119,8 +128,23 @@ class Grid:
         return np.asarray(k, dtype=float) * self.mu
 
     def quantize(self, x: np.ndarray) -> np.ndarray:
-        """Integer vectors of `[x]_mu = mu floor(x/mu + 1/2)` (not checked against the box)."""
-        return np.floor(np.asarray(x, dtype=float) / self.mu + 0.5).astype(np.int64)
+        """Integer vectors of `[x]_mu = mu floor(x/mu + 1/2)` (not checked against the box).
+
+        Parameters
+        ----------
+        x : ndarray (M, dim)
+            Points; they may be nan or infinite (a flow that left its domain).
+
+        Returns
+        -------
+        ndarray of int64 (M, dim)
+            `floor(x/mu + 1/2)`; `OUTSIDE` in every coordinate that is not finite or lies
+            beyond `K_MAX`, silently, so that `flat` maps its point to -1.
+        """
+        with np.errstate(invalid="ignore", over="ignore"):
+            q = np.floor(np.asarray(x, dtype=float) / self.mu + 0.5)
+            representable = np.abs(q) <= K_MAX  # False for nan and inf
+        return np.where(representable, q, OUTSIDE).astype(np.int64)
 
     def contains_k(self, k: np.ndarray) -> np.ndarray:
         k = np.atleast_2d(k)
@@ -130,6 +154,7 @@ class Grid:
         """Flat index of integer vectors (M, dim); -1 where `k` is outside the grid."""
         k = np.atleast_2d(np.asarray(k, dtype=np.int64))
         inside = self.contains_k(k)
+        k = np.where(inside[:, None], k, self.k_lo)  # no integer overflow on far-away k
         idx = np.zeros(k.shape[0], dtype=np.int64)
         for d in range(self.dim):  # loop over dimensions, not points
             idx = idx * self.shape[d] + (k[:, d] - self.k_lo[d])
@@ -141,7 +166,17 @@ class Grid:
         return np.stack(np.unravel_index(idx, self.shape), axis=-1) + self.k_lo
 
     def locate(self, x: np.ndarray) -> np.ndarray:
-        """Flat index of `[x]_mu`, or -1 where the quantized point is outside the grid."""
+        """Flat index of `[x]_mu`, or -1 where the quantized point is outside the grid.
+
+        Parameters
+        ----------
+        x : ndarray (M, dim) or (dim,)
+            Points; a point with a nan or infinite coordinate is outside (-1), silently.
+
+        Returns
+        -------
+        ndarray of int64 (M,)
+        """
         return self.flat(self.quantize(np.atleast_2d(x)))
 
     def all_k(self) -> np.ndarray:

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from .errors import ParameterError
+from .errors import ParameterError, require_finite
 from .expr import Expr
 from .grid import Box
 
@@ -33,11 +33,23 @@ class Plant:
         RK4 steps per flow call (default 10).
     exprs : tuple of Expr, optional
         The right-hand side as expressions (from a problem file), for symbolic Jacobians.
+        They may read the states, the inputs and the names in `params`, nothing else.
+    params : mapping of str to float, optional
+        Values of the constants that `exprs` read by name (`param k = 5`), kept as
+        `self.params` (a dict) for whoever evaluates or differentiates `exprs`.
+
+    Raises
+    ------
+    ParameterError
+        For names of the wrong count, a `substeps` that is not a positive integer, a param
+        that is not a finite number or shares a state's or input's name, and `exprs` of the
+        wrong count or reading an unknown name.
     """
 
     def __init__(self, f: VectorField, states: Box, inputs: Box,
                  state_names: Sequence[str] | None = None, input_names: Sequence[str] | None = None,
-                 substeps: int = 10, exprs: Sequence[Expr] | None = None):
+                 substeps: int = 10, exprs: Sequence[Expr] | None = None,
+                 params: Mapping[str, float] | None = None):
         self.f, self.states, self.inputs = f, states, inputs
         self.state_names = tuple(state_names or (f"x{i + 1}" for i in range(states.dim)))
         self.input_names = tuple(input_names or (f"u{i + 1}" for i in range(inputs.dim)))
@@ -45,16 +57,39 @@ class Plant:
             raise ParameterError("Plant", "state_names", f"expected {states.dim} names, got {len(self.state_names)}")
         if len(self.input_names) != inputs.dim:
             raise ParameterError("Plant", "input_names", f"expected {inputs.dim} names, got {len(self.input_names)}")
+        require_finite("Plant", "substeps", substeps)
         if int(substeps) != substeps or substeps < 1:
             raise ParameterError("Plant", "substeps", f"must be a positive integer, got {substeps}")
         self.substeps = int(substeps)
+        self.params = _check_params(params or {}, self.state_names + self.input_names)
         self.exprs = tuple(exprs) if exprs is not None else None
+        if self.exprs is not None:
+            _check_exprs(self.exprs, self.state_names, set(self.state_names + self.input_names)
+                         | set(self.params))
 
     @classmethod
     def from_exprs(cls, exprs: Sequence[Expr], states: Box, inputs: Box, state_names: Sequence[str],
                    input_names: Sequence[str], substeps: int = 10,
                    params: dict[str, float] | None = None) -> "Plant":
-        """Plant whose derivatives are expression trees over the named states and inputs."""
+        """Plant whose derivatives are expression trees over the named states, inputs and params.
+
+        Parameters
+        ----------
+        exprs : sequence of Expr
+            `der x_i`, in state order.
+        states, inputs : Box
+        state_names, input_names : sequence of str
+            The names `exprs` read as variables.
+        substeps : int
+            RK4 steps per flow call.
+        params : mapping of str to float, optional
+            The names `exprs` read as constants; kept as `plant.params`, so that
+            `ncsbdd.certify` differentiates `exprs` with them.
+
+        Returns
+        -------
+        Plant
+        """
         exprs, params = tuple(exprs), dict(params or {})
         names_x, names_u = tuple(state_names), tuple(input_names)
 
@@ -64,7 +99,7 @@ class Plant:
             env.update({name: u[:, j] for j, name in enumerate(names_u)})
             return np.stack([np.broadcast_to(e.evaluate(env), x.shape[:1]) for e in exprs], axis=1)
 
-        return cls(f, states, inputs, names_x, names_u, substeps, exprs)
+        return cls(f, states, inputs, names_x, names_u, substeps, exprs, params)
 
     def check_field(self, samples: int = 64, seed: int = 0) -> None:
         """Raise `ParameterError` when `f` is not finite, or of the wrong shape, on a sample of X x U."""
@@ -93,6 +128,12 @@ class Plant:
     def flow(self, tau: float, x: np.ndarray, u: np.ndarray, substeps: int | None = None) -> np.ndarray:
         """`phi(tau, x, u)`: the state after `tau` under constant `u`, by classical RK4.
 
+        A trajectory may leave the domain of `f` on the way (`sqrt(h)` with `h` stepping
+        below 0, an overflow): numpy evaluates it under `np.errstate(all="ignore")`, so no
+        floating-point warning escapes, and every row that is not finite at the end (nan or
+        infinite in any coordinate) comes back as a row of nan. `Grid.locate` puts such a
+        row outside X (-1), silently; counting and reporting them is the caller's part.
+
         Parameters
         ----------
         tau : float
@@ -100,17 +141,24 @@ class Plant:
         u : ndarray (M, m) or (m,)
         substeps : int, optional
             Overrides the plant's RK4 steps.
+
+        Returns
+        -------
+        ndarray (M, n)
+            The states after `tau`; whole rows of nan where the flow is not finite.
         """
         x = np.array(x, dtype=float, ndmin=2)
         u = np.broadcast_to(np.asarray(u, dtype=float), (x.shape[0], self.m))
         k = substeps or self.substeps
         h = tau / k
-        for _ in range(k):
-            k1 = self.f(x, u)
-            k2 = self.f(x + 0.5 * h * k1, u)
-            k3 = self.f(x + 0.5 * h * k2, u)
-            k4 = self.f(x + h * k3, u)
-            x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        with np.errstate(all="ignore"):
+            for _ in range(k):
+                k1 = self.f(x, u)
+                k2 = self.f(x + 0.5 * h * k1, u)
+                k3 = self.f(x + 0.5 * h * k2, u)
+                k4 = self.f(x + h * k3, u)
+                x = x + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+        x[~np.isfinite(x).all(axis=1)] = np.nan  # a nan never turns finite again: rows are final
         return x
 
     def flow_accuracy(self, tau: float, mu_x: float | np.ndarray, samples: int = 32, seed: int = 0,
@@ -118,30 +166,63 @@ class Plant:
         """Estimate the RK4 error of `flow` against `solve_ivp` (tight tolerances) on a sample.
 
         Returns the largest infinity-norm error and its ratio to `mu_x` (the smallest if per
-        dimension); warns when the ratio exceeds 1%.
+        dimension); warns when the ratio exceeds 1%. Samples whose flow is not finite under
+        either integrator (the trajectory left the domain of `f`) are left out of the error
+        and counted in `FlowAccuracy.nonfinite`; no floating-point warning escapes.
         """
         rng = np.random.default_rng(seed)
         x = rng.uniform(self.states.lo, self.states.hi, size=(samples, self.n))
         u = rng.uniform(self.inputs.lo, self.inputs.hi, size=(samples, self.m))
         ours = self.flow(tau, x, u)
-        exact = np.empty_like(ours)
-        for i in range(samples):  # a small fixed sample: the reference integrator is scalar
-            rhs = lambda t, y, ui=u[i]: self.f(y[None, :], ui[None, :])[0]
-            sol = solve_ivp(rhs, (0.0, tau), x[i], method="DOP853", rtol=1e-12, atol=1e-12)
-            exact[i] = sol.y[:, -1]
-        error = float(np.max(np.abs(ours - exact)))
+        exact = np.full_like(ours, np.nan)
+        with np.errstate(all="ignore"):
+            for i in range(samples):  # a small fixed sample: the reference integrator is scalar
+                rhs = lambda t, y, ui=u[i]: self.f(y[None, :], ui[None, :])[0]
+                sol = solve_ivp(rhs, (0.0, tau), x[i], method="DOP853", rtol=1e-12, atol=1e-12)
+                if sol.success:  # else it stopped short of tau: no reference for this sample
+                    exact[i] = sol.y[:, -1]
+        both = np.isfinite(ours).all(axis=1) & np.isfinite(exact).all(axis=1)
+        error = float(np.max(np.abs(ours[both] - exact[both]))) if both.any() else float("nan")
         ratio = error / float(np.min(mu_x))
         if warn and ratio > 0.01:
             warnings.warn(f"RK4 flow error {error:.3g} is {100 * ratio:.2g}% of mu_x; "
                           f"raise substeps (now {self.substeps})", stacklevel=2)
-        return FlowAccuracy(error, ratio, samples, self.substeps)
+        return FlowAccuracy(error, ratio, samples, self.substeps, int(samples - both.sum()))
+
+
+def _check_params(params: Mapping[str, float], variables: Sequence[str]) -> dict[str, float]:
+    """`params` as a dict of floats, each finite and named unlike every state and input."""
+    out = {}
+    for name, value in params.items():
+        if name in variables:
+            raise ParameterError("Plant", f"param {name}", "has the name of a state or input")
+        require_finite("Plant", f"param {name}", value)
+        out[str(name)] = float(value)
+    return out
+
+
+def _check_exprs(exprs: tuple[Expr, ...], state_names: tuple[str, ...], known: set[str]) -> None:
+    """One expression per state, each reading known names only."""
+    if len(exprs) != len(state_names):
+        raise ParameterError("Plant", "exprs", f"expected {len(state_names)} expressions (one per "
+                             f"state), got {len(exprs)}")
+    for name, e in zip(state_names, exprs):
+        unknown = sorted(e.names() - known)
+        if unknown:
+            raise ParameterError("Plant", f"der {name}", f"reads unknown names {unknown}; expected "
+                                 f"states, inputs or params ({', '.join(sorted(known))})")
 
 
 @dataclass(frozen=True)
 class FlowAccuracy:
-    """Estimated flow error: `error` (inf-norm) and `ratio` = error / mu_x."""
+    """Estimated flow error: `error` (inf-norm) and `ratio` = error / mu_x.
+
+    `nonfinite` of the `samples` left the domain of `f` (a flow that is not finite) and are
+    not in `error`; `error` is nan when every sample did.
+    """
 
     error: float
     ratio: float
     samples: int
     substeps: int
+    nonfinite: int = 0

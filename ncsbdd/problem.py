@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Mapping, Sequence
 
 import numpy as np
 
-from .errors import ParameterError
+from .errors import ParameterError, require_finite
 from .grid import Box, Grid
 from .network import Network, Timing, timing
 from .plant import Plant
@@ -16,9 +16,13 @@ from .plant import Plant
 __all__ = ["Problem", "load", "from_problem_file"]
 
 
-@dataclass
+@dataclass(frozen=True)
 class Problem:
     """One networked control loop and what to synthesize for it.
+
+    Immutable: the grids and the timing are computed once from the fields, so a field may
+    not change after them; `dataclasses.replace(problem, mu_x=...)` (or `with_quantization`)
+    gives a changed copy with its own grids.
 
     Parameters
     ----------
@@ -38,6 +42,13 @@ class Problem:
         `X0`; default the whole state space.
     name : str
         For messages and reports.
+
+    Raises
+    ------
+    ParameterError
+        For a `mu_x`, `mu_u`, `spec_precision` or `initial_input` that is not finite, a plant
+        whose derivative is not finite somewhere in X x U, an impossible grid or timing, a
+        `spec_precision` not positive, an `initial_input` outside U, and an unknown `spec`.
     """
 
     plant: Plant
@@ -52,6 +63,9 @@ class Problem:
     name: str = "problem"
 
     def __post_init__(self):
+        for name in ("mu_x", "mu_u", "spec_precision", "initial_input"):
+            for value in np.ravel(getattr(self, name) if getattr(self, name) is not None else []):
+                require_finite("Problem", name, value)  # before any grid: a clear message
         self.plant.check_field()  # a derivative that is nan or inf somewhere is refused now
         self.grid_x  # validates mu_x and the domain now, not deep inside a computation
         self.grid_u
@@ -120,7 +134,6 @@ class Problem:
 
     def with_quantization(self, mu_x=None, mu_u=None) -> "Problem":
         """The same problem at other grids (benchmarks, tests)."""
-        from dataclasses import replace
         return replace(self, mu_x=self.mu_x if mu_x is None else mu_x,
                        mu_u=self.mu_u if mu_u is None else mu_u)
 

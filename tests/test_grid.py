@@ -1,10 +1,12 @@
 import math
+import warnings
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from ncsbdd import Box, Grid, ParameterError
+from ncsbdd.grid import OUTSIDE
 
 
 def test_paper_grid_sizes_and_bits():
@@ -59,3 +61,38 @@ def test_quantized_outside_is_outside():
     g = Grid(Box([0, 0], [1, 1], closed=False), 0.1)
     assert g.locate(np.array([[0.99, 0.5]]))[0] == -1  # rounds to 1.0, not in [0, 1)
     assert g.locate(np.array([[0.94, 0.5]]))[0] >= 0
+
+
+@pytest.mark.parametrize("lo,hi,mu,word", [
+    ([0], [1], math.inf, "mu"), ([0], [1], math.nan, "mu"), ([0, 0], [1, 1], [0.1, math.nan], "mu"),
+    ([-math.inf], [1], 0.1, "lo"), ([0], [math.inf], 0.1, "hi"), ([math.nan], [1], 0.1, "lo"),
+])
+def test_non_finite_bounds_and_spacings_are_refused(lo, hi, mu, word):
+    with pytest.raises(ParameterError, match="finite") as err:
+        Grid(Box(lo, hi), mu)
+    assert err.value.parameter == word
+
+
+def test_spacing_beyond_64_bit_coordinates_is_refused():
+    with pytest.raises(ParameterError, match="2\\^62"):
+        Grid(Box([0], [1]), 1e-300)  # 1/mu is 1e300 grid points
+    assert Grid(Box([0], [1]), 1e-17).k_hi[0] >= 10 ** 17  # still fits
+
+
+def test_non_finite_points_are_outside_silently():
+    g = Grid(Box([-1, -1], [1, 1]), 0.5)
+    bad = np.array([[np.nan, 0.0], [0.0, np.inf], [-np.inf, -np.inf], [1e300, 0.0], [0.0, -1e19]])
+    good = np.array([[0.0, 0.0], [1.0, -1.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # numpy's "invalid value encountered in cast" would raise
+        located = g.locate(np.vstack([bad, good]))
+        k = g.quantize(bad)
+    assert located.tolist() == [-1] * len(bad) + [12, 20]  # (2, 2) and (4, 0) of the 5 x 5 grid
+    assert np.all((k == OUTSIDE) | (k == 0))  # every coordinate not finite or huge is OUTSIDE
+    assert (k == OUTSIDE).any(axis=1).all()
+
+
+def test_flat_of_far_away_integer_vectors_is_minus_one():
+    g = Grid(Box([-1, -1], [1, 1]), 0.5)
+    far = np.array([[OUTSIDE, 0], [np.iinfo(np.int64).max, 0], [0, -(2 ** 62)]])
+    assert g.flat(far).tolist() == [-1, -1, -1]
