@@ -359,6 +359,28 @@ def test_load_into_manager_with_other_order(tmp_path):
         Manager().load(tmp_path / "future.npz")
 
 
+def test_dump_layout(tmp_path):
+    # the saved node table lists children before parents (load builds in one forward pass)
+    from ncsbdd.bdd import FORMAT_VERSION, dump
+
+    mgr = Manager()
+    vecs, rows, roots = build_sample(mgr)
+    mgr.dump(tmp_path / "s.npz", roots)
+    with np.load(tmp_path / "s.npz") as z:
+        data = {k: z[k] for k in z.files}
+    assert int(data["format_version"]) == FORMAT_VERSION
+    assert data["var_order"].tolist() == mgr.var_order()
+    assert data["node_var"][0] == -1 and (data["node_var"][1:] >= 0).all()
+    later = np.arange(1, len(data["node_var"]))
+    assert (data["node_low"][1:] < later).all() and (data["node_high"][1:] < later).all()
+    saved = dump.read(tmp_path / "s.npz")
+    assert [v.name for v in saved.vectors] == ["a", "a'", "c"] and len(saved.nodes) == len(later)
+    data["vector_bits"] = data["vector_bits"][::-1]
+    np.savez(tmp_path / "corrupt.npz", **data)
+    with pytest.raises(ParameterError, match="corrupt vector table"):
+        Manager().load(tmp_path / "corrupt.npz")
+
+
 def test_reorder_keeps_functions():
     mgr = Manager()
     vecs, rows, roots = build_sample(mgr)

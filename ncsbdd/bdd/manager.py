@@ -24,7 +24,8 @@ CUDD (and ``dd.autoref``) use complemented edges: an edge ``e`` denotes
 ``NOT f(node)`` when ``e.negated``, and ``e.low`` / ``e.high`` are the children of the regular
 node.  The traversals here (`Manager.to_tuples`, `Manager.count`, `Manager.dump`) read nodes
 through that high-level API and carry the complement flag along; the saved node table keeps it
-(``node_low_neg``, ``node_high_neg``, ``root_neg``), so a file is portable between backends.
+(``node_low_neg``, ``node_high_neg``, ``root_neg``; the layout is in `dump`), so a file is
+portable between backends.
 """
 
 from __future__ import annotations
@@ -37,19 +38,16 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
+from . import dump
 from .count import _count
 from .rows import _as_int, _decode, _encode, _expand, _int_matrix, _reduce, _unique_rows
 from .vector import BitVector
 
-__all__ = ["BDD", "Manager", "FORMAT_VERSION"]
+__all__ = ["BDD", "Manager"]
 
 #: A BDD as the backend gives it (a ``dd.cudd.Function`` or ``dd.autoref.Function``); supports
 #: ``& | ~``, ``==``, ``u.implies(v)`` and ``u.equiv(v)``.  Only this module makes or inspects them.
 BDD = Any
-
-#: Version of the ``.npz`` layout written by `Manager.dump`.
-FORMAT_VERSION = 1
-
 
 # --------------------------------------------------------------------------------------------
 # Backends
@@ -608,41 +606,13 @@ class Manager:
 
         Notes
         -----
-        Arrays: ``format_version``; ``var_order`` (bit names by level); ``vector_names``,
-        ``vector_sizes``, ``vector_bits`` (all bits, vector after vector); the node table
-        ``node_var`` (index into ``var_order``; -1 for the constant true node 0),
-        ``node_low``, ``node_low_neg``, ``node_high``, ``node_high_neg``, with children
-        before parents; and ``root_names``, ``root_index``, ``root_neg``.
+        The arrays are described in `ncsbdd.bdd.dump`.
         """
         names = list(roots)
         if any(not isinstance(s, str) for s in names):
             raise ParameterError("Manager.dump", "roots", "names must be strings")
-        order = self.var_order()
-        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([roots[s] for s in names])
-        # Renumber so children come before parents (deeper level first; the constant stays 0),
-        # letting load build in one forward pass.
-        key = np.where(level < 0, np.iinfo(np.int64).max, level)
-        perm = np.argsort(-key, kind="stable")
-        new = np.empty_like(perm)
-        new[perm] = np.arange(perm.size)
-        vecs = list(self._vectors.values())
-        arrays = dict(
-            format_version=np.int64(FORMAT_VERSION),
-            var_order=np.array(order, dtype=str),
-            vector_names=np.array([v.name for v in vecs], dtype=str),
-            vector_sizes=np.array([v.size for v in vecs], dtype=np.int64),
-            vector_bits=np.array([b for v in vecs for b in v.bits], dtype=str),
-            node_var=level[perm],  # level == index into var_order
-            node_low=new[lo_i[perm]],
-            node_low_neg=lo_n[perm],
-            node_high=new[hi_i[perm]],
-            node_high_neg=hi_n[perm],
-            root_names=np.array(names, dtype=str),
-            root_index=new[root_idx],
-            root_neg=root_neg,
-        )
-        with open(path, "wb") as f:
-            np.savez_compressed(f, **arrays)
+        table = self._node_table([roots[s] for s in names])
+        dump.write(path, self.var_order(), list(self._vectors.values()), names, *table)
 
     def load(self, path: str | os.PathLike) -> dict[str, BDD]:
         """Load BDDs saved by `dump` into this manager.
@@ -664,58 +634,26 @@ class Manager:
             with a declared one.
         """
         owner = "Manager.load"
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise ParameterError(owner, "path", f"cannot read {os.fspath(path)!r}: {exc}") from exc
-        version = int(data.get("format_version", -1))
-        if version != FORMAT_VERSION:
-            raise ParameterError(owner, "path", f"format_version {version}, expected {FORMAT_VERSION}")
-        try:
-            return self._load(data)
-        except KeyError as exc:
-            raise ParameterError(owner, "path", f"not a complete dump: no array {exc}") from None
-
-    def _load(self, data: dict[str, np.ndarray]) -> dict[str, BDD]:
-        owner = "Manager.load"
-        order = [str(s) for s in data["var_order"]]
-        sizes = data["vector_sizes"].tolist()
-        saved_bits = [str(s) for s in data["vector_bits"]]
-        vecs, pos = [], 0
-        for name, size in zip((str(s) for s in data["vector_names"]), sizes):
-            v = BitVector(name, int(size))
-            if list(v.bits) != saved_bits[pos:pos + v.width]:
-                raise ParameterError(owner, "path", f"corrupt vector table at {name!r}")
-            pos += v.width
-            have = self._vectors.get(name)
+        saved = dump.read(path, owner)
+        for v in saved.vectors:
+            have = self._vectors.get(v.name)
             if have is not None and have != v:
-                raise ParameterError(owner, "path", f"vector {name!r} has size {v.size} there, {have.size} here")
-            vecs.append(v)
-        if set(order) != set(saved_bits):
-            raise ParameterError(owner, "path", "var_order and the vector table disagree")
+                raise ParameterError(owner, "path", f"vector {v.name!r} has size {v.size} there, {have.size} here")
         existing = set(self._bdd.vars)
-        for b in order:
+        for b in saved.var_order:
             if b not in self._bits and b in existing:
                 raise ParameterError(owner, "path", f"bit {b!r} is declared here outside any vector")
-        self._declare_bits([b for b in order if b not in self._bits])
-        for v in vecs:
+        self._declare_bits([b for b in saved.var_order if b not in self._bits])
+        for v in saved.vectors:
             if v.name not in self._vectors:
                 self._register(v)
         var, ite = self._bdd.var, self._bdd.ite
-        bits = [var(b) for b in order]
+        bits = [var(b) for b in saved.var_order]
         nodes: list[BDD] = [self._bdd.true]
-        it = zip(data["node_var"].tolist()[1:], data["node_low"].tolist()[1:],
-                 data["node_low_neg"].tolist()[1:], data["node_high"].tolist()[1:],
-                 data["node_high_neg"].tolist()[1:])
-        for lv, lo, lon, hi, hin in it:
+        for lv, lo, lon, hi, hin in saved.nodes:
             lo_f, hi_f = nodes[lo], nodes[hi]
             nodes.append(ite(bits[lv], ~hi_f if hin else hi_f, ~lo_f if lon else lo_f))
-        out = {}
-        for name, idx, neg in zip(data["root_names"].tolist(), data["root_index"].tolist(),
-                                  data["root_neg"].tolist()):
-            out[str(name)] = ~nodes[idx] if neg else nodes[idx]
-        return out
+        return {name: ~nodes[idx] if neg else nodes[idx] for name, idx, neg in saved.roots}
 
     @classmethod
     def from_file(cls, path: str | os.PathLike, *, reordering: bool = False,
