@@ -12,7 +12,7 @@ import math
 import warnings
 from importlib import resources
 from pathlib import Path
-from typing import Mapping, Optional, Union
+from typing import Optional, Union
 
 import numpy as np
 from lark import Lark, Token, Tree
@@ -24,6 +24,7 @@ from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
 from .diagnostics import TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
+from .scope import Scope
 
 __all__ = ["parse_problem", "load_problem_file"]
 
@@ -128,38 +129,11 @@ def load_problem_file(path: Union[str, Path]) -> ProblemFile:
     return parse_problem(text, filename=str(path))
 
 
-class _Scope:
-    """The names an expression may read.
-
-    `variables` (name -> "state" / "input") stay variables; `params` are folded in as
-    numbers; `others` (name -> kind) exist in the file but may not be read here.
-    """
-
-    def __init__(self, params: Mapping[str, float], variables: Mapping[str, str] = None,
-                 others: Mapping[str, str] = None):
-        self.params = dict(params)
-        self.variables = dict(variables or {})
-        self.others = dict(others or {})
-
-    def expected(self) -> str:
-        kinds = []
-        for kind, article in (("state", "a"), ("input", "an")):
-            names = [n for n, k in self.variables.items() if k == kind]
-            if names:
-                kinds.append(f"{article} {kind} ({', '.join(names)})")
-        if self.params:
-            kinds.append(f"a param ({', '.join(self.params)})")
-        kinds.append(f"a constant ({', '.join(CONSTANTS)})")
-        if not self.variables:
-            kinds.insert(0, "a number")
-        return ", ".join(kinds[:-1]) + " or " + kinds[-1]
-
-
 class _Compiler(Reporter):
     """Turns the parse tree into a `ProblemFile`, checking as it goes (errors: `Reporter`)."""
 
     # ------------------------------------------------------- expressions
-    def expr(self, tree: Tree, scope: _Scope, what: str) -> Expr:
+    def expr(self, tree: Tree, scope: Scope, what: str) -> Expr:
         """The expression tree of `tree`, with constant subexpressions folded.
 
         `what` names the key or line being read (``network: sampling``, ``der x2``), for
@@ -204,7 +178,7 @@ class _Compiler(Reporter):
             self.fail(tree, "expected one number here, got an interval")
         raise AssertionError(f"unknown expression node {kind}")  # the grammar has no other
 
-    def name(self, token: Token, scope: _Scope) -> Expr:
+    def name(self, token: Token, scope: Scope) -> Expr:
         name = str(token)
         if name in scope.variables:
             return Var(name)
@@ -230,23 +204,23 @@ class _Compiler(Reporter):
             self.fail(where, f"{what}: {node} has no finite value; expected a finite number")
         return Num(value)
 
-    def number(self, tree: Tree, scope: _Scope, what: str) -> float:
+    def number(self, tree: Tree, scope: Scope, what: str) -> float:
         """A constant: `tree` folded to one finite float."""
         if tree.data in ("tuple", "closed_interval", "half_open_interval"):
             shape = "a tuple" if tree.data == "tuple" else "an interval"
             self.fail(tree, f"{what} expects one number, got {shape}")
         value = self.expr(tree, scope, what)
         if not isinstance(value, Num):  # `scope` has variables: a constant is needed here
-            self.fail(tree, f"{what} must be a constant; expected {_Scope(scope.params).expected()}")
+            self.fail(tree, f"{what} must be a constant; expected {Scope(scope.params).expected()}")
         return value.value
 
-    def numbers(self, tree: Tree, scope: _Scope, what: str) -> tuple[float, ...]:
+    def numbers(self, tree: Tree, scope: Scope, what: str) -> tuple[float, ...]:
         """A number or a tuple ``(a, b, ...)`` of numbers."""
         if tree.data == "tuple":
             return tuple(self.number(child, scope, what) for child in tree.children)
         return (self.number(tree, scope, what),)
 
-    def interval(self, tree: Tree, scope: _Scope, what: str) -> tuple[float, float, bool]:
+    def interval(self, tree: Tree, scope: Scope, what: str) -> tuple[float, float, bool]:
         """``[lo, hi]`` or ``[lo, hi)`` as (lo, hi, closed), checked lo <= hi (< if half-open)."""
         if tree.data not in ("closed_interval", "half_open_interval"):
             self.fail(tree, f"{what} expects an interval [lo, hi]")
@@ -272,7 +246,7 @@ class _Compiler(Reporter):
         self.param_tokens: dict[str, Token] = {}
         for item in tree.children:
             if item.data == "param":
-                self.param(item, params, _Scope(params))
+                self.param(item, params, Scope(params))
             else:
                 blocks.setdefault(item.data, []).append(item)
         for kind in ("plant", "network", "quantize", "synthesize"):
@@ -304,7 +278,7 @@ class _Compiler(Reporter):
                       if "synthesize" in blocks else SynthesizeDef())
         return ProblemFile(self.filename, self.source, plant, network, quantize, specs, synthesize)
 
-    def param(self, item: Tree, params: dict[str, float], scope: _Scope,
+    def param(self, item: Tree, params: dict[str, float], scope: Scope,
               taken: Optional[dict[str, str]] = None) -> None:
         """``param NAME = EXPR``: fold and add to `params` (checked against `taken` names)."""
         name_token, value = item.children
@@ -351,18 +325,18 @@ class _Compiler(Reporter):
                 if name in params:
                     self.fail(token, f"{name!r} is already a param (line "
                                      f"{self.param_tokens[name].line}); expected a new {what} name")
-                bounds = self.interval(interval, _Scope(params, others=declared),
+                bounds = self.interval(interval, Scope(params, others=declared),
                                        f"{owner}: {what} {name}")
                 declared[name] = f"{'a state' if what == 'state' else 'an input'} (line {token.line})"
                 (states if what == "state" else inputs).append((token, bounds))
             elif kind == "param":
-                self.param(statement, params, _Scope(params, others=declared), taken=declared)
+                self.param(statement, params, Scope(params, others=declared), taken=declared)
             elif kind == "der":
                 ders.append(statement)
             elif kind == "substeps":
                 if substeps is not None:
                     self.fail(statement, f"substeps is already set on line {substeps_line}")
-                value = self.number(statement.children[0], _Scope(params), "substeps")
+                value = self.number(statement.children[0], Scope(params), "substeps")
                 if value != int(value) or value < 1:
                     self.fail(statement.children[0],
                               f"substeps must be a whole number >= 1, got {value:g}")
@@ -374,7 +348,7 @@ class _Compiler(Reporter):
         state_names = [str(token) for token, _ in states]
         input_names = [str(token) for token, _ in inputs]
         variables = {**{n: "state" for n in state_names}, **{n: "input" for n in input_names}}
-        scope = _Scope(params, variables)
+        scope = Scope(params, variables)
         compiled: dict[str, Expr] = {}
         for der in ders:
             token, body = der.children
@@ -421,7 +395,7 @@ class _Compiler(Reporter):
 
     def network(self, block: Tree, params: dict[str, float]) -> NetworkDef:
         settings = self.settings(block)
-        scope = _Scope(params, others=self.state_kinds)
+        scope = Scope(params, others=self.state_kinds)
         missing = [k for k in ("sampling", "bandwidth", "compute", "delay") if k not in settings]
         if missing:
             self.fail(block, f"network block lacks {', '.join(missing)}; expected "
@@ -452,7 +426,7 @@ class _Compiler(Reporter):
         if missing:
             self.fail(block, f"quantize block lacks {' and '.join(missing)}; expected "
                              f"'{missing[0]} = ...' in it")
-        scope = _Scope(params, others=self.state_kinds)
+        scope = Scope(params, others=self.state_kinds)
         values = {}
         for key, names in (("state", plant.state_names), ("input", plant.input_names)):
             token, value = settings[key]
@@ -468,7 +442,7 @@ class _Compiler(Reporter):
     def synthesize(self, block: Tree, params: dict[str, float], plant: PlantDef,
                    specs: dict[str, Automaton]) -> SynthesizeDef:
         settings = self.settings(block)
-        scope = _Scope(params, others=self.state_kinds)
+        scope = Scope(params, others=self.state_kinds)
         values = {}
         if "spec" in settings:
             _, value = settings["spec"]
@@ -513,7 +487,7 @@ class _Compiler(Reporter):
             result.append(name)
         return tuple(result)
 
-    def point(self, tree: Tree, scope: _Scope, coords: tuple[str, ...],
+    def point(self, tree: Tree, scope: Scope, coords: tuple[str, ...],
               what: str) -> tuple[float, ...]:
         """A point label over `coords`; `what` names it in messages (``trajectory t: point``)."""
         if tree.data in ("closed_interval", "half_open_interval"):
@@ -526,7 +500,7 @@ class _Compiler(Reporter):
                             f"with {_count(len(coords), 'coordinate')} (over {', '.join(coords)})")
         return point
 
-    def box(self, tree: Tree, scope: _Scope, coords: tuple[str, ...],
+    def box(self, tree: Tree, scope: Scope, coords: tuple[str, ...],
             what: str) -> tuple[tuple, tuple]:
         """A box label over `coords` as (lo, hi); `what` names it in messages (``safe s``)."""
         if len(tree.children) != len(coords):
@@ -545,7 +519,7 @@ class _Compiler(Reporter):
         name_token, names, *body = item.children
         name = str(name_token)
         coords = self.coords(names, plant)
-        scope = _Scope(params, others=self.state_kinds)
+        scope = Scope(params, others=self.state_kinds)
         try:
             if item.data == "trajectory":
                 points = [self.point(p, scope, coords, f"trajectory {name}: point") for p in body]
@@ -562,7 +536,7 @@ class _Compiler(Reporter):
             self.fail(item, str(error))
 
     def automaton(self, item: Tree, name: str, coords: tuple[str, ...], body: list[Tree],
-                  scope: _Scope) -> Automaton:
+                  scope: Scope) -> Automaton:
         labels: dict[str, object] = {}
         tokens: dict[str, Token] = {}
         init: list[str] = []
