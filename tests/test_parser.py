@@ -196,8 +196,8 @@ def test_semicolons_comments_and_line_endings():
 
 
 def test_per_dimension_quantization_and_initial_input():
-    pf = problem(extra="synthesize {\n  initial_input = (1)\n  spec_precision = 0\n}").synthesize
-    assert pf.initial_input == (1.0,) and pf.spec_precision == 0.0
+    pf = problem(extra="synthesize {\n  initial_input = (1)\n  spec_precision = 0.01\n}").synthesize
+    assert pf.initial_input == (1.0,) and pf.spec_precision == 0.01
     q = parse_problem(TEMPLATE.format(der="x2", extra="").replace("state = 0.1", "state = (0.1, 0.2)"))
     assert q.quantize.state == (0.1, 0.2)
 

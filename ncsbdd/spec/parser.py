@@ -455,9 +455,9 @@ class _Compiler(Reporter):
             values["spec"] = name
         if "spec_precision" in settings:
             _, value = settings["spec_precision"]
-            values["spec_precision"] = self.positive(
+            values["spec_precision"] = self.positive(  # theta_s: the radius of a point label
                 self.number(value, scope, "synthesize: spec_precision"), value,
-                "synthesize: spec_precision", strict=False)
+                "synthesize: spec_precision")
         if "initial_input" in settings:
             _, value = settings["initial_input"]
             a0 = self.numbers(value, scope, "synthesize: initial_input")
