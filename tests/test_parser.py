@@ -15,8 +15,8 @@ from hypothesis import strategies as st
 from ncsbdd.errors import ProblemFileError, SpecError
 from ncsbdd.expr import FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from ncsbdd.spec import (
-    Automaton, BoxLabel, PointLabel, SpecWarning, load_problem_file, parse_problem, reach, safe,
-    trajectory,
+    Automaton, BoxLabel, NetworkDef, PlantDef, PointLabel, QuantizeDef, SpecWarning, SynthesizeDef,
+    load_problem_file, parse_problem, reach, safe, trajectory,
 )
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -342,6 +342,50 @@ def test_error_renders_for_a_string_source():
     with pytest.raises(ProblemFileError) as caught:
         parse_problem("plant p {\n  state x1 in [0, 1)\n  bogus\n}", filename="mine.ncs")
     assert str(caught.value).startswith("mine.ncs:3:3: unknown plant statement 'bogus'")
+
+
+# where a line of each block with keys goes in TEMPLATE (before that line), and its indent
+_KEY_LINE = {"plant": "    der x2 = u\n", "network": "    sampling = 0.2\n", "quantize": "    input = 1\n",
+             "synthesize": None}
+_DEFS = {"plant": PlantDef, "network": NetworkDef, "quantize": QuantizeDef, "synthesize": SynthesizeDef}
+
+
+def _with_line(block: str, line: str) -> tuple[str, int]:
+    """TEMPLATE with `line` in `block`, and the line number it is on."""
+    text = TEMPLATE.format(der="x2", extra="")
+    if _KEY_LINE[block] is None:
+        text += f"synthesize {{\n    {line}\n}}\n"
+    else:
+        text = text.replace(_KEY_LINE[block], f"    {line}\n" + _KEY_LINE[block], 1)
+    return text, text.splitlines().index(f"    {line}") + 1
+
+
+@pytest.mark.parametrize("block, key", [(block, key) for block, cls in _DEFS.items() for key in cls.KEYS])
+def test_unknown_key_is_refused_at_the_key_with_the_block_keys(block, key):
+    # a known key with more letters (`inputs`) is one word, not `input` and `s`; the message
+    # lists the block's KEYS, the one list of its keys
+    listed = [f"'{k}'" for k in sorted(_DEFS[block].KEYS)]
+    expected = listed[0] if len(listed) == 1 else "one of " + ", ".join(listed)
+    for word in (key + "s", key + "_2", "zzz"):
+        text, line = _with_line(block, f"{word} = 1")
+        with pytest.raises(ProblemFileError) as caught:
+            parse_problem(text, "test.ncs")
+        assert caught.value.message == f"unknown {block} key {word!r}; expected {expected}"
+        assert (caught.value.line, caught.value.column) == (line, 5)
+
+
+def test_unknown_word_without_equals_is_refused_at_the_word():
+    for block, what in (("network", "network key"), ("quantize", "quantize key"),
+                        ("synthesize", "synthesize key"), ("plant", "plant statement")):
+        text, line = _with_line(block, "zzz 1")
+        with pytest.raises(ProblemFileError) as caught:
+            parse_problem(text, "test.ncs")
+        assert caught.value.message.startswith(f"unknown {what} 'zzz'; expected ")
+        assert (caught.value.line, caught.value.column) == (line, 5)
+    text, line = _with_line("network", "1 = 2")  # not a word: the keys are what was expected
+    with pytest.raises(ProblemFileError) as caught:
+        parse_problem(text, "test.ncs")
+    assert caught.value.message.startswith("unexpected number 1; expected one of 'bandwidth', 'compute'")
 
 
 def test_empty_file_reports_missing_plant_on_line_1():

@@ -17,13 +17,21 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedTok
 from lark.lexer import PatternStr
 
 from ..errors import ProblemFileError
+from .problem_file import NetworkDef, PlantDef, QuantizeDef, SynthesizeDef
 
-__all__ = ["Reporter", "Where", "TOP_LEVEL", "utf8_error", "accepts", "describe_token",
-           "describe_expected"]
+__all__ = ["Reporter", "Where", "TOP_LEVEL", "KEYED_BLOCKS", "utf8_error", "accepts",
+           "describe_token", "describe_expected"]
 
 #: the words that start a top-level item (the parser reserves them everywhere)
 TOP_LEVEL = frozenset(["param", "plant", "network", "quantize", "trajectory", "automaton",
                        "safe", "reach", "synthesize"])
+
+#: the blocks with ``key = value`` lines, each with the dataclass whose ``KEYS`` are its keys
+KEYED_BLOCKS = {"plant": PlantDef, "network": NetworkDef, "quantize": QuantizeDef,
+                "synthesize": SynthesizeDef}
+
+# the plant's lines that are statements, not keys (grammar.lark, `_plant_stmt`)
+_PLANT_STATEMENTS = ("state", "input", "der", "param")
 
 #: where a mistake is: a token, a tree (its first token) or a (line, column) pair
 Where = Union[Token, Tree, tuple]
@@ -36,9 +44,6 @@ _TERMINAL_WORDS = {
 }
 _EXPRESSION_START = frozenset(["NUMBER", "NAME", "LPAR", "MINUS", "PLUS"])
 _OPERATORS = frozenset(["PLUS", "MINUS", "STAR", "SLASH", "CIRCUMFLEX"])
-# the unknown-key message names the block, found by a key the parser would accept there
-_BLOCK_KEYS = (("SAMPLING", "network key"), ("SPEC", "synthesize key"),
-               ("DER", "plant statement"), ("STATE", "quantize key"))
 
 
 class Reporter:
@@ -65,6 +70,20 @@ class Reporter:
             line, column = where
         raise ProblemFileError(message, self.filename, line, column, self.source) from None
 
+    def unknown_key(self, token: Token, block: str, statement: bool = False) -> NoReturn:
+        """Refuse `token`, the first word of a line of `block` (a `KEYED_BLOCKS` name), as a key.
+
+        `statement`: the word is not followed by ``=``; in the plant it is then called a
+        statement, and the plant's statements are listed with its keys.
+        """
+        keys = [f"'{key}'" for key in sorted(KEYED_BLOCKS[block].KEYS)]
+        if block == "plant" and statement:
+            words = ", ".join(f"'{word}'" for word in _PLANT_STATEMENTS)
+            self.fail(token, f"unknown plant statement {token.value!r}; expected {words} or a key "
+                             f"({', '.join(keys)})")
+        listed = keys[0] if len(keys) == 1 else "one of " + ", ".join(keys)
+        self.fail(token, f"unknown {block} key {token.value!r}; expected {listed}")
+
     def end_of_file(self) -> tuple[int, int]:
         """Position just after the last non-blank character (line 1 for an empty file)."""
         lines = self.source.splitlines()
@@ -85,6 +104,9 @@ class Reporter:
             The parser that raised it: its terminals are named in the "expected" part.
         """
         expected = accepts(error)
+        block, stack = _open_block(error)
+        # at the start of a line of a block with keys, a name stands for one of its keys
+        keys = KEYED_BLOCKS[block].KEYS if block and _starts_line(stack) else ()
         if isinstance(error, UnexpectedToken):
             token = error.token
             if token.type == "BAD_NUMBER":
@@ -96,12 +118,13 @@ class Reporter:
             hint = ""
             if token.type != "NAME" and token.value in TOP_LEVEL and "RBRACE" in expected:
                 hint = " (is a '}' missing before it?)"
-            if token.type == "NAME":
-                for key, what in _BLOCK_KEYS:
-                    if key in expected:
-                        self.fail(token, f"unknown {what} {token.value!r}; expected "
-                                         f"{describe_expected(expected, parser)}")
-            message = f"unexpected {found}; expected {describe_expected(expected, parser)}{hint}"
+            if (keys and token.type != "NAME" and token.value.isidentifier()
+                    and token.value not in TOP_LEVEL):  # a reserved word: `state` in network
+                self.unknown_key(token, block, statement=True)
+            if (block and stack and _is_name(stack[-1]) and _starts_line(stack[:-1])
+                    and stack[-1].value not in KEYED_BLOCKS[block].KEYS):  # `jitter 0.1`
+                self.unknown_key(stack[-1], block, statement=True)
+            message = f"unexpected {found}; expected {describe_expected(expected, parser, keys)}{hint}"
             if token.type == "$END":
                 self.fail(self.end_of_file(), message)
             self.fail(token, message)
@@ -113,8 +136,32 @@ class Reporter:
             elif char in "\"'":
                 hint = " (strings are not part of the format)"
             self.fail((error.line, error.column), f"unexpected character {char!r}{hint}; "
-                                                  f"expected {describe_expected(expected, parser)}")
+                                                  f"expected {describe_expected(expected, parser, keys)}")
         self.fail((getattr(error, "line", 1), getattr(error, "column", 1)), str(error))
+
+
+def _open_block(error: UnexpectedInput) -> tuple[Optional[str], list[Optional[Token]]]:
+    """The `KEYED_BLOCKS` block that `error` is inside (None if in none), and the parser's
+    value stack there, with None for what is not a token (the statements read so far)."""
+    try:
+        stack = [value if isinstance(value, Token) else None
+                 for value in error.interactive_parser.parser_state.value_stack]
+    except AttributeError:
+        return None, []
+    for token in reversed(stack):  # the innermost block still open: its keyword is not reduced
+        if token is not None and token.type != "PARAM" and token.type == token.value.upper() \
+                and token.value in TOP_LEVEL:
+            return (token.value if token.value in KEYED_BLOCKS else None), stack
+    return None, stack
+
+
+def _starts_line(stack: list[Optional[Token]]) -> bool:
+    """Whether the next token starts a line (comes after ``{`` or a line break)."""
+    return bool(stack) and stack[-1] is not None and stack[-1].type in ("LBRACE", "_NL")
+
+
+def _is_name(value: Optional[Token]) -> bool:
+    return value is not None and value.type == "NAME"
 
 
 def utf8_error(data: bytes, error: UnicodeDecodeError, filename: str) -> ProblemFileError:
@@ -183,7 +230,7 @@ def describe_token(token: Token) -> str:
     return f"'{token.value}'"
 
 
-def describe_expected(names: Iterable[str], parser: Lark) -> str:
+def describe_expected(names: Iterable[str], parser: Lark, keys: Iterable[str] = ()) -> str:
     """The terminals `names` in words: ``one of an expression, ')', a line break``.
 
     Parameters
@@ -192,12 +239,18 @@ def describe_expected(names: Iterable[str], parser: Lark) -> str:
         Terminal names, as `accepts` returns them.
     parser : lark.Lark
         Whose terminals spell the literal ones (``RBRACE`` is ``'}'``).
+    keys : iterable of str, optional
+        The keys a ``NAME`` stands for here (at the start of a line of a block with keys):
+        listed instead of ``a name``.
 
     Returns
     -------
     str
     """
     names = set(names) - {"BAD_NUMBER"}
+    key_words = {f"'{key}'" for key in keys}
+    if key_words:
+        names.discard("NAME")
     words: list[str] = []
     if {"NUMBER", "NAME", "LPAR"} <= names:
         words.append("an expression")
@@ -216,7 +269,7 @@ def describe_expected(names: Iterable[str], parser: Lark) -> str:
         else:
             others.append(_TERMINAL_WORDS.get(name, name))
     order = {"a number": 0, "a name": 1, "a line break": 3, "end of file": 4}
-    words += sorted(literals, key=lambda w: (not w[1].isalpha(), w))
+    words += sorted(set(literals) | key_words, key=lambda w: (not w[1].isalpha(), w))
     words += sorted(others, key=lambda w: order.get(w, 2))
     if not words:
         return "nothing more"

@@ -22,7 +22,7 @@ from lark.lark import PostLex
 from ..errors import SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
-from .diagnostics import TOP_LEVEL, Reporter, Where, utf8_error
+from .diagnostics import KEYED_BLOCKS, TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 from .scope import Scope
 
@@ -311,7 +311,7 @@ class _Compiler(Reporter):
         inputs: list[tuple[Token, tuple[float, float, bool]]] = []
         ders: list[Tree] = []
         substeps: Optional[int] = None
-        substeps_line = None
+        settings: dict[str, tuple[Token, Tree]] = {}
         for statement in statements:
             kind = statement.data
             if kind in ("state_decl", "input_decl"):
@@ -333,14 +333,13 @@ class _Compiler(Reporter):
                 self.param(statement, params, Scope(params, others=declared), taken=declared)
             elif kind == "der":
                 ders.append(statement)
-            elif kind == "substeps":
-                if substeps is not None:
-                    self.fail(statement, f"substeps is already set on line {substeps_line}")
-                value = self.number(statement.children[0], Scope(params), "substeps")
-                if value != int(value) or value < 1:
-                    self.fail(statement.children[0],
-                              f"substeps must be a whole number >= 1, got {value:g}")
-                substeps, substeps_line = int(value), statement.meta.line
+            elif kind == "plant_setting":  # read in place: a param below is not seen yet
+                key, value = self.setting(statement, settings, "plant")
+                if key == "substeps":
+                    number = self.number(value, Scope(params), "substeps")
+                    if number != int(number) or number < 1:
+                        self.fail(value, f"substeps must be a whole number >= 1, got {number:g}")
+                    substeps = int(number)
         if not states:
             self.fail(block, f"{owner} has no state; expected 'state NAME in [lo, hi)'")
         if not inputs:
@@ -383,15 +382,23 @@ class _Compiler(Reporter):
 
     # ------------------------------------------------ key = value blocks
     def settings(self, block: Tree) -> dict[str, tuple[Token, Tree]]:
-        """``key = value`` lines of a block, each key at most once."""
+        """The ``key = value`` lines of a network, quantize or synthesize block, by key."""
         found: dict[str, tuple[Token, Tree]] = {}
         for setting in block.children:
-            key_tree, value = setting.children
-            key = key_tree.children[0]
-            if str(key) in found:
-                self.fail(key, f"{key} is already set on line {found[str(key)][0].line}")
-            found[str(key)] = (key, value)
+            self.setting(setting, found, block.data)
         return found
+
+    def setting(self, setting: Tree, found: dict[str, tuple[Token, Tree]],
+                block: str) -> tuple[str, Tree]:
+        """One ``key = value`` line of `block`: a key of the block, not in `found` yet."""
+        key_tree, value = setting.children
+        key = key_tree.children[0]
+        if str(key) not in KEYED_BLOCKS[block].KEYS:
+            self.unknown_key(key, block)
+        if str(key) in found:
+            self.fail(key, f"{key} is already set on line {found[str(key)][0].line}")
+        found[str(key)] = (key, value)
+        return str(key), value
 
     def network(self, block: Tree, params: dict[str, float]) -> NetworkDef:
         settings = self.settings(block)

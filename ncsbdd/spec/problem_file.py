@@ -2,12 +2,15 @@
 
 `parser.parse_problem` fills them in, with every value checked (every number is finite) and
 constant-folded; the library builds its `Plant`, `Network` and grids from them.
+
+Each block's ``KEYS`` lists the keys of its ``key = value`` lines: the parser refuses any
+other key, naming these.  A new key is an entry there, its field, and its check in `parser`.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Optional
+from typing import ClassVar, Optional
 
 from ..expr import Expr
 from .automaton import Automaton
@@ -51,6 +54,9 @@ class PlantDef:
     substeps: Optional[int] = None
     params: dict[str, float] = field(default_factory=dict)
 
+    #: the keys of the plant's ``key = value`` lines (its other lines are statements)
+    KEYS: ClassVar[tuple[str, ...]] = ("substeps",)
+
 
 @dataclass(frozen=True)
 class NetworkDef:
@@ -79,6 +85,8 @@ class NetworkDef:
     wait_max: float = 0.0
     dropouts_max: int = 0
 
+    KEYS: ClassVar[tuple[str, ...]] = ("sampling", "bandwidth", "compute", "delay", "wait_max", "dropouts_max")
+
 
 @dataclass(frozen=True)
 class QuantizeDef:
@@ -92,6 +100,8 @@ class QuantizeDef:
 
     state: tuple[float, ...]
     input: tuple[float, ...]
+
+    KEYS: ClassVar[tuple[str, ...]] = ("state", "input")
 
 
 @dataclass(frozen=True)
@@ -111,6 +121,8 @@ class SynthesizeDef:
     spec: Optional[str] = None
     spec_precision: Optional[float] = None
     initial_input: Optional[tuple[float, ...]] = None
+
+    KEYS: ClassVar[tuple[str, ...]] = ("spec", "spec_precision", "initial_input")
 
 
 @dataclass(frozen=True)
