@@ -12,7 +12,8 @@ from .network import Network, Timing, timing
 from .plant import FlowAccuracy, Plant
 from .problem import Problem, load
 from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
-from .abstraction import ConciseArrays, compute_arrays
+from .abstraction import ConciseArrays, FlowWarning, compute_arrays
+from .executor import Executor, ExecutorError
 from .model import SymbolicModel, abstract
 from .controller import Controller
 from .synthesis import synthesize
@@ -29,5 +30,5 @@ __all__ = [
     "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
-    "hops", "plot_report", "SimulationWarning", "SpecWarning",
+    "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
 ]

@@ -13,16 +13,19 @@ map `G(s)`: no transition is ever listed. Those are gathers from tables of size 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
+from .executor import Executor, check_options, from_options
 from .grid import Grid
 from .memory import guard
 from .problem import Problem
 from .progress import progress
 
-__all__ = ["ConciseArrays", "compute_arrays", "estimate_bytes", "flow_table", "tubes_from_step"]
+__all__ = ["ConciseArrays", "FlowWarning", "compute_arrays", "estimate_bytes", "flow_chunks", "flow_table",
+           "tubes_from_step"]
 
 INVALID = -1
 #: grid-point x input pairs integrated per numpy call
@@ -192,40 +195,141 @@ class ConciseArrays:
         return states, transitions
 
 
-def estimate_bytes(problem: Problem) -> int:
-    """Peak bytes of the model arrays: the tables, and one whole tube-end array as a consumer builds it."""
+def estimate_bytes(problem: Problem, workers: int = 1) -> int:
+    """Peak bytes of the model arrays: the tables, one whole tube-end array as a consumer builds
+    it, and the flow's scratch memory of one chunk per worker on this machine."""
     n_x, n_u, n_max = problem.grid_x.size, problem.grid_u.size, problem.n_max
     pairs = n_x * n_u
-    flow_scratch = min(pairs, CHUNK_PAIRS) * problem.plant.n * 8 * 12
+    flow_scratch = min(pairs, CHUNK_PAIRS) * problem.plant.n * 8 * 12 * max(1, workers)
     return 4 * pairs * (n_max + 2) + 2 * 8 * pairs * n_u + flow_scratch
 
 
-def flow_table(problem: Problem, quiet: bool = True) -> np.ndarray:
-    """`F(x, u)` for every grid point and input: one vectorized RK4 pass, in chunks."""
+class FlowWarning(UserWarning):
+    """The flow is not finite from some grid point x input pairs (the vector field left its domain).
+
+    Such a pair leaves X: its input is not admissible there. One warning per flow table.
+
+    Attributes
+    ----------
+    pairs, total : int
+        Pairs whose flow is not finite, and all grid point x input pairs.
+    x, u : ndarray
+        The first such pair in flat order (grid point and input).
+    """
+
+    def __init__(self, message: str, pairs: int = 0, total: int = 0, x=None, u=None):
+        super().__init__(message)
+        self.pairs, self.total, self.x, self.u = pairs, total, x, u
+
+
+class _FlowChunk:
+    """`F` on a range `[start, stop)` of flat pair indices `x * n_u + u`: one vectorized RK4 call.
+
+    Returns `(step, nonfinite, first)`: the int32 grid indices, how many pairs have a flow that is
+    not finite, and the flat index of the first of them (-1 if none). Picklable when the plant
+    is; the executors send it to their workers.
+    """
+
+    def __init__(self, problem: Problem):
+        self.plant, self.tau, self.grid_x = problem.plant, problem.tau, problem.grid_x
+        self.inputs = problem.grid_u.points(problem.grid_u.all_k())
+
+    def __call__(self, bounds: tuple[int, int]) -> tuple[np.ndarray, int, int]:
+        start, stop = bounds
+        gx, n_u = self.grid_x, self.inputs.shape[0]
+        pairs = np.arange(start, stop)
+        nxt = self.plant.flow(self.tau, gx.points(gx.unflat(pairs // n_u)), self.inputs[pairs % n_u])
+        bad = ~np.isfinite(nxt).all(axis=1)  # Plant.flow gives whole nan rows there
+        first = int(start + np.argmax(bad)) if bad.any() else INVALID
+        return gx.locate(nxt).astype(np.int32), int(bad.sum()), first
+
+
+def flow_chunks(problem: Problem, chunk_pairs: int = CHUNK_PAIRS) -> list[tuple[int, int]]:
+    """The flow pass's chunks: ranges of flat pair indices, whole rows of inputs each.
+
+    They depend on the problem and `chunk_pairs` only, never on the executor, so every executor
+    performs the very same numpy calls and the merged table is the serial one, bit for bit.
+    """
+    n_u, total = problem.grid_u.size, problem.grid_x.size * problem.grid_u.size
+    chunk = max(1, chunk_pairs // n_u) * n_u
+    return [(start, min(start + chunk, total)) for start in range(0, total, chunk)]
+
+
+def flow_table(problem: Problem, quiet: bool = True, executor: Executor | None = None,
+               chunk_pairs: int = CHUNK_PAIRS) -> np.ndarray:
+    """`F(x, u)` for every grid point and input: one vectorized RK4 pass, in chunks.
+
+    Parameters
+    ----------
+    problem : Problem
+    quiet : bool
+        No progress bar.
+    executor : Executor, optional
+        Who integrates the chunks (default: this process, serially). Every executor gives the
+        same table.
+    chunk_pairs : int
+        Grid point x input pairs per chunk (rounded down to whole rows of inputs, at least one).
+
+    Returns
+    -------
+    ndarray (n_x, n_u) int32
+        Flat grid index of `[phi(tau, x, u)]`, -1 where it is outside X or the flow is not finite.
+
+    Warns
+    -----
+    FlowWarning
+        Once, when the flow is not finite from some pairs: how many, of how many, and one of them.
+    """
     gx, gu = problem.grid_x, problem.grid_u
     n_x, n_u = gx.size, gu.size
-    inputs = gu.points(gu.all_k())
-    step = np.empty(n_x * n_u, dtype=np.int32)
-    chunk = max(1, CHUNK_PAIRS // n_u) * n_u  # whole rows of inputs per chunk
+    chunks = flow_chunks(problem, chunk_pairs)
     bar = progress(total=n_x * n_u, desc="flow", quiet=quiet, unit="pair")
-    for start in range(0, n_x * n_u, chunk):
-        pairs = np.arange(start, min(start + chunk, n_x * n_u))
-        x = gx.points(gx.unflat(pairs // n_u))
-        nxt = problem.plant.flow(problem.tau, x, inputs[pairs % n_u])
-        step[pairs] = gx.locate(nxt)
-        bar.update(pairs.size)
+    results = (executor or Executor.serial()).map(_FlowChunk(problem), chunks,
+                                                   done=lambda i: bar.update(chunks[i][1] - chunks[i][0]))
     bar.close()
+    step = np.empty(n_x * n_u, dtype=np.int32)
+    for (start, stop), (part, _, _) in zip(chunks, results):
+        step[start:stop] = part
+    nonfinite = sum(r[1] for r in results)
+    if nonfinite:
+        first = min(r[2] for r in results if r[2] >= 0)
+        _warn_nonfinite(problem, nonfinite, n_x * n_u, first)
     return step.reshape(n_x, n_u)
 
 
-def compute_arrays(problem: Problem, quiet: bool = True) -> ConciseArrays:
+def _warn_nonfinite(problem: Problem, count: int, total: int, first: int) -> None:
+    gx, gu, plant = problem.grid_x, problem.grid_u, problem.plant
+    n_u = gu.size
+    x = gx.points(gx.unflat(np.array([first // n_u])))[0]
+    u = gu.points(gu.unflat(np.array([first % n_u])))[0]
+    at = ", ".join(f"{name} = {v:.6g}" for name, v in zip(plant.state_names, x))
+    under = ", ".join(f"{name} = {v:.6g}" for name, v in zip(plant.input_names, u))
+    warnings.warn(FlowWarning(
+        f"the vector field is not finite along the flow from {count:,} of {total:,} grid point x input "
+        f"pairs (e.g. from {at} under {under}): those inputs are not admissible there (they count as "
+        "leaving X)", count, total, x, u), stacklevel=3)
+
+
+def compute_arrays(problem: Problem, quiet: bool = True, workers: int | None = None,
+                   scheduler: str | None = None, dask_local: int | None = None) -> ConciseArrays:
     """Tubes and successors of every concise state, as arrays.
+
+    The flow pass (one RK4 call per chunk of pairs, nearly all of the time) runs on the
+    executor the options name (`ncsbdd.executor.from_options`); the tubes are gathers from the
+    step table, done here. Every executor gives the same arrays, bit for bit.
 
     Parameters
     ----------
     problem : Problem
     quiet : bool
         No progress bars.
+    workers : int, optional
+        Integrate on this many processes of this machine (1: serially, the default).
+    scheduler : str, optional
+        Integrate on the Dask cluster of this scheduler, e.g. ``"tcp://host:8786"``
+        (needs ``pip install 'ncsbdd[dask]'``).
+    dask_local : int, optional
+        Integrate on a local Dask cluster of this many worker processes, started and closed here.
 
     Returns
     -------
@@ -233,15 +337,27 @@ def compute_arrays(problem: Problem, quiet: bool = True) -> ConciseArrays:
 
     Raises
     ------
+    ParameterError
+        For more than one of `workers`, `scheduler`, `dask_local`, or a count below 1.
     ModelTooLargeError
         Before any work, when the arrays would not fit in memory.
+    ExecutorError
+        When Dask is not installed or the scheduler does not answer.
+
+    Warns
+    -----
+    FlowWarning
+        When the flow is not finite from some pairs (see `flow_table`).
     """
-    guard(estimate_bytes(problem), f"the concise model of {problem.name} "
+    local = check_options(workers, scheduler, dask_local)
+    guard(estimate_bytes(problem, local), f"the concise model of {problem.name} "
           f"({problem.grid_x.size:,} grid points x {problem.grid_u.size:,} inputs^2 x N up to {problem.n_max})",
           "coarsen mu_x or mu_u, or shrink the state domain")
-    t0 = time.perf_counter()
-    step = flow_table(problem, quiet)
-    return tubes_from_step(problem, step, time.perf_counter() - t0, t0, quiet)
+    with from_options(workers, scheduler, dask_local) as executor:
+        t0 = time.perf_counter()
+        step = flow_table(problem, quiet, executor)
+        flow_seconds = time.perf_counter() - t0
+    return tubes_from_step(problem, step, flow_seconds, t0, quiet)
 
 
 def tubes_from_step(problem: Problem, step: np.ndarray, flow_seconds: float, t0: float | None = None,

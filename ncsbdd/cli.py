@@ -70,10 +70,20 @@ def cmd_check(args) -> int:
 
 
 def _model(args, problem):
+    from .abstraction import FlowWarning
     from .model import SymbolicModel, abstract
     if getattr(args, "model", None):  # a saved model, refused unless it was made for this problem
         return SymbolicModel.load(args.model, problem)
-    return abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", FlowWarning)
+        model = abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet,
+                         workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local)
+    for w in caught:  # ours as plain lines; any other warning goes on as it came
+        if issubclass(w.category, FlowWarning):
+            print(f"warning: {w.message}", file=sys.stderr)
+        else:
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return model
 
 
 def cmd_abstract(args) -> int:
@@ -181,6 +191,13 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true")
         p.add_argument("--quiet", action="store_true", help="no progress bars")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs")
+        where = p.add_mutually_exclusive_group()  # where the flow pass runs (default: serially here)
+        where.add_argument("--workers", type=int, default=None, metavar="K",
+                           help="integrate the flows on K processes of this machine")
+        where.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                           help="integrate on the Dask cluster of this scheduler (pip install 'ncsbdd[dask]')")
+        where.add_argument("--dask-local", type=int, default=None, metavar="K",
+                           help="integrate on a local Dask cluster of K worker processes")
 
     abstract = sub.add_parser("abstract", help="build the symbolic model")
     model_options(abstract)

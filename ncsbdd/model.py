@@ -339,7 +339,8 @@ class BddModel(SymbolicModel):
 
 
 def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
-             reordering: bool = False, quiet: bool = True) -> SymbolicModel:
+             reordering: bool = False, quiet: bool = True, workers: int | None = None,
+             scheduler: str | None = None, dask_local: int | None = None) -> SymbolicModel:
     """Build the concise symbolic model of `problem`.
 
     Parameters
@@ -352,11 +353,17 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
         Let CUDD reorder dynamically (off: DESIGN.md Sec. 10).
     quiet : bool
         No progress bars.
+    workers, scheduler, dask_local : optional
+        Where the flow pass runs: this many processes of this machine, the Dask cluster of
+        this scheduler address, or a local Dask cluster of this many workers (at most one of
+        them; default serial). The model is the same whichever (see `compute_arrays`).
 
     Raises
     ------
     ModelTooLargeError
         Before any work, when the model would not fit in memory.
+    ParameterError, ExecutorError
+        For impossible executor options, a missing Dask or a scheduler out of reach.
     """
     if backend not in BACKENDS:
         raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
@@ -364,5 +371,5 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
         rows = problem.grid_x.size * problem.grid_u.size ** 2 * problem.n_max
         guard(estimate_bytes(problem) + 16 * rows, f"the BDD model of {problem.name}",
               "coarsen mu_x or mu_u, or shrink the state domain")
-    arrays = compute_arrays(problem, quiet=quiet)
+    arrays = compute_arrays(problem, quiet=quiet, workers=workers, scheduler=scheduler, dask_local=dask_local)
     return SymbolicModel(problem, arrays, backend, order, reordering)
