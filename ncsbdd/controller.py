@@ -36,26 +36,16 @@ def _grid_from(meta: dict) -> Grid:
 
 
 def _automaton_meta(spec) -> dict:
-    def label(lab):
-        if hasattr(lab, "point"):
-            return {"point": list(lab.point)}
-        return {"lo": list(lab.lo), "hi": list(lab.hi), "avoid": [[list(lo), list(hi)] for lo, hi in lab.avoid]}
-
     return {"name": spec.name, "coords": list(spec.coords), "states": list(spec.states),
-            "labels": [label(lab) for lab in spec.labels], "init": sorted(spec.init),
+            "labels": [lab.to_dict() for lab in spec.labels], "init": sorted(spec.init),
             "edges": [list(e) for e in spec.edges], "final": sorted(spec.final), "accept": sorted(spec.accept)}
 
 
 def _automaton_from(meta: dict):
-    from .spec import Automaton, BoxLabel, PointLabel
-
-    def label(d):
-        if "point" in d:
-            return PointLabel(tuple(d["point"]))
-        return BoxLabel(tuple(d["lo"]), tuple(d["hi"]), tuple((tuple(lo), tuple(hi)) for lo, hi in d["avoid"]))
+    from .spec import Automaton, label_from_dict
 
     return Automaton(meta["name"], tuple(meta["coords"]), tuple(meta["states"]),
-                     tuple(label(d) for d in meta["labels"]), frozenset(meta["init"]),
+                     tuple(label_from_dict(d) for d in meta["labels"]), frozenset(meta["init"]),
                      tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]))
 
 

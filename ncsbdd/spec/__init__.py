@@ -1,7 +1,8 @@
 """Specifications and problem files: the `.ncs` grammar, its parser, and automata.
 
 `parse_problem` / `load_problem_file` read a problem file (DESIGN.md section 8) into a
-`ProblemFile`; `trajectory`, `safe`, `reach` and `Automaton` build specifications in Python.
+`ProblemFile`; `trajectory`, `safe`, `reach` and `Automaton` build specifications in Python;
+a label's `to_dict` and `label_from_dict` write and read it as JSON-ready data.
 """
 
 from .automaton import (
@@ -11,6 +12,7 @@ from .automaton import (
     Label,
     PointLabel,
     SpecWarning,
+    label_from_dict,
     reach,
     safe,
     trajectory,
@@ -30,6 +32,7 @@ __all__ = [
     "Label",
     "PointLabel",
     "BoxLabel",
+    "label_from_dict",
     "SpecWarning",
     "TOLERANCE",
     "trajectory",
