@@ -44,6 +44,15 @@ __all__ = ["Executor", "ExecutorError", "from_options", "check_options", "defaul
 
 #: seconds to wait for a Dask scheduler (and its first worker) before giving up
 DASK_TIMEOUT_S = 10.0
+#: Dask settings for the local clusters started here. Dask's nanny starts each worker process
+#: with MALLOC_TRIM_THRESHOLD_=65536, which turns off glibc's adaptive mmap threshold: every
+#: megabyte-sized numpy temporary of the RK4 pass is then mapped and unmapped afresh, and the
+#: flow pass ran 2x to 5x slower than serially here; unset, it runs at the serial speed per
+#: worker. The statistical profiler of a worker takes the GIL every 10 ms (3x slower flow in
+#: threads). Remote workers keep their own settings: start them as `dask worker ADDRESS
+#: --no-nanny` (no such variable set) for the same speed.
+LOCAL_DASK_CONFIG = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+                     "distributed.worker.profile.enabled": False}
 
 
 class ExecutorError(NcsbddError):
@@ -132,8 +141,11 @@ class Executor:
         timeout = DASK_TIMEOUT_S if timeout is None else float(timeout)
         distributed = _import_distributed()
         if local is not None:
-            cluster = distributed.LocalCluster(n_workers=int(local), threads_per_worker=1, processes=processes,
-                                               dashboard_address=":0", silence_logs=logging.ERROR)
+            import dask
+            with dask.config.set(LOCAL_DASK_CONFIG):
+                cluster = distributed.LocalCluster(n_workers=int(local), threads_per_worker=1,
+                                                   processes=processes, dashboard_address=":0",
+                                                   silence_logs=logging.ERROR)
             client = distributed.Client(cluster, timeout=timeout)
             return cls("dask", int(local), int(local), client, cluster, cluster.scheduler_address)
         address = address.strip()

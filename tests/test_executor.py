@@ -81,6 +81,16 @@ def test_dask_threads_and_serial_with_the_same_chunks(problem, serial):
     assert np.array_equal(table, serial[0].arrays.step)
 
 
+@needs_dask
+def test_scheduler_address_gives_the_serial_model(problem, serial, monkeypatch):
+    monkeypatch.setattr(abstraction, "CHUNK_PAIRS", SMALL_CHUNK)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
+                                  dashboard_address=":0") as cluster:
+        model = nb.abstract(problem, backend="explicit", scheduler=cluster.scheduler_address)
+    same_arrays(model.arrays, serial[0].arrays)
+    same_controller(nb.synthesize(model), serial[1])
+
+
 def test_map_keeps_chunk_order_and_takes_closures():
     offset = 10  # a closure: sent to forked workers without pickling
     chunks = list(range(23))
