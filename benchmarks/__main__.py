@@ -11,6 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
+from . import bench_parallel
 from .cases import abstraction_case, synthesis_case
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -62,7 +63,12 @@ def main(argv=None) -> int:
               f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
               f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
     (RESULTS / "synthesis.json").write_text(json.dumps(synthesis, indent=1))
-    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json")
+
+    print()  # the flow pass on a process pool and on Dask (baseline: serial, same run)
+    parallel = isolated(bench_parallel.run, args.quick)
+    bench_parallel.table(parallel)
+    (RESULTS / "parallel.json").write_text(json.dumps(parallel, indent=1))
+    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json")
     return 0
 
 
