@@ -20,7 +20,7 @@ from .errors import NcsbddError, ParameterError
 from .fingerprint import check_fingerprint
 from .grid import Box, Grid
 
-__all__ = ["Controller", "TableController", "BddController", "CONTROLLER_FORMAT_VERSION"]
+__all__ = ["Controller", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
 
 #: 2: problem fingerprint; successor rows for hold count 1; table or BDD representation
 CONTROLLER_FORMAT_VERSION = 2
@@ -283,7 +283,10 @@ class Controller:
                 "bdd_nodes": self.bdd_nodes, "info": self.info,
                 "spec": None if self.spec is None else _automaton_meta(self.spec)}
         (directory / "controller.json").write_text(json.dumps(meta, indent=1))
-        np.savez_compressed(directory / "controller.npz", **{k: getattr(self, k) for k in _ARRAYS})
+        arrays = {k: getattr(self, k) for k in _ARRAYS}
+        if arrays["key"].dtype == object:  # keys past int64 (on-the-fly, paper grids): decimal text
+            arrays["key"] = arrays["key"].astype(str)
+        np.savez_compressed(directory / "controller.npz", **arrays)
         self._save_enabled(directory)
         return directory
 
@@ -309,9 +312,11 @@ class Controller:
         try:
             data = np.load(directory / "controller.npz")
             arrays = {k: data[k] for k in _ARRAYS}
+            if arrays["key"].dtype.kind == "U":
+                arrays["key"] = np.array([int(k) for k in arrays["key"]], dtype=object)
         except (OSError, ValueError, KeyError) as exc:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        kind = BddController if meta["representation"] == BddController.representation else TableController
+        kind = {c.representation: c for c in (TableController, BddController, ChoiceController)}[meta["representation"]]
         info = dict(meta["info"], saved_to=str(directory))
         common = dict(grid_x=_grid_from(meta["grid_x"]), grid_u=_grid_from(meta["grid_u"]),
                       n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"], spec_name=meta["spec_name"],
@@ -403,3 +408,37 @@ class BddController(Controller):
         return cls(manager=mgr, enabled_bdd=roots["enabled"],
                    entry_vectors=tuple(mgr.vector(n) for n in names["entry_vectors"]),
                    input_vector=mgr.vector(names["input_vector"]), **common)
+
+
+@dataclass(kw_only=True, repr=False)
+class ChoiceController(Controller):
+    """One input per winning entry: the strategy an on-the-fly search found (`synthesize(...,
+    lazy=True)`), on the states it explored. `one_next` is the first sample of the successor
+    with `N' = 1` under that input."""
+
+    choice: np.ndarray  # (W,) flat input index, -1 where the run ends (a final state)
+    one_next: np.ndarray  # (W,) F(x_N, choice)
+    representation = "choice"
+
+    def enabled_inputs(self, i: int) -> np.ndarray:
+        return self.choice[i: i + 1][self.choice[i: i + 1] >= 0]
+
+    @property
+    def enabled_table(self) -> np.ndarray:
+        table = np.zeros((self.key.size, self.grid_u.size), dtype=bool)
+        played = self.choice >= 0
+        table[np.flatnonzero(played), self.choice[played]] = True
+        return table
+
+    def next_sample(self, i: int, u: int, n_next: int) -> int:
+        if n_next == 1:  # known for the input played only
+            return int(self.one_next[i]) if u == self.choice[i] else -1
+        return int(self.xi_next[i])
+
+    def _save_enabled(self, directory: Path) -> None:
+        np.savez_compressed(directory / "choice.npz", choice=self.choice, one_next=self.one_next)
+
+    @classmethod
+    def _load_enabled(cls, directory: Path, common: dict) -> "ChoiceController":
+        data = np.load(directory / "choice.npz")
+        return cls(choice=data["choice"], one_next=data["one_next"], **common)

@@ -10,18 +10,32 @@ import numpy as np
 __all__ = ["encode_entry", "decode_entry", "find_sorted"]
 
 
+#: hold counts a key can hold in int64; beyond, keys are Python integers (object arrays)
+_N_BOUND = 64
+
+
+def _dtype(n_x: int, n_u: int, n_paths: int):
+    """int64 while every key fits (always, for models held in memory), else exact Python ints
+    (on-the-fly synthesis at the paper's grids: 1e8 points x 50,001^2 inputs x paths)."""
+    return np.int64 if _N_BOUND * n_x * n_u * n_u * max(n_paths, 1) < 2 ** 63 else object
+
+
 def encode_entry(n, xi, a, b, p, n_x: int, n_u: int, n_paths: int) -> np.ndarray:
     """The key of product entries `(s, p)`, `s = (xi, a, b, N)`: sorted keys are the entry order."""
-    return (((np.asarray(n, np.int64) * n_x + xi) * n_u + a) * n_u + b) * n_paths + p
+    dtype = _dtype(n_x, n_u, n_paths)
+    if dtype is object:
+        xi, a, b, p = (np.asarray(v).astype(np.int64).astype(object) for v in (xi, a, b, p))
+    return (((np.asarray(n, np.int64).astype(dtype) * n_x + xi) * n_u + a) * n_u + b) * n_paths + p
 
 
 def decode_entry(key, n_x: int, n_u: int, n_paths: int):
-    """`(n, xi, a, b, p)` of keys made by `encode_entry`."""
-    key, p = np.divmod(np.asarray(key, np.int64), n_paths)
-    key, b = np.divmod(key, n_u)
-    key, a = np.divmod(key, n_u)
-    n, xi = np.divmod(key, n_x)
-    return n, xi, a, b, p
+    """`(n, xi, a, b, p)` of keys made by `encode_entry` (int64 arrays)."""
+    key = np.asarray(key, _dtype(n_x, n_u, n_paths))
+    key, p = key // n_paths, key % n_paths  # np.divmod has no object loop
+    key, b = key // n_u, key % n_u
+    key, a = key // n_u, key % n_u
+    n, xi = key // n_x, key % n_x
+    return tuple(np.asarray(v).astype(np.int64) for v in (n, xi, a, b, p))
 
 
 def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:

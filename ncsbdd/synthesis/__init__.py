@@ -19,8 +19,8 @@ from .product import Product, build_product, game_kind
 __all__ = ["synthesize", "Product", "build_product", "game_kind", "BddGame", "ExplicitGame", "fixpoint"]
 
 
-def _resolve_spec(model: SymbolicModel, spec):
-    problem = model.problem
+def _resolve_spec(model, spec):
+    problem = getattr(model, "problem", model)
     if spec is None:
         spec = problem.spec
         if spec is None:
@@ -37,13 +37,13 @@ def _resolve_spec(model: SymbolicModel, spec):
     return spec
 
 
-def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = None,
-               quiet: bool = True) -> Controller:
+def synthesize(model, spec=None, spec_precision: float | None = None,
+               quiet: bool = True, *, lazy: bool = False, x0=None, time_limit: float | None = None) -> Controller:
     """The maximal controller enforcing `spec` on `model`, whatever the hold counts do.
 
     Parameters
     ----------
-    model : SymbolicModel
+    model : SymbolicModel, or Problem with `lazy=True`
         Its backend ("bdd" or "explicit") solves the game.
     spec : Automaton or str, optional
         The automaton, or the name of one of the problem's specs; default the problem's.
@@ -51,12 +51,22 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
         `theta_s`; default the problem's, else `mu_x`.
     quiet : bool
         No progress bars.
+    lazy : bool
+        Decide the game on the fly from `x0` only (`synthesis.lazy`): no model is built; the
+        controller holds one winning input per explored winning state.
+    x0 : array_like, optional
+        With `lazy`: the initial states (default the problem's `x0`).
+    time_limit : float, optional
+        With `lazy`: give up after this many seconds (verdict "unknown").
 
     Returns
     -------
     Controller
-        With `info` holding `winning`, `initial_winning`, timings and iterations.
+        With `info` holding `winning`, `initial_winning`, timings and iterations (with `lazy`:
+        `verdict`, `explored_states`, `seconds`, `peak_memory_mb`).
     """
+    if lazy:
+        return _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit)
     automaton = _resolve_spec(model, spec)
     theta_s = model.problem.theta_s if spec_precision is None else float(spec_precision)
     if not theta_s > 0:
@@ -100,6 +110,22 @@ def synthesize(model: SymbolicModel, spec=None, spec_precision: float | None = N
     ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
     ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
                       "product_states": int(product.in_range.sum()), "winning": ctrl.winning,
+                      "initial_winning": ctrl.initial_winning})
+    return ctrl
+
+
+def _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit) -> Controller:
+    from .lazy import solve_lazy
+
+    problem = getattr(model, "problem", model)
+    automaton = _resolve_spec(problem, spec)
+    theta_s = problem.theta_s if spec_precision is None else float(spec_precision)
+    if not theta_s > 0:
+        raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
+    result = solve_lazy(problem, automaton, theta_s, x0=x0, quiet=quiet, time_limit=time_limit)
+    ctrl = result.controller
+    ctrl.info.update(result.summary())
+    ctrl.info.update({"synthesis_seconds": result.seconds, "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
     return ctrl
 
