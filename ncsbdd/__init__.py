@@ -21,6 +21,8 @@ from .stability import Certificate, certify
 from .simulate import (Draws, SharedReport, SimulationReport, SimulationWarning, hops, simulate,
                        simulate_shared)
 from .plot import plot_report
+from . import growth
+from .growth import GrowthController, GrowthModel
 
 __version__ = "0.1.0"
 
@@ -31,4 +33,5 @@ __all__ = [
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
     "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
+    "growth", "GrowthModel", "GrowthController",
 ]

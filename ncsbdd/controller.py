@@ -305,6 +305,9 @@ class Controller:
             meta = json.loads((directory / "controller.json").read_text())
         except (OSError, ValueError) as exc:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
+        if meta.get("model") == "growth_bound":  # DESIGN.md Sec. 4b's state feedback
+            from .growth.controller import GrowthController
+            return GrowthController.load(directory, problem)
         if meta.get("format_version") != CONTROLLER_FORMAT_VERSION or not meta.get("fingerprint"):
             raise NcsbddError(f"{directory}: controller format {meta.get('format_version')} without a "
                               f"record of its problem (this ncsbdd reads format {CONTROLLER_FORMAT_VERSION}); "

@@ -340,8 +340,9 @@ class BddModel(SymbolicModel):
 
 def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
              reordering: bool = False, quiet: bool = True, workers: int | None = None,
-             scheduler: str | None = None, dask_local: int | None = None) -> SymbolicModel:
-    """Build the concise symbolic model of `problem`.
+             scheduler: str | None = None, dask_local: int | None = None,
+             abstraction: str | None = None) -> SymbolicModel:
+    """Build the concise symbolic model of `problem` (or its growth-bound model).
 
     Parameters
     ----------
@@ -357,6 +358,9 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
         Where the flow pass runs: this many processes of this machine, the Dask cluster of
         this scheduler address, or a local Dask cluster of this many workers (at most one of
         them; default serial). The model is the same whichever (see `compute_arrays`).
+    abstraction : {"delta_gas", "growth_bound"}, optional
+        Default the plant's: `"growth_bound"` builds DESIGN.md Sec. 4b's model
+        (`ncsbdd.growth.GrowthModel`, explicit backend only).
 
     Raises
     ------
@@ -365,6 +369,9 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
     ParameterError, ExecutorError
         For impossible executor options, a missing Dask or a scheduler out of reach.
     """
+    if (abstraction or problem.plant.abstraction) == "growth_bound":  # DESIGN.md Sec. 4b
+        from .growth.model import abstract_growth
+        return abstract_growth(problem, backend, quiet)
     if backend not in BACKENDS:
         raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
     if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node

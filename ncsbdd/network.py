@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,20 +33,28 @@ class Network:
         Largest waiting time for network access [s].
     dropouts_max : int
         Most consecutive dropouts.
+    ideal : bool
+        The ideal network (DESIGN.md Sec. 4b): no delay, the input applied at the sample, one
+        sample per iteration (`N_min = N_max = 1`); only `sampling` matters.
     """
 
     sampling: float
-    bandwidth: float
+    bandwidth: float = math.inf
     compute: tuple[float, float] = (0.0, 0.0)
     delay: tuple[float, float] = (0.0, 0.0)
     wait_max: float = 0.0
     dropouts_max: int = 0
+    ideal: bool = False
 
     def __post_init__(self):
         def need(ok: bool, name: str, why: str):
             if not ok:
                 raise ParameterError("Network", name, why)
 
+        if self.ideal:
+            require_finite("Network", "sampling", self.sampling)
+            need(self.sampling > 0, "sampling", f"the sampling time tau must be positive, got {self.sampling}")
+            return
         for name in ("sampling", "bandwidth", "wait_max", "dropouts_max"):
             require_finite("Network", name, getattr(self, name))
         need(self.sampling > 0, "sampling", f"the sampling time tau must be positive, got {self.sampling}")
@@ -112,6 +121,8 @@ def timing(network: Network, bits_x: int, bits_u: int) -> Timing:
     ParameterError
         When `N_min = 0` (the loop would act within no sample).
     """
+    if network.ideal:  # no delay: every iteration is one sample
+        return Timing(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1, 1)
     send_sc, send_ca = bits_x / network.bandwidth, bits_u / network.bandwidth
     (c_lo, c_hi), (d_lo, d_hi), w = network.compute, network.delay, network.wait_max
     delta_min = send_sc + c_lo + send_ca + 2 * d_lo

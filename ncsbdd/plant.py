@@ -16,6 +16,8 @@ from .grid import Box
 __all__ = ["Plant", "FlowAccuracy"]
 
 VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
+#: the symbolic models a plant may ask for (DESIGN.md Sec. 4 and Sec. 4b)
+ABSTRACTIONS = ("delta_gas", "growth_bound")
 
 
 class Plant:
@@ -37,6 +39,13 @@ class Plant:
     params : mapping of str to float, optional
         Values of the constants that `exprs` read by name (`param k = 5`), kept as
         `self.params` (a dict) for whoever evaluates or differentiates `exprs`.
+    growth : matrix of Expr, or callable, optional
+        The growth bound `L(u)` of DESIGN.md Sec. 4b: an `n x n` matrix of expressions over
+        the inputs and params, or `growth(u) -> (M, n, n)` on input points (M, m); default
+        the interval Jacobian of `exprs` over X (`ncsbdd.growth.bound`).
+    abstraction : {"delta_gas", "growth_bound"}
+        The symbolic model `ncsbdd.abstract` builds by default: the concise model of Sec. 4
+        (delta-GAS plants) or the growth-bound model of Sec. 4b.
 
     Raises
     ------
@@ -49,7 +58,8 @@ class Plant:
     def __init__(self, f: VectorField, states: Box, inputs: Box,
                  state_names: Sequence[str] | None = None, input_names: Sequence[str] | None = None,
                  substeps: int = 10, exprs: Sequence[Expr] | None = None,
-                 params: Mapping[str, float] | None = None):
+                 params: Mapping[str, float] | None = None, growth=None,
+                 abstraction: str = "delta_gas"):
         self.f, self.states, self.inputs = f, states, inputs
         self.state_names = tuple(state_names or (f"x{i + 1}" for i in range(states.dim)))
         self.input_names = tuple(input_names or (f"u{i + 1}" for i in range(inputs.dim)))
@@ -66,11 +76,17 @@ class Plant:
         if self.exprs is not None:
             _check_exprs(self.exprs, self.state_names, set(self.state_names + self.input_names)
                          | set(self.params))
+        if abstraction not in ABSTRACTIONS:
+            raise ParameterError("Plant", "abstraction", f"expected one of {ABSTRACTIONS}, got {abstraction!r}")
+        self.abstraction = abstraction
+        from .growth.bound import check_growth
+        self.growth = check_growth(growth, states.dim, self.input_names, self.params)
 
     @classmethod
     def from_exprs(cls, exprs: Sequence[Expr], states: Box, inputs: Box, state_names: Sequence[str],
                    input_names: Sequence[str], substeps: int = 10,
-                   params: dict[str, float] | None = None) -> "Plant":
+                   params: dict[str, float] | None = None, growth=None,
+                   abstraction: str = "delta_gas") -> "Plant":
         """Plant whose derivatives are expression trees over the named states, inputs and params.
 
         Parameters
@@ -85,6 +101,8 @@ class Plant:
         params : mapping of str to float, optional
             The names `exprs` read as constants; kept as `plant.params`, so that
             `ncsbdd.certify` differentiates `exprs` with them.
+        growth, abstraction
+            As for `Plant`.
 
         Returns
         -------
@@ -99,7 +117,7 @@ class Plant:
             env.update({name: u[:, j] for j, name in enumerate(names_u)})
             return np.stack([np.broadcast_to(e.evaluate(env), x.shape[:1]) for e in exprs], axis=1)
 
-        return cls(f, states, inputs, names_x, names_u, substeps, exprs, params)
+        return cls(f, states, inputs, names_x, names_u, substeps, exprs, params, growth, abstraction)
 
     def check_field(self, samples: int = 64, seed: int = 0) -> None:
         """Raise `ParameterError` when `f` is not finite, or of the wrong shape, on a sample of X x U."""

@@ -147,6 +147,7 @@ class Problem:
             "send_sc": t.send_sc, "send_ca": t.send_ca, "delta_min": t.delta_min,
             "delta_max": t.delta_max, "t_loss": t.t_loss, "n_min": t.n_min, "n_max": t.n_max,
             "concise_states": self.concise_states,
+            "abstraction": self.plant.abstraction, "ideal_network": bool(self.network.ideal),
         }
 
 
@@ -156,9 +157,12 @@ def from_problem_file(pf) -> Problem:
     states = Box(pd.state_lo, pd.state_hi, pd.state_closed)
     inputs = Box(pd.input_lo, pd.input_hi, pd.input_closed)
     plant = Plant.from_exprs(pd.ders, states, inputs, pd.state_names, pd.input_names,
-                             substeps=pd.substeps or 10, params=pd.params)
+                             substeps=pd.substeps or 10, params=pd.params,
+                             growth=getattr(pd, "growth", None),
+                             abstraction=getattr(pd, "abstraction", None) or "delta_gas")
     network = Network(sampling=nd.sampling, bandwidth=nd.bandwidth, compute=tuple(nd.compute),
-                      delay=tuple(nd.delay), wait_max=nd.wait_max, dropouts_max=nd.dropouts_max)
+                      delay=tuple(nd.delay), wait_max=nd.wait_max, dropouts_max=nd.dropouts_max,
+                      ideal=bool(getattr(nd, "ideal", False)))
     mu_x = qd.state[0] if len(qd.state) == 1 else qd.state
     mu_u = qd.input[0] if len(qd.input) == 1 else qd.input
     return Problem(plant, network, mu_x, mu_u, specs=dict(pf.specs), spec=sd.spec,

@@ -22,6 +22,7 @@ from lark.lark import PostLex
 from ..errors import SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+from .growth_block import compile_growth
 from .diagnostics import KEYED_BLOCKS, TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 from .scope import Scope
@@ -35,7 +36,7 @@ _BINARY = {"add": "+", "sub": "-", "mul": "*", "div": "/", "pow": "^"}
 
 # words that start a statement are reserved everywhere (elsewhere the lexer is contextual):
 # a line continued by mistake into the next statement then fails at its first word
-_RESERVED = TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept"}
+_RESERVED = TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept", "growth", "let"}
 
 
 class _Layout(PostLex):
@@ -311,6 +312,8 @@ class _Compiler(Reporter):
         inputs: list[tuple[Token, tuple[float, float, bool]]] = []
         ders: list[Tree] = []
         substeps: Optional[int] = None
+        abstraction: Optional[str] = None
+        growth_blocks: list[Tree] = []
         settings: dict[str, tuple[Token, Tree]] = {}
         for statement in statements:
             kind = statement.data
@@ -340,6 +343,13 @@ class _Compiler(Reporter):
                     if number != int(number) or number < 1:
                         self.fail(value, f"substeps must be a whole number >= 1, got {number:g}")
                     substeps = int(number)
+                elif key == "abstraction":
+                    abstraction = self.abstraction(value)
+            elif kind == "growth":
+                if growth_blocks:
+                    self.fail(statement, f"a second growth block in {owner} (the first is on line "
+                                         f"{growth_blocks[0].meta.line})")
+                growth_blocks.append(statement)
         if not states:
             self.fail(block, f"{owner} has no state; expected 'state NAME in [lo, hi)'")
         if not inputs:
@@ -378,7 +388,17 @@ class _Compiler(Reporter):
             ders=tuple(compiled[n] for n in state_names),
             substeps=substeps,
             params=params,
+            abstraction=abstraction,
+            growth=compile_growth(self, growth_blocks[0], params, state_names, input_names, declared,
+                                  owner) if growth_blocks else None,
         )
+
+    def abstraction(self, value: Tree) -> str:
+        """``abstraction = growth_bound`` or ``delta_gas``."""
+        choices = ("growth_bound", "delta_gas")
+        if value.data != "name" or str(value.children[0]) not in choices:
+            self.fail(value, f"abstraction expects one of {', '.join(choices)}")
+        return str(value.children[0])
 
     # ------------------------------------------------ key = value blocks
     def settings(self, block: Tree) -> dict[str, tuple[Token, Tree]]:
@@ -401,8 +421,20 @@ class _Compiler(Reporter):
         return str(key), value
 
     def network(self, block: Tree, params: dict[str, float]) -> NetworkDef:
+        ideal = [item for item in block.children if item.data == "ideal"]
+        block = Tree(block.data, [item for item in block.children if item.data != "ideal"], block.meta)
         settings = self.settings(block)
         scope = Scope(params, others=self.state_kinds)
+        if ideal:
+            extra = [token for key, (token, _) in settings.items() if key != "sampling"]
+            if extra:
+                self.fail(extra[0], f"an ideal network has no {extra[0]}: it delays nothing; "
+                                    "expected only 'sampling = ...' beside 'ideal'")
+            if "sampling" not in settings:
+                self.fail(ideal[0], "an ideal network still samples; expected 'sampling = ...' in it")
+            _, value = settings["sampling"]
+            return NetworkDef(sampling=self.positive(self.number(value, scope, "network: sampling"),
+                                                     value, "network: sampling"), ideal=True)
         missing = [k for k in ("sampling", "bandwidth", "compute", "delay") if k not in settings]
         if missing:
             self.fail(block, f"network block lacks {', '.join(missing)}; expected "

@@ -9,6 +9,7 @@ other key, naming these.  A new key is an entry there, its field, and its check 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import ClassVar, Optional
 
@@ -39,6 +40,11 @@ class PlantDef:
         RK4 steps per sampling period, None when not given (the library's default applies).
     params : dict of str to float
         Every param the plant sees (the file's and its own), folded to numbers.
+    abstraction : str or None
+        ``abstraction = growth_bound`` (DESIGN.md Sec. 4b) or ``delta_gas``; None: not given.
+    growth : tuple of tuple of Expr, or None
+        The ``growth { ... }`` block: `L(u)`, one row per state, over the inputs (params and
+        `let` names substituted).
     """
 
     name: str
@@ -53,9 +59,11 @@ class PlantDef:
     ders: tuple[Expr, ...]
     substeps: Optional[int] = None
     params: dict[str, float] = field(default_factory=dict)
+    abstraction: Optional[str] = None
+    growth: Optional[tuple[tuple[Expr, ...], ...]] = None
 
     #: the keys of the plant's ``key = value`` lines (its other lines are statements)
-    KEYS: ClassVar[tuple[str, ...]] = ("substeps",)
+    KEYS: ClassVar[tuple[str, ...]] = ("substeps", "abstraction")
 
 
 @dataclass(frozen=True)
@@ -76,14 +84,18 @@ class NetworkDef:
         Longest waiting time (default 0).
     dropouts_max : int
         Most consecutive dropouts d (default 0).
+    ideal : bool
+        ``network { ideal ... }``: no delays, the input applied at the sample (DESIGN.md
+        Sec. 4b); only `sampling` is given then.
     """
 
     sampling: float
-    bandwidth: float
-    compute: tuple[float, float]
-    delay: tuple[float, float]
+    bandwidth: float = math.inf
+    compute: tuple[float, float] = (0.0, 0.0)
+    delay: tuple[float, float] = (0.0, 0.0)
     wait_max: float = 0.0
     dropouts_max: int = 0
+    ideal: bool = False
 
     KEYS: ClassVar[tuple[str, ...]] = ("sampling", "bandwidth", "compute", "delay", "wait_max", "dropouts_max")
 

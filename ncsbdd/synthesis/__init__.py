@@ -63,8 +63,12 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
     -------
     Controller
         With `info` holding `winning`, `initial_winning`, timings and iterations (with `lazy`:
-        `verdict`, `explored_states`, `seconds`, `peak_memory_mb`).
+        `verdict`, `explored_states`, `seconds`, `peak_memory_mb`); on a growth-bound model
+        (`ncsbdd.growth`) a `GrowthController`.
     """
+    if getattr(model, "abstraction", None) == "growth_bound":  # DESIGN.md Sec. 4b
+        from ..growth.synthesis import synthesize_growth
+        return synthesize_growth(model, spec, spec_precision, quiet)
     if lazy:
         return _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit)
     automaton = _resolve_spec(model, spec)

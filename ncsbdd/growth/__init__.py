@@ -1,0 +1,18 @@
+"""Plants without delta-GAS: the growth-bound model of DESIGN.md Sec. 4b, and the ideal network.
+
+The modules, in the order the work flows: `bound` (L(u), beta, the flow's error bound),
+`abstraction` (tube boxes and successor cell boxes as factored arrays), `model` (`GrowthModel`),
+`game` (the set algebra and CPre for `synthesis/fixpoint.py`), `synthesis`, `controller` (the
+state feedback, saved with a fingerprint). `ncsbdd.abstract` and `ncsbdd.synthesize` dispatch
+here for a plant with `abstraction = growth_bound`.
+"""
+
+from .abstraction import GrowthArrays, compute_growth_arrays, free_coordinates
+from .bound import growth_matrix, radii
+from .controller import GrowthController
+from .game import GrowthGame
+from .model import GrowthModel, abstract_growth
+from .synthesis import synthesize_growth
+
+__all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "growth_matrix", "radii",
+           "GrowthController", "GrowthGame", "GrowthModel", "abstract_growth", "synthesize_growth"]

@@ -1,0 +1,273 @@
+"""The growth-bound model (DESIGN.md Sec. 4b) as arrays: tube boxes and successor cell boxes.
+
+A cell is the box `xi +- mu_x / 2` of a grid point. Under a fixed input `v` a box `(c, r)`
+steps to `(phi(c, v), beta(r, v) + e(v))`, `beta` the growth bound and `e` the flow's own error
+bound (`bound.py`). From the cell of `xi` this gives the boxes `B_1 = cell(xi)`, `B_{j+1}` =
+step of `B_j`; `B_{j+1}` meets the cells `[lo, hi]` (integer corners, half-open cells
+`[k - 1/2, k + 1/2) mu`, as the quantizer: SCOTS's convention).
+
+- Ideal network: the state is `xi`, the successors of `(xi, u)` the cells of `B_2` under `u`.
+- NCS: the state is `(xi, b)`; for a hold count `N` the tube is `B_1..B_N` under `b` and the
+  successors `(xi', u)`, `xi'` a cell of `B_{N+1}`.
+
+Nothing is listed: a successor set is the box `[lo, hi]`. The arrays are *factored*: the
+vector field may ignore some coordinates (a vehicle's position), and the flow is then a
+translation in them. The boxes are computed once per point of the grid of the coordinates
+that are read (`n_r` points, all of X when every coordinate is read) and per input, and
+shifted to every cell: `lo(xi, v, j) = k(xi) + lo_off[r(xi), v, j]`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..grid import Grid
+from ..memory import guard
+from ..progress import progress
+from .bound import flow_error, growth_matrix, radii
+
+__all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_table", "growth_parameters",
+           "estimate_bytes"]
+
+#: (read-grid point, input) pairs integrated per numpy call
+CHUNK_PAIRS = 1 << 17
+#: a box meets a (closed) cell it touches within this fraction of mu_x
+MEET_TOL = 1e-9
+#: points per input on which the flow error is estimated by step doubling
+ERROR_SAMPLES = 2048
+
+
+def free_coordinates(plant) -> np.ndarray:
+    """States no `der` expression reads: the flow is a translation in them (all False for a
+    callable plant)."""
+    if plant.exprs is None:
+        return np.zeros(plant.n, dtype=bool)
+    read = set().union(*(e.names() for e in plant.exprs))
+    return np.array([name not in read for name in plant.state_names])
+
+
+@dataclass
+class GrowthArrays:
+    """Boxes of the growth-bound model, factored over the read coordinates.
+
+    Attributes
+    ----------
+    grid_x, grid_u : Grid
+    n_min, n_max : int
+        Hold counts (1, 1 for the ideal network).
+    ideal : bool
+    steps : int
+        Boxes stepped from each cell: `B_2..B_{steps + 1}` (`n_max`; 1 when ideal).
+    free : ndarray (n,) bool
+        Coordinates the flow translates.
+    r_index : ndarray (n_x,) int32
+        Read-grid point of each cell.
+    delta : ndarray (n_r, n_u, steps, n)
+        Centre of `B_{j+2}` minus the grid point (nan where the flow is not finite).
+    radius : ndarray (n_u, steps + 1, n)
+        Radius of `B_{j+1}` (`radius[:, 0] = mu_x / 2`).
+    lo_off, hi_off : ndarray (n_r, n_u, steps, n) int32
+        Cell-index corners of `B_{j+2}` relative to the cell's own index.
+    """
+
+    grid_x: Grid
+    grid_u: Grid
+    n_min: int
+    n_max: int
+    ideal: bool
+    steps: int
+    free: np.ndarray
+    r_index: np.ndarray
+    delta: np.ndarray
+    radius: np.ndarray
+    lo_off: np.ndarray
+    hi_off: np.ndarray
+    flow_seconds: float
+    seconds: float
+
+    @property
+    def n_x(self) -> int:
+        return self.grid_x.size
+
+    @property
+    def n_u(self) -> int:
+        return self.grid_u.size
+
+    @property
+    def n_states(self) -> int:
+        """`|[X]|` (ideal) or `|[X]| |[U]|` states `(xi, b)`."""
+        return self.n_x if self.ideal else self.n_x * self.n_u
+
+    @property
+    def n_range(self) -> range:
+        return range(self.n_min, self.n_max + 1)
+
+    @property
+    def k_cells(self) -> np.ndarray:
+        """Grid-index coordinates (n_x, n) int32 of every cell (0-based per dimension), cached."""
+        k = self.__dict__.get("_k_cells")
+        if k is None:
+            k = self.__dict__["_k_cells"] = (self.grid_x.unflat(np.arange(self.n_x)) -
+                                             self.grid_x.k_lo).astype(np.int32)
+        return k
+
+    def cell_k(self, xi) -> np.ndarray:
+        """Grid-index coordinates (0-based per dimension) of cells `xi`."""
+        return self.k_cells[np.asarray(xi)]
+
+    def box(self, j: int, xi, v) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Corners `(lo, hi)` (..., n) of the cells met by `B_{j+1}` of cells `xi` under `v`,
+        and whether that box lies inside the union of the grid's cells; `j >= 1`."""
+        xi, v = np.broadcast_arrays(np.asarray(xi), np.asarray(v))
+        k = self.cell_k(xi)
+        r = self.r_index[xi]
+        lo = k + self.lo_off[r, v, j - 1]
+        hi = k + self.hi_off[r, v, j - 1]
+        # a flow that is not finite has corners far outside (`compute_growth_arrays`)
+        inside = np.all((lo >= 0) & (hi < np.asarray(self.grid_x.shape)), axis=-1)
+        return lo, hi, inside
+
+    def centres(self, j: int, xi, v) -> np.ndarray:
+        """Centres (..., n) of `B_j` (1-based; `B_1` is the cell) of cells `xi` under `v`."""
+        xi, v = np.broadcast_arrays(np.asarray(xi), np.asarray(v))
+        point = self.grid_x.points(self.grid_x.unflat(xi))
+        if j == 1:
+            return point
+        return point + self.delta[self.r_index[xi], v, j - 2]
+
+    def counts(self) -> tuple[int, int]:
+        """Exact `(states, transitions)`: every state, and per state, hold count, input and
+        successor cell one transition, where the tube and the successor box stay inside."""
+        n_u, vol = self.n_u, lambda lo, hi: np.prod(hi - lo + 1, axis=-1, dtype=np.int64)
+        transitions = 0
+        xi_all = np.arange(self.n_x)
+        for start in range(0, self.n_x, max(1, CHUNK_PAIRS // n_u)):
+            xi = xi_all[start:start + max(1, CHUNK_PAIRS // n_u), None]
+            v = np.arange(n_u)[None, :]
+            if self.ideal:
+                lo, hi, inside = self.box(1, xi, v)
+                transitions += int(np.where(inside, vol(lo, hi), 0).sum())
+                continue
+            ok = np.ones(np.broadcast_shapes(xi.shape, v.shape), dtype=bool)
+            for n in range(1, self.n_max + 1):
+                lo, hi, inside = self.box(n, xi, v)
+                if n >= self.n_min:
+                    transitions += n_u * int(np.where(ok & inside, vol(lo, hi), 0).sum())
+                ok &= inside
+        return self.n_states, transitions
+
+
+def estimate_bytes(problem, steps: int, n_r: int) -> int:
+    """Peak bytes of the factored arrays and the flow scratch."""
+    n, n_u = problem.plant.n, problem.grid_u.size
+    return n_r * n_u * steps * n * (8 + 4 + 4) + min(n_r * n_u, CHUNK_PAIRS) * n * 8 * 16
+
+
+def _read_grid(problem, free: np.ndarray):
+    """Points of the grid of the read coordinates (free ones at 0), and each cell's row in it."""
+    gx = problem.grid_x
+    shape = np.array(gx.shape)
+    read = ~free
+    sub = tuple(int(s) for s in shape[read]) or (1,)
+    idx = np.arange(int(np.prod(sub)))
+    k_sub = np.stack(np.unravel_index(idx, sub), axis=-1) if read.any() else np.zeros((1, 0), np.int64)
+    points = np.zeros((idx.size, gx.dim))
+    points[:, read] = (k_sub + gx.k_lo[read]) * gx.mu[read]
+    k_all = gx.unflat(np.arange(gx.size)) - gx.k_lo
+    r_index = np.ravel_multi_index(tuple(k_all[:, read].T), sub) if read.any() else np.zeros(gx.size, np.int64)
+    return points, r_index.astype(np.int32)
+
+
+def box_table(problem, points: np.ndarray, v: np.ndarray, steps: int, L: np.ndarray | None = None,
+              error: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Centre offsets (K, steps, n) and radii (K, steps + 1, n) of the boxes stepped from the cells
+    of `points` (K, n) under the inputs of flat indices `v` (K,).
+
+    `L` (n_u, n, n) and `error` (n_u, n) default to the plant's growth bound and flow error.
+    """
+    plant, gu, tau = problem.plant, problem.grid_u, problem.tau
+    u_pts = gu.points(gu.all_k())
+    L = growth_matrix(plant, u_pts) if L is None else L
+    error = _flow_errors(problem, points, u_pts) if error is None else error
+    half = 0.5 * problem.grid_x.mu
+    r = np.empty((gu.size, steps + 1, plant.n))
+    r[:, 0] = half
+    for j in range(steps):
+        r[:, j + 1] = radii(L, r[:, j], tau, plant.substeps) + error
+    c = np.array(points, dtype=float)
+    delta = np.empty((c.shape[0], steps, plant.n))
+    for j in range(steps):
+        c = plant.flow(tau, c, u_pts[v])
+        delta[:, j] = c - points
+    return delta, r[v]
+
+
+def _flow_errors(problem, points: np.ndarray, u_pts: np.ndarray) -> np.ndarray:
+    """Per input, the flow error bound over a fixed sample of `points` (every one when few)."""
+    take = np.linspace(0, points.shape[0] - 1, min(points.shape[0], ERROR_SAMPLES)).astype(np.int64)
+    x = np.repeat(points[take], u_pts.shape[0], axis=0)
+    u = np.tile(u_pts, (take.size, 1))
+    err = flow_error(problem.plant, problem.tau, x, u).reshape(take.size, u_pts.shape[0], -1)
+    return err.max(axis=0)
+
+
+def growth_parameters(problem, points: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """`L(u)` (n_u, n, n) and the flow error bound (n_u, n) at every input grid point, as the
+    model uses them (the error sampled on the read grid's points)."""
+    if points is None:
+        points = _read_grid(problem, free_coordinates(problem.plant))[0]
+    u_pts = problem.grid_u.points(problem.grid_u.all_k())
+    return growth_matrix(problem.plant, u_pts), _flow_errors(problem, points, u_pts)
+
+
+def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
+    """Tube boxes and successor cell boxes of every cell and input, factored (see the module).
+
+    Raises
+    ------
+    ModelTooLargeError
+        Before any work, when the arrays would not fit in memory.
+    ParameterError
+        When the plant has no usable growth bound.
+    """
+    t0 = time.perf_counter()
+    plant, gx, gu = problem.plant, problem.grid_x, problem.grid_u
+    ideal = bool(getattr(problem.network, "ideal", False))
+    steps = 1 if ideal else problem.n_max
+    free = free_coordinates(plant)
+    points, r_index = _read_grid(problem, free)
+    n_r, n_u = points.shape[0], gu.size
+    guard(estimate_bytes(problem, steps, n_r), f"the growth-bound model of {problem.name} ({n_r:,} "
+          f"read-grid points x {n_u:,} inputs x {steps} steps)", "coarsen mu_x or mu_u, or shrink X")
+    L, error = growth_parameters(problem, points)
+    delta = np.empty((n_r, n_u, steps, plant.n))
+    radius = np.empty((n_u, steps + 1, plant.n))
+    pairs = n_r * n_u
+    chunk = max(1, CHUNK_PAIRS // n_u) * n_u
+    bar = progress(total=pairs, desc="growth boxes", quiet=quiet, unit="pair")
+    for start in range(0, pairs, chunk):
+        idx = np.arange(start, min(start + chunk, pairs))
+        d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
+        delta.reshape(pairs, steps, plant.n)[idx] = d
+        radius[idx % n_u] = rad
+        bar.update(idx.size)
+    bar.close()
+    flow_seconds = time.perf_counter() - t0
+    mu = gx.mu
+    with np.errstate(invalid="ignore"):
+        r_step = radius[None, :, 1:, :]
+        lo = np.ceil((delta - r_step) / mu - 0.5 - MEET_TOL)
+        hi = np.floor((delta + r_step) / mu + 0.5 + MEET_TOL)
+    bad = ~np.isfinite(lo) | ~np.isfinite(hi)
+    big = np.iinfo(np.int32).max // 4
+    lo_off = np.where(bad, big, np.clip(lo, -big, big)).astype(np.int32)
+    hi_off = np.where(bad, big, np.clip(hi, -big, big)).astype(np.int32)
+    if not np.all(np.isfinite(radius)):
+        raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
+    return GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,
+                        steps, free, r_index, delta, radius, lo_off, hi_off, flow_seconds,
+                        time.perf_counter() - t0)

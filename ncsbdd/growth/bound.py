@@ -1,0 +1,156 @@
+"""Growth bounds (DESIGN.md Sec. 4b): `L(u)`, `beta(r, u)`, and the flow's own error bound.
+
+A growth bound is `beta(r, u)` with `|phi(x, u) - phi(y, u)| <= beta(|x - y|, u)` componentwise
+for `x, y` in X: the solution at `tau` of `r' = L(u) r`, `L(u)` a Metzler matrix bounding the
+state Jacobian over X (`L_ii >= sup df_i/dx_i`, `L_ij >= sup |df_i/dx_j|`). `L(u)` comes from
+
+- the plant's `growth` matrix of expressions over the inputs and params (a problem file's
+  `growth { ... }` block),
+- a Python callable `growth(u) -> (M, n, n)` on input points `u` of shape (M, m), or
+- the interval Jacobian of the plant's expressions over X (`ncsbdd.stability.interval`).
+
+`radii` integrates `r' = L(u) r` with RK4 and the plant's substeps (SCOTS does the same), and
+`flow_error` estimates the error of the plant's RK4 flow by step doubling; the abstraction adds
+it to every radius.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Sequence
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..expr import Binary, Call, Expr, Num, Unary, Var
+
+__all__ = ["growth_matrix", "radii", "flow_error", "substitute", "check_growth", "FLOW_ERROR_SAFETY"]
+
+#: the step-doubling estimate `|phi_K - phi_2K|` is multiplied by this before it is added
+FLOW_ERROR_SAFETY = 4.0
+
+
+def substitute(expr: Expr, lets: dict) -> Expr:
+    """`expr` with every `Var` named in `lets` replaced by its expression (`let NAME = EXPR`)."""
+    if isinstance(expr, Var):
+        return lets.get(expr.name, expr)
+    if isinstance(expr, Unary):
+        return Unary(expr.op, substitute(expr.arg, lets))
+    if isinstance(expr, Binary):
+        return Binary(expr.op, substitute(expr.left, lets), substitute(expr.right, lets))
+    if isinstance(expr, Call):
+        return Call(expr.fn, tuple(substitute(a, lets) for a in expr.args))
+    return expr
+
+
+def check_growth(growth, n: int, input_names: Sequence[str], params: dict) -> object:
+    """Validate a plant's `growth`: None, a callable, or an `n x n` matrix of expressions.
+
+    Raises
+    ------
+    ParameterError
+        A matrix of the wrong shape, or an entry reading anything but inputs and params.
+    """
+    if growth is None or callable(growth):
+        return growth
+    rows = tuple(tuple(row) for row in growth)
+    if len(rows) != n or any(len(row) != n for row in rows):
+        raise ParameterError("Plant", "growth", f"expected an {n} x {n} matrix (one row per state), "
+                             f"got rows of lengths {[len(r) for r in rows]}")
+    known = set(input_names) | set(params)
+    for i, row in enumerate(rows):
+        for j, e in enumerate(row):
+            if not isinstance(e, Expr):
+                e = Num(float(e))
+            unknown = sorted(e.names() - known)
+            if unknown:
+                raise ParameterError("Plant", f"growth[{i}][{j}]", f"reads {unknown}; L(u) may read the "
+                                     f"inputs and params only ({', '.join(sorted(known)) or 'none'})")
+    return tuple(tuple(e if isinstance(e, Expr) else Num(float(e)) for e in row) for row in rows)
+
+
+def growth_matrix(plant, u: np.ndarray) -> np.ndarray:
+    """`L(u)` at input points `u` (M, m), as (M, n, n): the plant's growth bound over X.
+
+    Raises
+    ------
+    ParameterError
+        When the plant has no growth bound and no expressions to enclose its Jacobian, or
+        the bound is not finite or not Metzler.
+    """
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    n, k = plant.n, u.shape[0]
+    growth = getattr(plant, "growth", None)
+    if callable(growth):
+        out = np.broadcast_to(np.asarray(growth(u), dtype=float), (k, n, n)).copy()
+    elif growth is not None:
+        env = dict(plant.params)
+        env.update({name: u[:, j] for j, name in enumerate(plant.input_names)})
+        out = np.empty((k, n, n))
+        with np.errstate(all="ignore"):
+            for i, row in enumerate(growth):
+                for j, e in enumerate(row):
+                    out[:, i, j] = np.broadcast_to(e.evaluate(env), (k,))
+    else:
+        out = _interval_growth(plant, u)
+    if not np.all(np.isfinite(out)):
+        raise ParameterError("Plant", "growth", "L(u) is not finite at some input: give a growth "
+                             "block, or shrink X so that the Jacobian is bounded")
+    off = out - np.einsum("kii->ki", out)[:, :, None] * np.eye(n)[None]
+    if np.any(off < 0):
+        raise ParameterError("Plant", "growth", "L(u) must be Metzler: its off-diagonal entries bound "
+                             "|df_i/dx_j| and cannot be negative")
+    return out
+
+
+def _interval_growth(plant, u: np.ndarray) -> np.ndarray:
+    """`L(u)` from the interval Jacobian of the plant's expressions over X x {u}."""
+    from ..stability.interval import _Jacobian
+
+    jac = _Jacobian(plant)
+    if not jac.symbolic:
+        raise ParameterError("Plant", "growth", f"no growth bound given and none can be computed "
+                             f"({jac.why_not}): give growth=L(u)")
+    k = u.shape[0]
+    lo = np.concatenate([np.broadcast_to(plant.states.lo, (k, plant.n)), u], axis=1)
+    hi = np.concatenate([np.broadcast_to(plant.states.hi, (k, plant.n)), u], axis=1)
+    jlo, jhi = jac.enclose(lo, hi)
+    out = np.maximum(np.abs(jlo), np.abs(jhi))
+    diag = np.arange(plant.n)
+    out[:, diag, diag] = jhi[:, diag, diag]
+    return out
+
+
+def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int) -> np.ndarray:
+    """`r(tau)` of `r' = L r`, `r(0) = r0`, by RK4 with `substeps` steps, per input.
+
+    Parameters
+    ----------
+    L : ndarray (M, n, n)
+    r0 : ndarray (M, n) or (n,)
+
+    Returns
+    -------
+    ndarray (M, n)
+    """
+    r = np.broadcast_to(np.asarray(r0, dtype=float), L.shape[:2]).copy()
+    h = tau / substeps
+    step = lambda v: np.einsum("kij,kj->ki", L, v)
+    for _ in range(substeps):
+        k1 = step(r)
+        k2 = step(r + 0.5 * h * k1)
+        k3 = step(r + 0.5 * h * k2)
+        k4 = step(r + h * k3)
+        r = r + (h / 6.0) * (k1 + 2 * k2 + 2 * k3 + k4)
+    return r
+
+
+def flow_error(plant, tau: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """Per-component bound on the RK4 flow's error at points `x` (M, n) under inputs `u` (M, m).
+
+    Step doubling: `FLOW_ERROR_SAFETY * |phi_K - phi_2K|` (K the plant's substeps); a flow that
+    is not finite gives 0 here (such pairs leave X and are dropped anyway).
+    """
+    coarse = plant.flow(tau, x, u)
+    fine = plant.flow(tau, x, u, substeps=2 * plant.substeps)
+    err = FLOW_ERROR_SAFETY * np.abs(coarse - fine)
+    return np.where(np.isfinite(err), err, 0.0)

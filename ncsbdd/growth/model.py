@@ -1,0 +1,106 @@
+"""`GrowthModel`: the growth-bound model of DESIGN.md Sec. 4b on the explicit backend.
+
+The model is the factored box arrays of `abstraction.py`; its states are the cells (ideal
+network) or the pairs `(xi, b)`, its transitions counted from the successor boxes. The BDD
+backend of this model is issue 13: asking for it is refused here, before any work.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+from ..errors import NcsbddError, ParameterError
+from .abstraction import GrowthArrays, compute_growth_arrays
+
+__all__ = ["GrowthModel", "abstract_growth"]
+
+
+class GrowthModel:
+    """The growth-bound symbolic model of a problem (explicit backend).
+
+    Attributes
+    ----------
+    problem : Problem
+    arrays : GrowthArrays
+    states, transitions : int
+        Exact counts (`GrowthArrays.counts`).
+    """
+
+    backend = "explicit"
+    abstraction = "growth_bound"
+    order = "interleaved"
+    bdd_nodes = None
+
+    def __init__(self, problem, arrays: GrowthArrays):
+        self.problem, self.arrays = problem, arrays
+        self.flow_seconds, self.abstraction_seconds = arrays.flow_seconds, arrays.seconds
+        self._counts, self.count_seconds = None, None
+
+    def __repr__(self) -> str:
+        net = "ideal network" if self.arrays.ideal else f"N = {self.n_min}..{self.n_max}"
+        return (f"GrowthModel({self.problem.name!r}: {self.arrays.n_x:,} cells x {self.arrays.n_u:,} inputs, "
+                f"{net}, explicit)")
+
+    @property
+    def n_min(self) -> int:
+        return self.arrays.n_min
+
+    @property
+    def n_max(self) -> int:
+        return self.arrays.n_max
+
+    def counts(self) -> tuple[int, int]:
+        """`(states, transitions)`, counted once."""
+        if self._counts is None:
+            t0 = time.perf_counter()
+            self._counts = self.arrays.counts()
+            self.count_seconds = time.perf_counter() - t0
+        return self._counts
+
+    @property
+    def states(self) -> int:
+        return self.counts()[0]
+
+    @property
+    def transitions(self) -> int:
+        return self.counts()[1]
+
+    def summary(self) -> dict:
+        return {
+            "abstraction": self.abstraction, "ideal_network": self.arrays.ideal,
+            "n_min": self.n_min, "n_max": self.n_max, "states": self.states,
+            "transitions": self.transitions, "count_seconds": self.count_seconds, "bdd_nodes": None,
+            "flow_seconds": self.flow_seconds, "abstraction_seconds": self.abstraction_seconds,
+            "backend": self.backend, "states_grid": self.problem.grid_x.size,
+            "inputs_grid": self.problem.grid_u.size,
+            "free_coordinates": [n for n, f in zip(self.problem.plant.state_names, self.arrays.free) if f],
+        }
+
+    def save(self, path) -> Path:
+        raise NcsbddError("saving a growth-bound model is not supported yet: `ncsbdd synth` rebuilds it "
+                          "(it takes about as long as loading would)")
+
+
+def abstract_growth(problem, backend: str = "explicit", quiet: bool = True) -> GrowthModel:
+    """Build the growth-bound model of `problem` (DESIGN.md Sec. 4b).
+
+    Parameters
+    ----------
+    problem : Problem
+    backend : {"explicit"}
+        The BDD backend of the growth-bound model is issue 13, and refused.
+    quiet : bool
+        No progress bars.
+
+    Raises
+    ------
+    ParameterError
+        For `backend="bdd"`, or a plant without a usable growth bound.
+    ModelTooLargeError
+        Before any work, when the arrays would not fit in memory.
+    """
+    if backend != "explicit":
+        raise ParameterError("abstract", "backend", f"the growth-bound model has the explicit backend only "
+                             f"(its BDD backend is issue 13); got {backend!r}: use --backend explicit")
+    return GrowthModel(problem, compute_growth_arrays(problem, quiet=quiet))

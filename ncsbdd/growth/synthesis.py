@@ -1,0 +1,83 @@
+"""Synthesis on the growth-bound model: the game of `game.py` through `synthesis/fixpoint.py`."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..memory import guard
+from ..progress import progress
+from ..synthesis import fixpoint
+from ..synthesis.product import game_kind
+from .controller import GrowthController, growth_fingerprint
+from .game import GrowthGame
+
+__all__ = ["synthesize_growth"]
+
+
+def synthesize_growth(model, spec=None, spec_precision: float | None = None,
+                      quiet: bool = True) -> GrowthController:
+    """The maximal controller enforcing `spec` on a `GrowthModel` (DESIGN.md Sec. 4b).
+
+    Parameters
+    ----------
+    model : GrowthModel
+    spec : Automaton or str, optional
+        Default the problem's spec.
+    spec_precision : float, optional
+        `theta_s` of point labels; default the problem's, else `mu_x`.
+    quiet : bool
+        No progress bar.
+
+    Returns
+    -------
+    GrowthController
+        `info` holds `winning`, `initial_winning` (the winning domain), `synthesis_seconds`,
+        `iterations`.
+    """
+    from ..synthesis import _resolve_spec
+
+    automaton = _resolve_spec(model, spec)
+    problem, arrays = model.problem, model.arrays
+    theta_s = problem.theta_s if spec_precision is None else float(spec_precision)
+    if not theta_s > 0:
+        raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
+    kind = game_kind(automaton)
+    entries = (len(automaton.states) + 1) * arrays.n_states
+    guard(entries * 48 + arrays.n_states * 8 * (arrays.n_max + 1) * 2, "the growth-bound game of "
+          f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
+    t0 = time.perf_counter()
+    game = GrowthGame(arrays, problem, automaton, theta_s)
+    bar = progress(desc=f"fixed point ({kind}, growth bound)", quiet=quiet, unit="iter")
+    iterations = []
+
+    def step() -> None:
+        iterations.append(1)
+        bar.update()
+
+    win, layers = fixpoint.solve(game, kind, step)
+    bar.close()
+    enabled = fixpoint.strategy(game, layers)
+    rank = np.full(game.size, -1, dtype=np.int64)
+    for k, layer in enumerate(layers):
+        rank[layer.bits & (rank < 0)] = k
+    idx = np.flatnonzero(win.bits)
+    q, s = np.divmod(idx, game.n_s)
+    path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
+    for n in arrays.n_range:
+        info, matched = game.paths[n], game._matched[n]
+        for qq in range(game.n_q + 1):
+            sel = q == qq
+            for j, p in enumerate(info["starts"][qq]):
+                path_bits[sel, n - arrays.n_min] |= matched[p][s[sel]].astype(np.uint64) << np.uint64(j)
+    seconds = time.perf_counter() - t0
+    ctrl = GrowthController(grid_x=problem.grid_x, grid_u=problem.grid_u, ideal=arrays.ideal,
+                            n_min=arrays.n_min, n_max=arrays.n_max, kind=kind, spec=automaton,
+                            theta_s=theta_s, a0=problem.a0, fingerprint=growth_fingerprint(problem),
+                            entries=idx, rank=rank[idx], words=enabled.words[idx], path_bits=path_bits)
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
+                      "product_states": int(game.size), "winning": ctrl.winning,
+                      "initial_winning": ctrl.initial_winning, "abstraction": "growth_bound"})
+    return ctrl

@@ -1,0 +1,207 @@
+"""The growth-bound model (DESIGN.md Sec. 4b): parsing, boxes, the game, the controller."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+import ncsbdd as nb
+from ncsbdd.errors import ParameterError, ProblemFileError
+from ncsbdd.growth.abstraction import compute_growth_arrays, free_coordinates
+from ncsbdd.growth.controller import GrowthController
+from ncsbdd.spec.parser import parse_problem
+
+ROOT = Path(__file__).resolve().parent.parent
+
+TINY = """
+plant lin {
+    state x1 in [-1, 1]
+    state x2 in [-1, 1]
+    input u in [-1, 1]
+    der x1 = x2
+    der x2 = -x1 + A*x2 + u
+    abstraction = growth_bound
+}
+network {
+    ideal
+    sampling = 0.3
+}
+quantize {
+    state = 0.2
+    input = 0.5
+}
+safe box over x1, x2 { [-0.8, 0.8] x [-0.8, 0.8] }
+reach home over x1, x2 { target [-0.2, 0.2] x [-0.2, 0.2] }
+synthesize { spec = box }
+"""
+
+
+def tiny(a: float = -0.5, network: str | None = None) -> nb.Problem:
+    text = TINY.replace("A*", f"({a})*")
+    if network:
+        text = text.replace("network {\n    ideal\n    sampling = 0.3\n}", network)
+    return nb.problem.from_problem_file(parse_problem(text, "tiny.ncs"))
+
+
+# ---- the problem file ------------------------------------------------------------------------
+
+def test_growth_block_let_and_ideal_network_parse():
+    pf = nb.spec.load_problem_file(ROOT / "specs/scots_vehicle.ncs")
+    assert pf.plant.abstraction == "growth_bound" and pf.network.ideal
+    L = nb.growth.growth_matrix(nb.load(ROOT / "specs/scots_vehicle.ncs").plant, np.array([[0.6, 0.3]]))
+    c = 0.6 * np.sqrt(np.tan(0.3) ** 2 / 4 + 1)
+    assert np.allclose(L[0], [[0, 0, c], [0, 0, c], [0, 0, 0]])
+
+
+@pytest.mark.parametrize("body, says", [
+    ("growth {\n [0, 1]\n}", "growth has 1 rows; expected 2"),
+    ("growth {\n [0, 1, 2]\n [0, 0]\n}", "row 1 has 3 entries; expected 2"),
+    ("growth {\n [x1, 0]\n [0, 0]\n}", "'x1' is a state of plant lin"),
+    ("abstraction = sometimes", "abstraction expects one of growth_bound, delta_gas"),
+])
+def test_growth_block_errors(body, says):
+    text = TINY.replace("A*", "(-0.5)*").replace("    abstraction = growth_bound\n", f"    {body}\n")
+    with pytest.raises(ProblemFileError, match=says):
+        parse_problem(text, "bad.ncs")
+
+
+def test_ideal_network_takes_sampling_only():
+    text = TINY.replace("A*", "").replace("    ideal\n", "    ideal\n    bandwidth = 100\n")
+    with pytest.raises(ProblemFileError, match="an ideal network has no bandwidth"):
+        parse_problem(text, "bad.ncs")
+    p = tiny()
+    assert (p.n_min, p.n_max) == (1, 1) and p.network.ideal
+
+
+# ---- boxes ------------------------------------------------------------------------------------
+
+def test_free_coordinates_of_the_vehicle():
+    p = nb.load(ROOT / "specs/scots_vehicle.ncs")
+    assert free_coordinates(p.plant).tolist() == [True, True, False]
+
+
+def _naive_boxes(p, j_max):
+    """Boxes stepped from every cell by plain loops over cells and inputs (the reference)."""
+    gx, gu = p.grid_x, p.grid_u
+    from ncsbdd.growth.abstraction import growth_parameters
+    from ncsbdd.growth.bound import radii
+    L, err = growth_parameters(p)
+    out = {}
+    for xi, v in itertools.product(range(gx.size), range(gu.size)):
+        c = gx.points(gx.unflat(np.array([xi])))
+        r = 0.5 * gx.mu
+        u = gu.points(gu.unflat(np.array([v])))
+        for j in range(1, j_max + 1):
+            c = p.plant.flow(p.tau, c, u)
+            r = radii(L[v:v + 1], r, p.tau, p.plant.substeps)[0] + err[v]
+            lo = np.ceil((c[0] - r) / gx.mu - 0.5 - 1e-9).astype(int) - gx.k_lo
+            hi = np.floor((c[0] + r) / gx.mu + 0.5 + 1e-9).astype(int) - gx.k_lo
+            out[xi, v, j] = (lo, hi)
+    return out
+
+
+def test_factored_boxes_match_a_cell_by_cell_construction():
+    p = tiny()
+    arr = compute_growth_arrays(p)
+    naive = _naive_boxes(p, 1)
+    for (xi, v, j), (lo, hi) in naive.items():
+        got_lo, got_hi, _ = arr.box(j, xi, v)
+        assert np.array_equal(got_lo, lo) and np.array_equal(got_hi, hi)
+
+
+@settings(max_examples=15, deadline=None)
+@given(a=st.floats(-2.0, 1.0), b=st.floats(-1.0, 1.0))
+def test_growth_successors_contain_the_delta_gas_successors(a, b):
+    """On plants that have both: [phi(xi, u)] (the concise model's successor) is a cell of
+    the growth-bound successor box, and every real successor of the cell is inside the box."""
+    text = TINY.replace("-x1 + A*x2 + u", f"({b})*x1 + ({a})*x2 + u")
+    p = nb.problem.from_problem_file(parse_problem(text, "t.ncs"))
+    arr = compute_growth_arrays(p)
+    gx, gu = p.grid_x, p.grid_u
+    xi, v = np.meshgrid(np.arange(gx.size), np.arange(gu.size), indexing="ij")
+    lo, hi, inside = arr.box(1, xi, v)
+    step = nb.abstraction.flow_table(p)  # the delta-GAS model's F(x, u)
+    k = gx.unflat(np.where(step >= 0, step, 0)) - gx.k_lo
+    ok = step >= 0
+    assert np.all(((k >= lo) & (k <= hi)).all(axis=-1)[ok & inside])
+    rng = np.random.default_rng(0)
+    x = gx.points(gx.unflat(xi.ravel())) + rng.uniform(-0.5, 0.5, (xi.size, 2)) * gx.mu
+    real = p.plant.flow(p.tau, x, gu.points(gu.unflat(v.ravel())), substeps=200)
+    c = arr.centres(2, xi.ravel(), v.ravel())
+    r = arr.radius[v.ravel(), 1]
+    assert np.all(np.abs(real - c) <= r + 1e-9)
+
+
+# ---- the game and the controller ----------------------------------------------------------------
+
+def _naive_safety(p, arr, lo_b, hi_b):
+    """Greatest fixed point by plain loops: cells inside the box with an input whose whole box
+    of successor cells stays winning."""
+    gx, gu = p.grid_x, p.grid_u
+    pts = gx.points(gx.all_k())
+    win = np.all((pts - gx.mu / 2 >= np.array(lo_b) - 1e-9) & (pts + gx.mu / 2 <= np.array(hi_b) + 1e-9), axis=1)
+    while True:
+        nxt = win.copy()
+        for xi in np.flatnonzero(win):
+            good = False
+            for v in range(gu.size):
+                lo, hi, inside = arr.box(1, xi, v)
+                if inside and all(win[gx.flat(np.array(k) + gx.k_lo)[0]]
+                                  for k in itertools.product(*(range(a, b + 1) for a, b in zip(lo, hi)))):
+                    good = True
+                    break
+            nxt[xi] = good
+        if np.array_equal(nxt, win):
+            return win
+        win = nxt
+
+
+def test_safety_game_matches_a_naive_fixed_point():
+    p = tiny()
+    model = nb.abstract(p, backend="explicit")
+    ctrl = nb.synthesize(model, "box")
+    naive = _naive_safety(p, model.arrays, (-0.8, -0.8), (0.8, 0.8))
+    assert ctrl.initial_winning == int(naive.sum()) > 0
+    assert np.array_equal(np.sort(p.grid_x.flat(ctrl.initial_points() )), np.flatnonzero(naive))
+
+
+def test_controller_save_load_and_refuse_another_problem(tmp_path):
+    p = tiny()
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "home")
+    ctrl.save(tmp_path / "c")
+    back = nb.Controller.load(tmp_path / "c", p)
+    assert isinstance(back, GrowthController)
+    assert back.initial_winning == ctrl.initial_winning and np.array_equal(back.words, ctrl.words)
+    with pytest.raises(nb.NcsbddError, match="another problem"):
+        GrowthController.load(tmp_path / "c", tiny(a=-0.7))
+
+
+def test_bdd_backend_is_refused_before_any_work():
+    with pytest.raises(ParameterError, match="issue 13"):
+        nb.abstract(tiny(), backend="bdd")
+
+
+def test_accept_specs_are_refused_clearly():
+    p = tiny()
+    spec = nb.Automaton("buchi", ("x1",), ("a",), (nb.BoxLabel((-1,), (1,)),), frozenset("a"),
+                        (("a", "a"),), accept=frozenset("a"))
+    with pytest.raises(nb.SpecError, match="not supported by the growth-bound model"):
+        nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+
+
+@pytest.mark.slow
+def test_scots_vehicle_winning_domain_is_scots_size():
+    """SCOTS v0.2's vehicle: 91,035 cells, 49 inputs, and 48,158 winning cells with the 140
+    target cells (its BDD engine's figure; its sparse engine leaves the target out: 48,018)."""
+    p = nb.load(ROOT / "specs/scots_vehicle.ncs")
+    assert (p.grid_x.size, p.grid_u.size) == (91_035, 49)
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"))
+    assert ctrl.initial_winning == 48_158
+    target = nb.spec.BoxLabel((9, 0), (9.5, 0.5))
+    pts = p.grid_x.points(ctrl.initial_points())
+    inside = np.all((pts[:, :2] - 0.1 >= [9 - 1e-9, -1e-9]) & (pts[:, :2] + 0.1 <= [9.5 + 1e-9, 0.5 + 1e-9]), axis=1)
+    assert inside.sum() == 140 and target.dim == 2
