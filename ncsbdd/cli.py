@@ -111,8 +111,11 @@ def cmd_synth(args) -> int:
         _refuse_overwrite(Path(args.winning_out), args.force, "winning set")
     model = _model(args, problem)
     ctrl = synthesize(model, args.spec, spec_precision=args.spec_precision, quiet=args.quiet)
-    cert = _certificate(problem)
-    certified, theta = cert.certified, cert.theta
+    if getattr(model, "abstraction", None) == "growth_bound":  # exact by construction: no theta
+        certified, theta = True, 0.0
+    else:
+        cert = _certificate(problem)
+        certified, theta = cert.certified, cert.theta
     ctrl.info.update({"certified": certified, "theta": theta,
                       "guarantee": None if theta is None else theta + ctrl.theta_s})
     ctrl.save(out)
