@@ -15,7 +15,7 @@ no avoid box; a point label: within `theta_s`) and inside the union of the cells
 `exists u`: a `PairSet` of 64-bit words of inputs per entry. "Every successor in Z" is one
 query per box: a summed-area table of `Z` (ideal network: `Z` per cell) or the AND of packed
 input words over the box (NCS: the successor `(xi', u)` carries the input). Both are
-computed for every entry once and then only where `Z` changed nearby (`_refresh`): the
+computed for every entry once and then only where `Z` changed nearby (`cpre`): the
 fixed points of `synthesis/fixpoint.py` add or remove thin layers, so an iteration costs what
 its layer touches.
 """
