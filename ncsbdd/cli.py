@@ -109,6 +109,8 @@ def cmd_synth(args) -> int:
     _refuse_overwrite(out / "controller.json", args.force, "controller")
     if args.winning_out:
         _refuse_overwrite(Path(args.winning_out), args.force, "winning set")
+    if args.lazy:
+        return _synth_lazy(args, problem, out)
     model = _model(args, problem)
     ctrl = synthesize(model, args.spec, spec_precision=args.spec_precision, quiet=args.quiet)
     if getattr(model, "abstraction", None) == "growth_bound":  # exact by construction: no theta
@@ -132,6 +134,30 @@ def cmd_synth(args) -> int:
     if not certified:
         print("note: the plant is not certified delta-GAS (ncsbdd check --certify): the controller is "
               "correct for the symbolic model, but no real-plant guarantee is established", file=sys.stderr)
+    return 0
+
+
+def _synth_lazy(args, problem, out: Path) -> int:
+    """`synth --lazy`: the game decided on the fly from x0 (`--x0`, else the file's `x0`)."""
+    from .synthesis import synthesize
+    ctrl = synthesize(problem, args.spec, spec_precision=args.spec_precision, quiet=args.quiet, lazy=True,
+                      x0=args.x0, time_limit=args.time_limit)
+    cert = _certificate(problem)
+    theta = cert.theta
+    ctrl.info.update({"certified": cert.certified, "theta": theta,
+                      "guarantee": None if theta is None else theta + ctrl.theta_s})
+    ctrl.save(out)
+    info = ctrl.info
+    data = {"verdict": info["verdict"], "explored_states": info["explored_states"], "depth": info["depth"],
+            "seconds": info["seconds"], "peak_memory_mb": info["peak_memory_mb"], "flows": info["flows"],
+            "spec": ctrl.spec_name, "game": ctrl.kind, "spec_precision": ctrl.theta_s,
+            "x0": info["winning_x0"] if info["verdict"] == "winning" else None,
+            "winning": ctrl.winning, "initial_winning": ctrl.initial_winning, "n_min": ctrl.n_min,
+            "n_max": ctrl.n_max, "certified": cert.certified, "theta": theta, "guarantee": info["guarantee"],
+            "controller": str(out)}
+    if args.winning_out:
+        data["winning_out"] = str(ctrl.export_winning(args.winning_out))
+    _emit(data, args.json, f"{args.file}: on-the-fly synthesis of {ctrl.spec_name}")
     return 0
 
 
@@ -214,6 +240,12 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--out", default="controller")
     synth.add_argument("--winning-out", default=None)
     synth.add_argument("--model", default=None, help="a model saved by `abstract --save` (instead of abstracting)")
+    synth.add_argument("--lazy", action="store_true",
+                       help="decide the game on the fly from x0 only (no model is built)")
+    synth.add_argument("--x0", type=float, nargs="+", default=None,
+                       help="with --lazy: the initial state (default: the file's x0)")
+    synth.add_argument("--time-limit", type=float, default=None, metavar="S",
+                       help="with --lazy: give up after S seconds (verdict 'unknown')")
     synth.set_defaults(run=cmd_synth)
 
     def simulation_options(p):

@@ -40,6 +40,8 @@ class Problem:
         `a0`, the input held at start; default the input grid point nearest 0.
     initial_states : Box, optional
         `X0`; default the whole state space.
+    x0 : sequence of float, optional
+        The initial state on-the-fly synthesis starts from (`synthesize(..., lazy=True)`).
     name : str
         For messages and reports.
 
@@ -61,9 +63,10 @@ class Problem:
     initial_input: Sequence[float] | None = None
     initial_states: Box | None = None
     name: str = "problem"
+    x0: Sequence[float] | None = None
 
     def __post_init__(self):
-        for name in ("mu_x", "mu_u", "spec_precision", "initial_input"):
+        for name in ("mu_x", "mu_u", "spec_precision", "initial_input", "x0"):
             for value in np.ravel(getattr(self, name) if getattr(self, name) is not None else []):
                 require_finite("Problem", name, value)  # before any grid: a clear message
         self.plant.check_field()  # a derivative that is nan or inf somewhere is refused now
@@ -166,7 +169,7 @@ def from_problem_file(pf) -> Problem:
     mu_x = qd.state[0] if len(qd.state) == 1 else qd.state
     mu_u = qd.input[0] if len(qd.input) == 1 else qd.input
     return Problem(plant, network, mu_x, mu_u, specs=dict(pf.specs), spec=sd.spec,
-                   spec_precision=sd.spec_precision, initial_input=sd.initial_input,
+                   spec_precision=sd.spec_precision, initial_input=sd.initial_input, x0=sd.x0,
                    name=str(pf.filename))
 
 

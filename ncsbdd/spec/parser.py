@@ -510,6 +510,18 @@ class _Compiler(Reporter):
                     self.fail(value, f"synthesize: initial_input {v:g} lies outside the input "
                                      f"{plant.input_names[i]} in [{lo:g}, {hi:g}]")
             values["initial_input"] = a0
+        if "x0" in settings:
+            _, value = settings["x0"]
+            x0 = self.numbers(value, scope, "synthesize: x0")
+            if len(x0) != len(plant.state_names):
+                self.fail(value, f"synthesize: x0 has {len(x0)} values; expected one per state "
+                                 f"({', '.join(plant.state_names)})")
+            for i, v in enumerate(x0):
+                lo, hi = plant.state_lo[i], plant.state_hi[i]
+                if not lo - 1e-9 <= v <= hi + 1e-9:
+                    self.fail(value, f"synthesize: x0 {v:g} lies outside the state "
+                                     f"{plant.state_names[i]} in [{lo:g}, {hi:g}]")
+            values["x0"] = x0
         return SynthesizeDef(**values)
 
     # ------------------------------------------------------------ specs

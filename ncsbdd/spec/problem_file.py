@@ -128,13 +128,16 @@ class SynthesizeDef:
         theta_s (None: the library's default, mu_x).
     initial_input : tuple of float or None
         a0, one number (broadcast) or one per input (None: the input grid point nearest 0).
+    x0 : tuple of float or None
+        The initial state on-the-fly synthesis starts from (`synth --lazy` without `--x0`).
     """
 
     spec: Optional[str] = None
     spec_precision: Optional[float] = None
     initial_input: Optional[tuple[float, ...]] = None
+    x0: Optional[tuple[float, ...]] = None
 
-    KEYS: ClassVar[tuple[str, ...]] = ("spec", "spec_precision", "initial_input")
+    KEYS: ClassVar[tuple[str, ...]] = ("spec", "spec_precision", "initial_input", "x0")
 
 
 @dataclass(frozen=True)

@@ -41,6 +41,10 @@ __all__ = ["LazyResult", "solve_lazy"]
 
 #: bytes of cached flow rows `F(x, .)`
 ROW_CACHE_BYTES = 256 << 20
+#: batches of at most this many pairs are looked up in (and added to) the single-step cache
+SMALL = 8
+#: states whose hold-forever orbits are integrated together
+SETTLE_BATCH = 256
 OPEN, LOST, WON = 0, 1, 2
 
 
@@ -52,14 +56,40 @@ class _Flows:
         self.inputs = self.gu.points(self.gu.all_k())
         self.rows: OrderedDict[int, np.ndarray] = OrderedDict()
         self.max_rows = max(256, ROW_CACHE_BYTES // (8 * self.gu.size))
+        self.single: dict[tuple[int, int], int] = {}  # single steps (orbits under a held input)
         self.count = 0  # flows integrated
 
     def point(self, x) -> np.ndarray:
         return self.gx.points(self.gx.unflat(np.atleast_1d(np.asarray(x, np.int64))))
 
     def pairs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """`F(x_k, u_k)` for index arrays (x = -1 gives -1)."""
+        """`F(x_k, u_k)` for index arrays (x = -1 gives -1); a few pairs go through a cache."""
         x, u = np.asarray(x, np.int64), np.asarray(u, np.int64)
+        if x.size <= SMALL:
+            return self._few(x, u)
+        return self._integrate(x, u)
+
+    def _few(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        out = np.full(x.shape, -1, dtype=np.int64)
+        todo = []
+        for k, (xk, uk) in enumerate(zip(x.tolist(), u.tolist())):
+            if xk < 0:
+                continue
+            row = self.rows.get(xk)
+            hit = int(row[uk]) if row is not None else self.single.get((xk, uk))
+            if hit is None:
+                todo.append(k)
+            else:
+                out[k] = hit
+        if todo:
+            todo = np.array(todo)
+            out[todo] = self._integrate(x[todo], u[todo])
+            self.single.update(zip(zip(x[todo].tolist(), u[todo].tolist()), out[todo].tolist()))
+            if len(self.single) > 1 << 22:
+                self.single.clear()
+        return out
+
+    def _integrate(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.full(x.shape, -1, dtype=np.int64)
         ok = x >= 0
         if ok.any():
@@ -77,7 +107,7 @@ class _Flows:
         n_u = self.gu.size
         missing = sorted({int(x) for x in xs if x >= 0 and int(x) not in self.rows})
         if missing:
-            flat = self.pairs(np.repeat(missing, n_u), np.tile(np.arange(n_u), len(missing)))
+            flat = self._integrate(np.repeat(missing, n_u), np.tile(np.arange(n_u), len(missing)))
             for k, x in enumerate(missing):
                 self.rows[x] = flat[k * n_u:(k + 1) * n_u]
         out = []
@@ -92,8 +122,7 @@ class _Flows:
         return out
 
     def step(self, x: int, u: int) -> int:
-        row = self.rows.get(x)
-        return int(row[u]) if row is not None else int(self.pairs(np.array([x]), np.array([u]))[0])
+        return int(self._few(np.array([x]), np.array([u]))[0])
 
 
 @dataclass
@@ -208,11 +237,19 @@ class _Search:
         self.choosers.append(0)
         return v
 
-    def expand(self, v: int) -> None:
-        """Integrate what the successors of `v` need and list its valid inputs, best first."""
+    def expand(self, v: int, hold_first: bool = False) -> None:
+        """Integrate what the successors of `v` need and list its valid inputs, best first.
+
+        With `hold_first`, only the input held now is tried (a few cached single steps: under a
+        held input the states follow one orbit); the others are expanded if it fails.
+        """
         n, xi, a, b, p = self.key[v]
         x_end, flows = self.end[v], self.flows
-        if 1 in self.holds:
+        tried = None
+        if self.data[v] is not None:  # the held input failed: expand the others
+            tried = self.data[v][1]
+        us = np.array([b]) if hold_first else None
+        if us is None and 1 in self.holds:
             flows.fetch([x_end])
         g = flows.step(x_end, b)  # G(s): first sample of the successors with N' >= 2
         # per hold count: the samples before the input takes over (none for N' = 1)
@@ -220,7 +257,7 @@ class _Search:
         for n_next in self.holds:
             cand = self.post.get((p, n_next))
             if cand is None:
-                self.data[v] = (g, np.zeros(0, np.int64), [])
+                self.data[v] = (g, np.zeros(0, np.int64), [], False)
                 return
             if n_next == 1:
                 plans.append((n_next, cand, x_end, np.ones(cand.size, dtype=bool)))
@@ -231,13 +268,24 @@ class _Search:
             states = self.paths.states[cand]
             prefix_ok = np.array([self._fits_all(states[k, : n_next - 1], np.array(ys)) for k in range(cand.size)])
             if not prefix_ok.any():
-                self.data[v] = (g, np.zeros(0, np.int64), [])
+                self.data[v] = (g, np.zeros(0, np.int64), [], False)
                 return
             plans.append((n_next, cand, ys[-1], prefix_ok))
-        rows = flows.fetch([plan[2] for plan in plans])
-        holds, valid = [], np.ones(flows.gu.size, dtype=bool)
+        n_u = flows.gu.size
+        if us is None:
+            rows = flows.fetch([plan[2] for plan in plans])
+        else:  # one input: rows of -1 but at the input tried
+            rows = []
+            for plan in plans:
+                row = np.full(n_u, -1, dtype=np.int64)
+                row[us] = flows.pairs(np.full(us.size, plan[2]), us)
+                rows.append(row)
+        holds, valid = [], np.zeros(n_u, dtype=bool)
+        valid[np.arange(n_u) if us is None else us] = True
+        if tried is not None:
+            valid[tried] = False
         for (n_next, cand, _, prefix_ok), last in zip(plans, rows):
-            good = np.zeros((flows.gu.size, cand.size), dtype=bool)
+            good = np.zeros((n_u, cand.size), dtype=bool)
             for k in np.flatnonzero(prefix_ok):
                 good[:, k] = self._fits(int(self.paths.states[cand[k], n_next - 1]), last)
             valid &= good.any(axis=1)
@@ -245,7 +293,7 @@ class _Search:
             holds.append((n_next, cand, first, last, good))
         order = np.flatnonzero(valid)
         if not order.size:
-            self.data[v] = (g, order, [])
+            self.data[v] = (g, order, [], hold_first)
             return
         # one step further, still without choosing: a successor (first, b, u, N') continues with
         # G' = F(last, u), then F(G', u), ... under u until its own next input takes over, so
@@ -277,7 +325,7 @@ class _Search:
         sel = keep[order]
         order, afters = order[sel], [a[sel] for a in afters]
         if not order.size:
-            self.data[v] = (g, order, [])
+            self.data[v] = (g, order, [], hold_first)
             return
         # best first: the successor tube's end and the sample after it near their labels (in
         # steps of theta_s / 2), the nearest input to the held one, successors already explored;
@@ -306,7 +354,74 @@ class _Search:
         rank = np.lexsort((order, worst, -reuse, near, bucket))
         for h in kept:
             h.first, h.last, h.good, h.score = h.first[rank], h.last[rank], h.good[rank], h.score[rank]
-        self.data[v] = (g, order[rank], kept)
+        self.data[v] = (g, order[rank], kept, hold_first)
+
+    def can_settle(self, v: int) -> bool:
+        """`v` stays in a self-looping spec state with `a = b`: holding `b` may win forever."""
+        _, _, a, b, p = self.key[v]
+        return a == b and bool(self.staying[p])
+
+    def settle(self, vs: list[int], limit: int = 4000) -> list[bool]:
+        """Hold forever, where that wins, for the states `vs` (all `can_settle`).
+
+        Every later block runs under `b`, whatever the hold counts: its samples are the orbit
+        `o_0 = x_N, o_1 = F(x_N, b), ...`, which ends in a cycle. When the whole orbit
+        satisfies the label of the spec state `q`, holding `b` wins, and every state the play
+        can reach, `(o_k, b, b, N', (q..q))`, is added as won with that input (no expansion).
+        The orbits of all `vs` are integrated together, one step for all at a time.
+        """
+        k_all = len(vs)
+        b = np.array([self.key[v][3] for v in vs], dtype=np.int64)
+        q = np.array([self.paths.states[self.key[v][4], 0] for v in vs], dtype=np.int64)
+        orbits = [[self.end[v]] for v in vs]
+        seen = [{self.end[v]: 0} for v in vs]
+        result = [None] * k_all
+        cur = np.array([self.end[v] for v in vs], dtype=np.int64)
+        active = np.arange(k_all)
+        for _ in range(limit):
+            if not active.size:
+                break
+            nxt = self.flows.pairs(cur[active], b[active])
+            ok = np.zeros(active.size, dtype=bool)
+            for qq in np.unique(q[active]):
+                sel = q[active] == qq
+                ok[sel] = self._fits(int(qq), nxt[sel])
+            still = []
+            for i, k in enumerate(active.tolist()):
+                x = int(nxt[i])
+                if not ok[i]:
+                    result[k] = False
+                elif x in seen[k]:
+                    result[k] = seen[k][x]  # where the cycle starts
+                else:
+                    seen[k][x] = len(orbits[k])
+                    orbits[k].append(x)
+                    still.append(k)
+            active = np.array(still, dtype=np.int64)
+            cur[active] = [orbits[k][-1] for k in still]
+        out = []
+        for k, v in enumerate(vs):
+            if result[k] is None or result[k] is False:
+                out.append(False)
+                continue
+            self._hold_forever(v, orbits[k], int(result[k]), int(q[k]))
+            out.append(True)
+        return out
+
+    def _hold_forever(self, v: int, orbit: list[int], cycle_start: int, q: int) -> None:
+        b, period = self.key[v][3], len(orbit) - cycle_start
+
+        def at(k: int) -> int:  # o_k, continuing around the cycle
+            return orbit[k] if k < len(orbit) else orbit[cycle_start + (k - cycle_start) % period]
+
+        stay = {m: int(np.flatnonzero((self.paths.length == m) & self.staying
+                                      & (self.paths.states[:, 0] == q))[0]) for m in self.holds}
+        self.data[v] = (at(1), np.array([b]), [], False)
+        for k in range(1, len(orbit) + max(self.holds)):
+            for m in self.holds:
+                w = self.node((m, at(k), b, b, stay[m]), at(k + m - 1), self.depth[v] + 1)
+                if self.data[w] is None and self.status[w] == OPEN:
+                    self.data[w] = (at(k + m), np.array([b]), [], False)
 
     def _fits_all(self, qs: np.ndarray, ys: np.ndarray) -> bool:
         return bool(all(self._fits(int(q), np.array([y]))[0] for q, y in zip(qs, ys)))
@@ -336,7 +451,11 @@ def _safety(search: _Search, bar, stop) -> None:
 
     def choose(v: int) -> bool:
         """Pick the first input (from the current one on) with a live successor per hold count."""
-        _, order, holds = search.data[v]
+        _, order, holds, partial = search.data[v]
+        if search.ptr[v] >= order.size and partial:  # the held input failed: the others now
+            search.expand(v)
+            _, order, holds, _ = search.data[v]
+            search.ptr[v] = 0
         while search.ptr[v] < order.size:
             j, picks = search.ptr[v], []
             for h in holds:
@@ -360,7 +479,20 @@ def _safety(search: _Search, bar, stop) -> None:
             search.ptr[v] += 1
         return False
 
-    while stack or losses:
+    settling, tried = [], set()
+
+    def settle_all() -> None:
+        batch = [v for v in settling if search.status[v] == OPEN and search.data[v] is None]
+        settling.clear()
+        for v, done in zip(batch, search.settle(batch)):
+            if not done:
+                tried.add(v)
+                stack.append(v)
+
+    while stack or losses or settling:
+        if not stack and not losses:
+            settle_all()
+            continue
         while losses:
             w = losses.popleft()
             for v in search.deps[w]:
@@ -376,8 +508,13 @@ def _safety(search: _Search, bar, stop) -> None:
                 continue
             if search.choosers[v] == 0 and v not in search.initial:
                 continue  # nobody needs it now; pushed again when chosen
-            search.expand(v)
+            if search.can_settle(v) and v not in tried:
+                settling.append(v)  # orbits are integrated in batches
+                if len(settling) >= SETTLE_BATCH:
+                    settle_all()
+                continue
             bar(v)
+            search.expand(v, hold_first=bool(search.staying[search.key[v][4]]))
             if not choose(v):
                 lose(v)
 
@@ -437,7 +574,7 @@ def _reach(search: _Search, bar, stop) -> None:
             continue
         search.expand(v)
         bar(v)
-        _, order, holds = search.data[v]
+        _, order, holds, _ = search.data[v]
         grow()
         count[v] = np.zeros(order.size, dtype=np.int64)
         met[v] = np.zeros((order.size, len(holds)), dtype=bool)
@@ -554,7 +691,10 @@ def _controller(search: _Search, win: np.ndarray, theta_s: float, kind: str, cls
     for i, v in enumerate(ids):
         if search.data[v] is None:  # a final state: the run ends there
             continue
-        _, inputs, holds = search.data[v]
+        _, inputs, holds, _ = search.data[v]
+        if not holds:  # settled: holds b forever, and the successor with N' = 1 starts at G too
+            choice[i], one_next[i] = inputs[0], xi_next[i]
+            continue
         if kind == "safety":
             j = search.ptr[v]
             choice[i] = inputs[j]
