@@ -18,8 +18,8 @@ from .model import SymbolicModel, abstract
 from .controller import Controller
 from .synthesis import synthesize
 from .stability import Certificate, certify
-from .simulate import (Draws, SharedReport, SimulationReport, SimulationWarning, hops, simulate,
-                       simulate_shared)
+from .simulate import (Draws, FeedbackReport, SharedReport, SimulationReport, SimulationWarning, hops,
+                       simulate, simulate_shared)
 from .plot import plot_report
 from . import growth
 from .growth import GrowthController, GrowthModel
@@ -33,5 +33,5 @@ __all__ = [
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
     "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
-    "growth", "GrowthModel", "GrowthController",
+    "growth", "GrowthModel", "GrowthController", "FeedbackReport",
 ]

@@ -1,9 +1,11 @@
 """Figures of closed-loop simulations (the paper's Figs. 3-4), with matplotlib (the `plot` extra).
 
-`plot_report` draws, per loop: each state against time (the highlighted run's continuous
+`plot_report` draws, per loop of a delta-GAS simulation: each state against time (the highlighted run's continuous
 trajectory, a few other runs faintly) with the spec labels its path assigns to the samples and
 the guarantee band `theta + theta_s` around them; the held input; and the realized hold counts
-against `[N_min, N_max]`. It returns a `matplotlib.figure.Figure` built on the Agg canvas (a
+against `[N_min, N_max]`; for a growth-bound controller (a `FeedbackReport`) the runs in the plane
+of the first two state coordinates over the spec's boxes, with the highlighted run's tube boxes.
+It returns a `matplotlib.figure.Figure` built on the Agg canvas (a
 notebook shows it; `fig.savefig` writes it), so it needs no display and leaves pyplot's global
 state alone; given a path, it also writes the file.
 """
@@ -118,17 +120,20 @@ def _plot_loop(axes, report, highlight: int, others: int) -> None:
                       + ("; OUTSIDE THE TIMING MODEL" if s["model_mismatch"] else ""), fontsize=8)
 
 
-def plot_report(report, path=None, *, run: int = 0, others: int = 20, dpi: int = 120):
+def plot_report(report, path=None, *, run: int | None = None, others: int = 20, dpi: int = 120):
     """Draw a simulation report as a figure, and to an image file when `path` is given.
 
     Parameters
     ----------
-    report : SimulationReport or SharedReport
-        From `simulate` or `simulate_shared` (one column per loop).
+    report : SimulationReport, SharedReport or FeedbackReport
+        From `simulate` or `simulate_shared` (one column per loop); a `FeedbackReport` (a
+        growth-bound controller) is drawn as trajectories in the first two state coordinates
+        over the spec's boxes (`_plot_feedback`).
     path : str or Path, optional
         Also write the figure there; its suffix picks the format (e.g. PNG).
-    run : int
-        The run drawn in full (continuous trajectory, its spec labels and hold counts).
+    run : int, optional
+        The run drawn in full (continuous trajectory, its spec labels and hold counts); default
+        the first run (for a `FeedbackReport`: the longest).
     others : int
         How many other runs to draw faintly.
     dpi : int
@@ -136,9 +141,15 @@ def plot_report(report, path=None, *, run: int = 0, others: int = 20, dpi: int =
     Returns
     -------
     matplotlib.figure.Figure
-        One column per loop: the states, the held inputs, the realized hold counts.
+        One column per loop: the states, the held inputs, the realized hold counts (for a
+        `FeedbackReport`: one plane).
     """
     Figure, FigureCanvasAgg = _matplotlib()
+    if getattr(report, "mode", None) == "feedback":  # a growth-bound controller's FeedbackReport
+        fig = _plot_feedback(Figure, FigureCanvasAgg, report, run, others, dpi)
+        if path is not None:
+            fig.savefig(Path(path))
+        return fig
     reports = list(report.loops.values()) if hasattr(report, "loops") else [report]
     if not reports or not all(r.runs for r in reports):
         raise ParameterError("plot_report", "report", "has no runs to draw")
@@ -154,4 +165,90 @@ def plot_report(report, path=None, *, run: int = 0, others: int = 20, dpi: int =
     fig.tight_layout()
     if path is not None:
         fig.savefig(Path(path))
+    return fig
+
+
+def _projected(label, coords, names, pair, box, theta_s):
+    """`(lo, hi)` of a label in the plane of state coordinates `pair` (X's range where the label
+    does not constrain a coordinate or is unbounded), and its avoid boxes alike."""
+    lo, hi = np.array([box[0][i] for i in pair], float), np.array([box[1][i] for i in pair], float)
+
+    def clip(l_lo, l_hi):
+        out_lo, out_hi = lo.copy(), hi.copy()
+        for d, i in enumerate(pair):
+            if names[i] in coords:
+                c = coords.index(names[i])
+                out_lo[d], out_hi[d] = max(lo[d], l_lo[c]), min(hi[d], l_hi[c])
+        return out_lo, out_hi
+
+    if label.is_point:
+        p = np.asarray(label.point, float)
+        return clip(p - theta_s, p + theta_s), []
+    return clip(np.asarray(label.lo, float), np.asarray(label.hi, float)), \
+        [clip(np.asarray(a, float), np.asarray(b, float)) for a, b in label.avoid]
+
+
+def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int, dpi: int):
+    """Runs of a growth-bound controller in the plane of the first two state coordinates (a
+    one-state plant: against time), over X, the spec's boxes and the avoid boxes; the
+    highlighted run's tube boxes around its samples."""
+    from matplotlib.patches import Rectangle
+
+    runs = report.runs
+    if not runs:
+        raise ParameterError("plot_report", "report", "has no runs to draw")
+    longest = max(runs, key=lambda r: r.samples)
+    run = next((r for r in runs if r.run == highlight), longest)
+    shown = [r for r in runs if r is not run][:others]
+    names, coords = report.state_names, list(report.spec_coords)
+    fig = Figure(figsize=(6.5, 5.8), dpi=dpi)
+    FigureCanvasAgg(fig)
+    ax = fig.subplots()
+    if len(names) == 1:  # x against time
+        for r in shown:
+            ax.plot(np.arange(r.samples) * report.tau, r.x[:, 0], color="0.7", lw=0.6)
+        ax.plot(run.trace_t, run.trace_x[:, 0], color="C0", lw=1.4, label=f"run {run.run}")
+        t = np.arange(run.samples) * report.tau
+        ax.errorbar(t, run.box_c[:, 0], yerr=run.box_r[:, 0], fmt="none", ecolor="C1", alpha=0.5,
+                    label="tube boxes")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel(names[0])
+    else:
+        pair = (0, 1)
+        box = report.state_box
+        ax.add_patch(Rectangle((box[0][0], box[0][1]), box[1][0] - box[0][0], box[1][1] - box[0][1],
+                               fill=False, ls="--", lw=0.8, ec="k", label="X"))
+        drawn_avoid = set()
+        for label, final in zip(report.spec_labels, report.spec_final):
+            (lo, hi), avoid = _projected(label, coords, names, pair, box, report.theta_s)
+            unbounded = np.allclose(lo, [box[0][i] for i in pair]) and np.allclose(hi, [box[1][i] for i in pair])
+            if not unbounded and np.all(hi >= lo):
+                ax.add_patch(Rectangle(lo, *(hi - lo), fc="C2" if final else "C9", alpha=0.3,
+                                       ec="C2" if final else "C9", label="target" if final else "spec box"))
+            for a_lo, a_hi in avoid:
+                key = (tuple(a_lo), tuple(a_hi))
+                if key not in drawn_avoid and np.all(a_hi >= a_lo):
+                    ax.add_patch(Rectangle(a_lo, *(a_hi - a_lo), fc="C3", alpha=0.6, ec="none",
+                                           label=None if drawn_avoid else "avoid"))
+                    drawn_avoid.add(key)
+        for r in shown:
+            ax.plot(r.x[:, 0], r.x[:, 1], color="0.6", lw=0.5, alpha=0.7)
+        for c, rad in zip(run.box_c[1:], run.box_r[1:]):
+            if np.all(np.isfinite(c)):
+                ax.add_patch(Rectangle(c[:2] - rad[:2], *(2 * rad[:2]), fill=False, ec="C1", lw=0.5, alpha=0.6))
+        ax.plot([], [], color="C1", lw=0.5, label="tube boxes (run)")
+        ax.plot(run.trace_x[:, 0], run.trace_x[:, 1], color="C0", lw=1.3, label=f"run {run.run}")
+        ax.plot(run.x[:, 0], run.x[:, 1], "o", color="C0", ms=2)
+        ax.plot([r.x0[0] for r in [run] + shown], [r.x0[1] for r in [run] + shown], "k^", ms=3, label="x0")
+        ax.set_xlabel(names[0])
+        ax.set_ylabel(names[1])
+        ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, lw=0.3)
+    ax.legend(fontsize=6, loc="best")
+    s = report.summary()
+    net = "ideal network" if report.ideal else f"N = {report.n_min}..{report.n_max}"
+    reached = f", reached {s['reached']}" if s["reached"] is not None else ""
+    ax.set_title(f"{report.name}: {s['runs']} runs, {net}; {s['violations']} violations{reached}, "
+                 f"{s['soundness_failures']} samples outside their boxes", fontsize=8)
+    fig.tight_layout()
     return fig

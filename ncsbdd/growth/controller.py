@@ -4,8 +4,8 @@ At each iteration's start the sensor's sample is quantized to its cell `xi`; wit
 `b` just applied (ideal network: none) and the spec state `q` the last block ended in, the
 entry `(q, s)` (`s = xi` or `(xi, b)`) enables a set of inputs. After the iteration, knowing
 the realized hold count `N`, the controller advances `q` along a matched path of `Paths_N(q)`:
-a final one ends the run won, else the one whose successor entry is winning with the least
-rank. Saved with the problem's fingerprint and the growth bound's, and refused for another
+a final one ends the run won (the one that visits a final state first), else the one whose
+successor entry is winning with the least rank. Saved with the problem's fingerprint and the growth bound's, and refused for another
 problem.
 """
 
@@ -154,9 +154,9 @@ class GrowthController:
         starts = info["starts"][q]
         bits = int(self.path_bits[i, n - self.n_min])
         matched = [p for j, p in enumerate(starts) if bits >> j & 1]
-        for p in matched:
-            if info["final"][p]:
-                return i, int(p), True
+        done = [p for p in matched if info["final"][p]]
+        if done:  # the one that visits a final state first
+            return i, int(min(done, key=lambda p: info["first_final"][p])), True
         if xi_next < 0:
             return -1, -1, False
         s_next = int(self.state_of(xi_next, u))

@@ -146,8 +146,9 @@ def _walks(automaton, length: int) -> np.ndarray:
 
 
 def spec_paths(automaton, n_range) -> dict:
-    """Per hold count `N`: the paths (P, N), their final flags, and per entry state `q`
-    (`n_q` = `q_init`) the indices of `Paths_N(q)`."""
+    """Per hold count `N`: the paths (P, N), their final flags, the index of each one's first
+    final state (`N` if none), and per entry state `q` (`n_q` = `q_init`) the indices of
+    `Paths_N(q)`."""
     n_q = len(automaton.states)
     index = {q: i for i, q in enumerate(automaton.states)}
     adj = np.zeros((n_q + 1, n_q), dtype=bool)
@@ -162,7 +163,9 @@ def spec_paths(automaton, n_range) -> dict:
         if max(len(s) for s in starts) > 64:
             raise SpecError(f"spec {automaton.name!r}: more than 64 paths of length {n} start at one "
                             "state's successors; the growth-bound controller keeps them in one word")
-        out[n] = {"states": walks, "final": final[walks].any(axis=1), "starts": starts}
+        hits = final[walks]
+        out[n] = {"states": walks, "final": hits.any(axis=1), "starts": starts,
+                  "first_final": np.where(hits.any(axis=1), hits.argmax(axis=1), n)}
     return out
 
 

@@ -9,16 +9,19 @@ several loops on one medium and one controller CPU (Sec. 7); both return reports
 - `closed_loop`: the controller against a timeline and the plant in lockstep; block timing,
   the two controller modes, how a run ends, what is scored;
 - `report`: `RunResult`, `SimulationReport`, `SharedReport`; the guarantee and violations;
-- `driver`: `simulate`, `simulate_shared`, seeds, chunks and the process pool.
+- `driver`: `simulate`, `simulate_shared`, seeds, chunks and the process pool;
+- `feedback`: the closed loop of a growth-bound controller (DESIGN.md Sec. 4b), a state
+  feedback on each iteration's sample: `simulate` dispatches there; `FeedbackReport`.
 """
 
 from .closed_loop import DEFAULT_HORIZON
 from .driver import PARALLEL_MIN_RUNS, simulate, simulate_shared
+from .feedback import FeedbackReport, FeedbackRun, simulate_feedback
 from .network import DISTRIBUTIONS, Draws, hops
 from .report import TOLERANCE, RunResult, SharedReport, SimulationReport, SimulationWarning
 
 __all__ = [
     "simulate", "simulate_shared", "Draws", "hops", "SimulationReport", "SharedReport",
     "RunResult", "SimulationWarning", "DISTRIBUTIONS", "DEFAULT_HORIZON", "TOLERANCE",
-    "PARALLEL_MIN_RUNS",
+    "PARALLEL_MIN_RUNS", "simulate_feedback", "FeedbackReport", "FeedbackRun",
 ]

@@ -190,14 +190,21 @@ def simulate(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0,
 
     Returns
     -------
-    SimulationReport
-        Per run and in aggregate; `summary()` gives the JSON-ready figures.
+    SimulationReport or FeedbackReport
+        Per run and in aggregate; `summary()` gives the JSON-ready figures. A growth-bound
+        controller (`GrowthController`) is a state feedback on each iteration's sample: it runs
+        in `feedback.simulate_feedback` (`mode`, `spec`, `certificate` and `workers` do not
+        apply; its guarantee is exact) and gives a `FeedbackReport`.
 
     Raises
     ------
     ParameterError
         A controller for another problem, an `x0` that is not winning, a bad option.
     """
+    if getattr(ctrl, "representation", None) == "growth_table":  # DESIGN.md Sec. 4b: state feedback
+        from .feedback import simulate_feedback
+        return simulate_feedback(problem, ctrl, runs, seed, x0, quiet, horizon=horizon, network=network,
+                                 draws=draws, jitter=jitter, trace_points=trace_points, rtol=rtol, atol=atol)
     t0 = time.perf_counter()
     loop = _Loop(problem, ctrl, spec, mode, horizon, network, draws or Draws(), problem.name,
                  trace_points, rtol, atol)

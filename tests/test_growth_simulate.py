@@ -1,0 +1,280 @@
+"""The growth-bound model's NCS game against a naive fixed point, and its closed loop
+(DESIGN.md Sec. 4b): real samples in their tube boxes, specs kept, the CLI end to end."""
+
+from __future__ import annotations
+
+import itertools
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
+
+import ncsbdd as nb
+from ncsbdd.cli import main
+from ncsbdd.growth.abstraction import growth_parameters
+from ncsbdd.growth.bound import radii
+from ncsbdd.spec.parser import parse_problem
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: an unstable 2-D linear plant behind a network of N = 2..3 (round trip in [0.16, 0.24] s at
+#: tau = 0.1 s); 17 x 17 cells, 5 inputs
+NCS = """
+plant lin {
+    state x1 in [-1, 1]
+    state x2 in [-1, 1]
+    input u in [-2, 2]
+    der x1 = x2
+    der x2 = A*x1 + B*x2 + u
+    abstraction = growth_bound
+}
+network {
+    sampling  = 0.1
+    bandwidth = 1000000
+    compute   = [0, 0]
+    delay     = [DLO, DHI]
+    wait_max  = 0
+}
+quantize {
+    state = MU
+    input = 1
+}
+safe box over x1, x2 { [-0.9, 0.9] x [-0.9, 0.9] }
+reach home over x1, x2 { target [-0.3, 0.3] x [-0.3, 0.3] avoid [0.4, 0.6] x [-1, 0.2] }
+synthesize { spec = box }
+"""
+
+IDEAL = "network {\n    ideal\n    sampling = 0.1\n}"
+
+
+def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS) -> nb.Problem:
+    text = (text.replace("A*", f"({a})*").replace("B*", f"({b})*").replace("DLO", str(delay[0]))
+            .replace("DHI", str(delay[1])).replace("MU", str(mu)))
+    if ideal:
+        start = text.index("network {")
+        text = text[:start] + IDEAL + text[text.index("}", start) + 1:]
+    return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
+
+
+# ---- the NCS game against a naive cell-by-cell fixed point ------------------------------------
+
+def _inside(c, r, label, theta_s, tol=1e-9):
+    if label.is_point:
+        return bool(np.all(np.abs(c - np.asarray(label.point)) + r <= theta_s + tol))
+    if not np.all((c - r >= np.asarray(label.lo) - tol) & (c + r <= np.asarray(label.hi) + tol)):
+        return False
+    return not any(np.all((c - r <= np.asarray(hi) + tol) & (c + r >= np.asarray(lo) - tol))
+                   for lo, hi in label.avoid)
+
+
+def naive_game(p: nb.Problem, spec: nb.Automaton, theta_s: float) -> set:
+    """Winning entries `(q, xi, b)` (`q = len(states)`: the virtual initial state) of DESIGN.md
+    Sec. 4b's game, by plain loops: boxes stepped one at a time, paths enumerated, every
+    successor cell looked up, and the fixed point iterated to the end."""
+    gx, gu = p.grid_x, p.grid_u
+    shape, mu = np.array(gx.shape), gx.mu
+    L, err = growth_parameters(p)
+    n_range = range(p.n_min, p.n_max + 1)
+    states, n_q = list(spec.states), len(spec.states)
+    succ = {i: [states.index(t) for s, t in spec.edges if s == q] for i, q in enumerate(states)}
+    succ[n_q] = [states.index(q) for q in spec.init]
+    final = [q in spec.final for q in states]
+    cols = [p.plant.state_names.index(c) for c in spec.coords]
+
+    def paths(q, n):
+        out = [[t] for t in succ[q]]
+        for _ in range(n - 1):
+            out = [w + [t] for w in out for t in succ[w[-1]]]
+        return out
+
+    # centres by one flow call per step over every (xi, b); radii per input, by the bound
+    pairs = list(itertools.product(range(gx.size), range(gu.size)))
+    c = gx.points(gx.unflat(np.array([xi for xi, _ in pairs])))
+    u = gu.points(gu.unflat(np.array([b for _, b in pairs])))
+    centres = [c]
+    for _ in range(p.n_max):
+        centres.append(p.plant.flow(p.tau, centres[-1], u))
+    rad = [[0.5 * mu] for _ in range(gu.size)]
+    for b in range(gu.size):
+        for _ in range(p.n_max):
+            rad[b].append(radii(L[b:b + 1], rad[b][-1], p.tau, p.plant.substeps)[0] + err[b])
+    tube = {}  # (xi, b) -> [(c, r, lo, hi) of B_1 .. B_{n_max + 1}]
+    for i, (xi, b) in enumerate(pairs):
+        boxes = [(centres[0][i], rad[b][0], None, None)]
+        for j in range(1, p.n_max + 1):
+            c, r = centres[j][i], rad[b][j]
+            lo = np.ceil((c - r) / mu - 0.5 - 1e-9).astype(int) - gx.k_lo
+            hi = np.floor((c + r) / mu + 0.5 + 1e-9).astype(int) - gx.k_lo
+            boxes.append((c, r, lo, hi))
+        tube[xi, b] = boxes
+
+    def inside_cells(box):
+        return bool(np.all(box[2] >= 0) and np.all(box[3] < shape))
+
+    def matched(xi, b, path):
+        boxes = tube[xi, b]
+        return all((i == 0 or inside_cells(boxes[i])) and
+                   _inside(boxes[i][0][cols], boxes[i][1][cols], spec.labels[q], theta_s)
+                   for i, q in enumerate(path))
+
+    def successors(xi, b, n):
+        box = tube[xi, b][n]
+        if not inside_cells(box):
+            return None
+        ks = itertools.product(*(range(lo, hi + 1) for lo, hi in zip(box[2], box[3])))
+        return [int(gx.flat(np.array(k) + gx.k_lo)[0]) for k in ks]
+
+    entries = [(q, xi, b) for q in range(n_q + 1) for xi in range(gx.size) for b in range(gu.size)]
+    options = {}  # entry -> per N: list of (final, last state, successor cells or None)
+    for q, xi, b in entries:
+        options[q, xi, b] = {n: [(any(final[s] for s in w), w[-1], successors(xi, b, n))
+                                 for w in paths(q, n) if matched(xi, b, w)] for n in n_range}
+
+    def cpre(z: set) -> set:
+        out = set()
+        for e in entries:
+            for u in range(gu.size):
+                if all(any(fin or (cells is not None and all((last, c, u) in z for c in cells))
+                           for fin, last, cells in options[e][n]) for n in n_range):
+                    out.add(e)
+                    break
+        return out
+
+    if spec.final:  # mu Y. CPre(Y) (a final path ends the game won)
+        win: set = set()
+        while True:
+            nxt = win | cpre(win)
+            if nxt == win:
+                return win
+            win = nxt
+    win = set(entries)  # nu Z. CPre(Z)
+    while True:
+        nxt = cpre(win)
+        if nxt == win:
+            return win
+        win = nxt
+
+
+def _entries(ctrl) -> set:
+    q, s = np.divmod(ctrl.entries, ctrl.n_s)
+    return set(zip(q.tolist(), (s // ctrl.grid_u.size).tolist(), (s % ctrl.grid_u.size).tolist()))
+
+
+@pytest.mark.parametrize("spec", ["box", "home"])
+@pytest.mark.parametrize("delay, mu, n_range", [((0.08, 0.12), 0.2, (2, 3)), ((0.11, 0.14), 0.25, (3, 3))])
+def test_ncs_game_matches_a_naive_fixed_point(delay, mu, n_range, spec):
+    """The unstable plant `x2' = 0.5 x1 - x2 + u` (eigenvalue 0.37) behind N = 2..3 and
+    N = 3..3, coarse grids (11 x 11 and 9 x 9 cells, 5 inputs): every winning entry of the
+    safety and the reach-avoid game, and the winning set is not empty."""
+    p = problem(a=0.5, b=-1.0, delay=delay, mu=mu)
+    assert (p.n_min, p.n_max) == n_range
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+    naive = naive_game(p, p.specs[spec], ctrl.theta_s)
+    assert _entries(ctrl) == naive and ctrl.initial_winning > 0
+
+
+# ---- the closed loop ------------------------------------------------------------------------
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(a=st.floats(-0.5, 1.0), b=st.floats(-1.0, 0.5), ideal=st.booleans(), spec=st.sampled_from(["box", "home"]))
+def test_real_samples_lie_in_their_tube_boxes(a, b, ideal, spec):
+    """Random plants of the family, ideal network or N = 2..3: every real sample lies in its
+    tube box, and no run breaks the spec (the guarantee is exact)."""
+    p = problem(a=a, b=b, ideal=ideal)
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+    assume(ctrl.initial_winning > 0)
+    rep = nb.simulate(p, ctrl, runs=12, seed=3, horizon=30)
+    s = rep.summary()
+    assert s["soundness_failures"] == 0 and s["samples_checked"] > 0
+    assert s["violations"] == 0 and s["max_box_ratio"] <= 1 + 1e-6
+    assert set(s["hold_counts"]) <= ({1} if ideal else {2, 3})
+    for run in rep.runs:  # the check is not vacuous: the boxes are the model's, around the samples
+        assert np.all(np.abs(run.x - run.box_c) <= run.box_r + 1e-6)
+
+
+def test_a_growth_bound_too_small_is_caught_as_soundness_failures():
+    """L(u) = 0 for the unstable plant: the boxes do not grow as the plant does, and the
+    simulation says so (real samples outside their boxes) instead of passing silently."""
+    text = NCS.replace("    abstraction = growth_bound\n", "    abstraction = growth_bound\n"
+                       "    growth {\n        [0, 0]\n        [0, 0]\n    }\n")
+    p = problem(a=1.0, b=0.5, ideal=True, text=text)
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "box")
+    rep = nb.simulate(p, ctrl, runs=40, seed=0, horizon=40)
+    assert rep.soundness_failures > 0 and rep.summary()["max_box_ratio"] > 1
+
+
+def test_reach_runs_end_in_the_target_and_the_report_reads_well():
+    p = problem()
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "home")
+    rep = nb.simulate(p, ctrl, runs=30, seed=5)
+    assert isinstance(rep, nb.FeedbackReport)
+    s = rep.summary()
+    assert s["reached"] == 30 and s["not_reached"] == 0 and s["violations"] == 0
+    target = p.specs["home"].labels[1]
+    for run in rep.runs:
+        assert run.end == "reached" and target.contains(run.x[run.reached_at:run.reached_at + 1])[0]
+    text = repr(rep)
+    assert "0 violations" in text and "0 soundness failures" in text and len(text.splitlines()) == 3
+    # the same runs whatever the chunking: run r draws from child r of SeedSequence(seed)
+    again = nb.simulate(p, ctrl, runs=3, seed=5)
+    assert all(np.allclose(a.x, b.x) for a, b in zip(again.runs, rep.runs[:3]))
+
+
+def test_outside_the_timing_model_is_reported_not_counted():
+    p = problem()
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "box")
+    slow = nb.Network(sampling=0.1, bandwidth=1e6, compute=(0, 0), delay=(0.2, 0.3), wait_max=0)
+    rep = nb.simulate(p, ctrl, runs=5, seed=0, network=slow)
+    s = rep.summary()
+    assert s["runs_outside_hold_range"] == 5 and s["ends"] == {"outside_model": 5} and s["violations"] == 0
+    assert "OUTSIDE THE MODEL" in s["note"]
+
+
+def test_x0_outside_the_winning_domain_is_refused():
+    p = problem()
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "box")
+    with pytest.raises(nb.ParameterError, match="not in a winning initial cell"):
+        nb.simulate(p, ctrl, runs=1, x0=[0.99, 0.99])
+
+
+def test_plot_of_a_feedback_report_is_a_figure(tmp_path):
+    pytest.importorskip("matplotlib")
+    p = problem()
+    rep = nb.simulate(p, nb.synthesize(nb.abstract(p, backend="explicit"), "home"), runs=5, seed=0)
+    fig = nb.plot_report(rep, tmp_path / "f.png")
+    assert type(fig).__name__ == "Figure" and (tmp_path / "f.png").stat().st_size > 0
+
+
+# ---- the command ------------------------------------------------------------------------------
+
+def test_cli_synth_and_simulate_a_growth_bound_file(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    text = NCS.replace("A*", "(0.5)*").replace("B*", "(-0.3)*").replace("DLO", "0.08").replace("DHI", "0.12") \
+        .replace("MU", "0.125").replace("spec = box", "spec = home")
+    f = tmp_path / "lin.ncs"
+    f.write_text(text)
+    out = tmp_path / "ctrl"
+    assert main(["synth", str(f), "--backend", "explicit", "--out", str(out), "--quiet", "--json"]) == 0
+    synth = json.loads(capsys.readouterr().out)
+    assert synth["abstraction"] == "growth_bound" and synth["initial_winning"] > 0
+    png = tmp_path / "runs.png"
+    assert main(["simulate", str(f), "--controller", str(out), "--runs", "20", "--json", "--quiet",
+                 "--plot", str(png)]) == 0
+    sim = json.loads(capsys.readouterr().out)
+    assert (sim["runs"], sim["violations"], sim["soundness_failures"], sim["reached"]) == (20, 0, 0, 20)
+    assert sim["hold_counts"] and set(sim["hold_counts"]) <= {"2", "3"} and png.stat().st_size > 0
+
+
+# ---- SCOTS's and SENSE's examples -----------------------------------------------------------------
+
+@pytest.mark.slow
+def test_sense_vehicle_closed_loop_keeps_the_spec():
+    """specs/sense_vehicle_ncs.ncs (N = 4..4): 100 network runs, none violating, every sample in
+    its box (benchmarks/README.md has the 1000-run figures)."""
+    p = nb.load(ROOT / "specs/sense_vehicle_ncs.ncs")
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"))
+    s = nb.simulate(p, ctrl, runs=100, seed=0).summary()
+    assert (s["violations"], s["soundness_failures"], s["reached"]) == (0, 0, 100)
+    assert s["hold_counts"].keys() == {4}
