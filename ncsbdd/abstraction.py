@@ -197,7 +197,18 @@ class ConciseArrays:
 
 def estimate_bytes(problem: Problem, workers: int = 1) -> int:
     """Peak bytes of the model arrays: the tables, one whole tube-end array as a consumer builds
-    it, and the flow's scratch memory of one chunk per worker on this machine."""
+    it, and the flow's scratch memory of one chunk per worker on this machine.
+
+    Parameters
+    ----------
+    problem : Problem
+    workers : int
+        Chunks integrated at once on this machine (`executor.check_options` gives it).
+
+    Returns
+    -------
+    int
+    """
     n_x, n_u, n_max = problem.grid_x.size, problem.grid_u.size, problem.n_max
     pairs = n_x * n_u
     flow_scratch = min(pairs, CHUNK_PAIRS) * problem.plant.n * 8 * 12 * max(1, workers)
@@ -249,6 +260,17 @@ def flow_chunks(problem: Problem, chunk_pairs: int = CHUNK_PAIRS) -> list[tuple[
 
     They depend on the problem and `chunk_pairs` only, never on the executor, so every executor
     performs the very same numpy calls and the merged table is the serial one, bit for bit.
+
+    Parameters
+    ----------
+    problem : Problem
+    chunk_pairs : int
+        Pairs per chunk, rounded down to whole rows of `n_u` inputs (at least one row).
+
+    Returns
+    -------
+    list of (int, int)
+        `[start, stop)` ranges of flat pair indices `x * n_u + u`, in order, covering all pairs.
     """
     n_u, total = problem.grid_u.size, problem.grid_x.size * problem.grid_u.size
     chunk = max(1, chunk_pairs // n_u) * n_u

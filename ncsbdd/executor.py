@@ -350,7 +350,13 @@ def from_options(workers: int | None = None, scheduler: str | None = None,
 
 
 def default_workers() -> int:
-    """The cores this process may use (for benchmarks and defaults chosen by callers)."""
+    """The cores this process may use (for benchmarks and defaults chosen by callers).
+
+    Returns
+    -------
+    int
+        `len(os.sched_getaffinity(0))` where it exists, else `os.cpu_count()`.
+    """
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not on Linux
