@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from . import bench_parallel
+from . import bench_growth, bench_parallel
 from .cases import abstraction_case, synthesis_case
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -68,7 +68,11 @@ def main(argv=None) -> int:
     parallel = isolated(bench_parallel.run, args.quick)
     bench_parallel.table(parallel)
     (RESULTS / "parallel.json").write_text(json.dumps(parallel, indent=1))
-    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json")
+
+    print()  # SCOTS's and SENSE's examples on the growth-bound model (baseline: the tool's figures)
+    growth = bench_growth.run(args.quick)
+    (RESULTS / "growth.json").write_text(json.dumps(growth, indent=1))
+    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json")
     return 0
 
 
