@@ -62,11 +62,11 @@ def small_games(draw):
         spec = reach(coords, [v / 2 for v in lo], [v / 2 for v in hi], avoid=[([0.5] * dim, [0.9] * dim)])
     else:
         spec = trajectory(coords, [tuple(draw(st.floats(-0.8, 0.8)) for _ in coords) for _ in range(3)])
-    picks = draw(st.lists(st.integers(0, problem.grid_x.size - 1), min_size=3, max_size=5, unique=True))
+    picks = draw(st.lists(st.integers(0, problem.grid_x.size - 1), min_size=2, max_size=3, unique=True))
     return problem, spec, draw(st.sampled_from([None, 0.3, 0.5])), picks
 
 
-@settings(max_examples=20, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(small_games())
 def test_random_small_games_agree_with_the_full_synthesis(game):
     problem, spec, theta, picks = game

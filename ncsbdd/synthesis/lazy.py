@@ -306,6 +306,8 @@ class _Search:
             while len(chain) < longest:
                 chain.append(flows.pairs(chain[-1], order))
             for k in np.flatnonzero(good[order].any(axis=0)):
+                if self.kind == "final" and self.final_path[cand[k]]:
+                    continue  # the play may end won there: its future does not matter
                 alive = good[order, k]
                 for m in self.holds:
                     if m < 2:
