@@ -43,6 +43,8 @@ __all__ = ["LazyResult", "solve_lazy"]
 ROW_CACHE_BYTES = 256 << 20
 #: batches of at most this many pairs are looked up in (and added to) the single-step cache
 SMALL = 8
+#: inputs up to which a state's candidates are checked against the states already explored
+REUSE_LOOKUPS = 64
 #: states whose hold-forever orbits are integrated together
 SETTLE_BATCH = 256
 OPEN, LOST, WON = 0, 1, 2
@@ -345,8 +347,8 @@ class _Search:
                                self._distance(self.next_states[q_end], aft))
                 score[:, k] = np.where(good[order, k], d, np.inf)
             worst = np.maximum(worst, score.min(axis=1))
-            known = [any((n_next, int(first[u]), b, int(u), int(q)) in self.ids for q in cand) for u in order]
-            reuse += np.array(known)
+            if order.size <= REUSE_LOOKUPS:  # a dict lookup per input: only where inputs are few
+                reuse += [any((n_next, int(first[u]), b, int(u), int(q)) in self.ids for q in cand) for u in order]
             kept.append(_Hold(n_next, cand, first[order], lst, good[order], score))
         gu = flows.gu
         near = np.abs(gu.unflat(order) - gu.unflat(np.array([b]))).max(axis=1)
