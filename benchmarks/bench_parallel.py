@@ -3,15 +3,16 @@
 The flow table `F(x, u)` of the coarse loop a (`specs/borri2012_loop_a_coarse.ncs`) on a grid
 where one serial pass takes a few seconds, computed serially (the baseline), on a process pool
 of K workers for K = 2 and this machine's cores, and on a local Dask cluster of K worker
-processes when Dask is installed. Each figure is the best of three runs (one with `--quick`),
-the configurations interleaved, and reported as the speedup `serial seconds / seconds`
-measured in the same run; every table is checked identical to the serial one. The Dask
-cluster's start (and its workers' first import of ncsbdd) is timed apart: it is paid once per
-abstraction. The machine's load average is recorded with the rows: on a shared machine a busy
-core takes its share of every speedup. So is the CPU time of the pass (this process and its
-joined pool workers; not for Dask, whose workers are not its children): `cpu/serial` is the
-work the pool adds, whatever else runs. A last pair of rows times
-the whole array abstraction (`compute_arrays`: the flow pass, then the tubes gathered here),
+processes when Dask is installed; every table is checked identical to the serial one. Five
+rounds (one with `--quick`), each running every configuration once: `seconds` is the best
+round, `speedup` the median over rounds of `serial seconds / seconds` within a round (the
+configurations of one round run moments apart, so a busy spell of a shared machine hits them
+alike). The Dask cluster's start (and its workers' first import of ncsbdd) is timed apart: it
+is paid once per abstraction. The load average is recorded with the rows: on a shared machine
+a busy core takes its share of every speedup. So is the CPU time of the pass (this process and
+its joined pool workers; not for Dask, whose workers are not its children): `cpu/serial` is
+the work the pool adds, whatever else runs. A last pair of rows times the whole array
+abstraction (`compute_arrays`: the flow pass, then the tubes gathered here; best of three),
 serial and on the process pool.
 
 Run ``python -m benchmarks.bench_parallel [--quick]``; the rows are printed as a table and
@@ -66,7 +67,7 @@ def run(quick: bool = False) -> list[dict]:
 
     mu_x, mu_u = QUICK_GRID if quick else GRID
     problem = nb.load(ROOT / SPEC).with_quantization(mu_x=mu_x, mu_u=mu_u)
-    repeat = 1 if quick else 3
+    repeat = 1 if quick else 5
     cores = default_workers()
     counts = sorted({2, cores})
     common = {"spec": SPEC, "mu_x": mu_x, "mu_u": mu_u, "grid": list(problem.grid_x.shape),
@@ -86,24 +87,28 @@ def run(quick: bool = False) -> list[dict]:
             startup[k] = time.perf_counter() - t
     except ImportError:
         pass
-    best = {(kind, k): math.inf for kind, k, _ in executors}
-    cpu = dict(best)
+    rounds = {(kind, k): [] for kind, k, _ in executors}
+    cpu = {key: math.inf for key in rounds}
     tables = {}
     try:
-        for _ in range(repeat):  # interleaved, so that a busy moment of the machine hits every row alike
+        for _ in range(repeat):  # rounds: every executor once, so that a busy moment hits a round's rows alike
             for kind, k, ex in executors:
                 c = _cpu()
                 secs, tables[kind, k] = _best(lambda: flow_table(problem, executor=ex), 1)
-                best[kind, k], cpu[kind, k] = min(best[kind, k], secs), min(cpu[kind, k], _cpu() - c)
+                rounds[kind, k].append(secs)
+                cpu[kind, k] = min(cpu[kind, k], _cpu() - c)
     finally:
         for _, _, ex in executors:
             ex.close()
-    serial = best["serial", 1]
+    serial = rounds["serial", 1]
     reference = tables["serial", 1]
     rows = []
     for kind, k, _ in executors:
-        row = {**common, "what": "flow pass", "executor": kind, "workers": k, "seconds": best[kind, k],
-               "speedup": serial / best[kind, k], "identical": bool(np.array_equal(tables[kind, k], reference))}
+        # the speedup of each round (serial seconds / these seconds, measured moments apart), median
+        speedup = float(np.median([s / t for s, t in zip(serial, rounds[kind, k])]))
+        row = {**common, "what": "flow pass", "executor": kind, "workers": k, "seconds": min(rounds[kind, k]),
+               "round_seconds": rounds[kind, k], "speedup": speedup,
+               "identical": bool(np.array_equal(tables[kind, k], reference))}
         if kind == "dask-local":  # its workers are not children of this process: no CPU figure
             row["startup_seconds"] = startup[k]
         else:
@@ -112,8 +117,8 @@ def run(quick: bool = False) -> list[dict]:
     del tables
 
     # the whole array abstraction: flow pass on the pool, then the tube gathers in this process
-    secs_serial, a = _best(lambda: nb.compute_arrays(problem), repeat)
-    secs_pool, b = _best(lambda: nb.compute_arrays(problem, workers=cores), repeat)
+    secs_serial, a = _best(lambda: nb.compute_arrays(problem), min(repeat, 3))
+    secs_pool, b = _best(lambda: nb.compute_arrays(problem, workers=cores), min(repeat, 3))
     same = bool(np.array_equal(a.step, b.step) and np.array_equal(a.step2, b.step2)
                 and all(np.array_equal(p, q) for p, q in zip(a.prefix, b.prefix)))
     for kind, k, secs in (("serial", 1, secs_serial), ("processes", cores, secs_pool)):
