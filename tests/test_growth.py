@@ -205,3 +205,23 @@ def test_scots_vehicle_winning_domain_is_scots_size():
     pts = p.grid_x.points(ctrl.initial_points())
     inside = np.all((pts[:, :2] - 0.1 >= [9 - 1e-9, -1e-9]) & (pts[:, :2] + 0.1 <= [9.5 + 1e-9, 0.5 + 1e-9]), axis=1)
     assert inside.sum() == 140 and target.dim == 2
+
+
+@pytest.mark.parametrize("dlo, dhi", [((-2, -1), (1, 2)), ((-12, -3), (10, 1)), ((0, 0), (0, 0))])
+def test_near_cells_is_the_window_preimage(dlo, dhi):
+    """`_near_cells` (a separable dilation: shifted ORs, or prefix sums for wide windows) gives
+    exactly the cells whose window `[k + dlo, k + dhi]` holds a marked cell."""
+    from ncsbdd.growth.game import GrowthGame
+    p = tiny()
+    game = GrowthGame(compute_growth_arrays(p), p, p.specs["box"], p.theta_s)
+    game.dlo, game.dhi = np.array(dlo), np.array(dhi)
+    shape = p.grid_x.shape
+    rng = np.random.default_rng(0)
+    for frac in (0.02, 0.3):
+        cells = rng.random(p.grid_x.size) < frac
+        marked = np.argwhere(cells.reshape(shape))
+        want = np.zeros(shape, dtype=bool)
+        for k in itertools.product(*(range(s) for s in shape)):
+            d = marked - np.array(k)
+            want[k] = bool(np.any(np.all((d >= dlo) & (d <= dhi), axis=1)))
+        assert np.array_equal(game._near_cells(cells), want.ravel())

@@ -29,7 +29,7 @@ import numpy as np
 from ..errors import SpecError
 from .abstraction import GrowthArrays
 
-__all__ = ["EntrySet", "PairSet", "LazyPairs", "GrowthGame", "spec_paths"]
+__all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs", "GrowthGame", "spec_paths"]
 
 ALL = np.uint64(0xFFFFFFFFFFFFFFFF)
 #: entries per chunk of a full refresh
@@ -75,7 +75,7 @@ class PairSet:
         return PairSet(self.words & other.words)
 
     def __or__(self, other):
-        if isinstance(other, LazyPairs):
+        if isinstance(other, (LazyPairs, SparsePairs)):
             other = PairSet(other.words)
         return PairSet(self.words | other.words)
 
@@ -122,16 +122,42 @@ class LazyPairs:
 
     def __and__(self, other):
         if isinstance(other, EntrySet):
-            words = np.zeros((other.bits.size, self.game.words), dtype=np.uint64)
             idx = np.flatnonzero(other.bits)
-            words[idx] = self.at(idx)
-            return PairSet(words)
+            return SparsePairs(other.bits.size, [(idx, self.at(idx))])
         return PairSet(self.words) & other
 
     __rand__ = __and__
 
     def __or__(self, other):
         return PairSet(self.words) | other
+
+
+class SparsePairs:
+    """A set of pairs (entry, input) held as parts `(entries, words)`: the strategy's union of
+    one part per attractor layer, without a dense array per layer; `.words` is dense."""
+
+    __slots__ = ("size", "parts")
+
+    def __init__(self, size: int, parts: list):
+        self.size, self.parts = size, parts
+
+    @property
+    def words(self) -> np.ndarray:
+        width = max((w.shape[1] for _, w in self.parts), default=1)
+        out = np.zeros((self.size, width), dtype=np.uint64)
+        for idx, w in self.parts:  # each part's entries are distinct
+            out[idx] |= w
+        return out
+
+    def __or__(self, other):
+        if isinstance(other, SparsePairs):
+            return SparsePairs(self.size, self.parts + other.parts)
+        return PairSet(self.words) | other
+
+    __ror__ = __or__
+
+    def __and__(self, other):
+        return PairSet(self.words) & other
 
 
 def _walks(automaton, length: int) -> np.ndarray:
@@ -200,31 +226,6 @@ def _sat(mask: np.ndarray, shape) -> np.ndarray:
     return out
 
 
-def _box_count(sat: np.ndarray, lo, hi) -> np.ndarray:
-    """Cells of the mask inside boxes `[lo, hi]` that lie in the grid: inclusion-exclusion over
-    the `2^n` corners of each box in the summed-area table. `lo`, `hi`: one array per dimension
-    (or arrays (..., n))."""
-    if isinstance(lo, np.ndarray):
-        lo, hi = [lo[..., d] for d in range(lo.shape[-1])], [hi[..., d] for d in range(hi.shape[-1])]
-    n = len(lo)
-    strides = np.cumprod((1,) + sat.shape[:0:-1])[::-1]
-    base = sum(lo[d].astype(np.int64) * int(strides[d]) for d in range(n))  # the all-lower corner
-    span = [(hi[d].astype(np.int64) + 1 - lo[d]) * int(strides[d]) for d in range(n)]
-    flat = sat.ravel()
-    total = np.zeros(np.shape(base), dtype=np.int64)
-    for corner in range(1 << n):
-        idx, lower = base, n
-        for d in range(n):
-            if corner >> d & 1:
-                idx = idx + span[d]
-                lower -= 1
-        if lower % 2 == 0:
-            total += flat[idx]
-        else:
-            total -= flat[idx]
-    return total
-
-
 class GrowthGame:
     """Sec. 4b's game on the growth-bound arrays, with the set protocol of `fixpoint.py`.
 
@@ -258,12 +259,8 @@ class GrowthGame:
             self.valid_u[u // 64] |= np.uint64(1) << np.uint64(u % 64)
         self._matched = {n: self._match(n) for n in a.n_range}  # n -> (P, n_s) bool
         self._window()
-        self._shape = np.asarray(a.grid_x.shape, dtype=np.int32)
-        if a.ideal:  # successor corners of (read-grid point, input), flat over both
-            self._lo1 = np.ascontiguousarray(a.lo_off[:, :, 0].reshape(-1, a.grid_x.dim).T)
-            self._hi1 = np.ascontiguousarray(a.hi_off[:, :, 0].reshape(-1, a.grid_x.dim).T)
-        self._k_t = np.ascontiguousarray(a.k_cells.T)
         self._cpre = None
+        self._tables: dict = {}  # (kind, q) -> (digest of z_q, its table), see `_table`
         self._memo: dict = {}  # key of z -> (entries that joined cpre(z), their input words)
         # entries with a hold count that no path matches can never be in a CPre
         possible = np.ones((self.n_q + 1, self.n_s), dtype=bool)
@@ -314,8 +311,6 @@ class GrowthGame:
         self.dhi = np.where(ok, hi, -big).max(axis=(0, 1, 2))
         if np.any(self.dlo > self.dhi):  # no successor box anywhere
             self.dlo = self.dhi = np.zeros(a.grid_x.dim, dtype=np.int64)
-        self.window = np.stack(np.meshgrid(*(np.arange(l, h + 1) for l, h in zip(self.dlo, self.dhi)),
-                                           indexing="ij"), axis=-1).reshape(-1, a.grid_x.dim)
 
     # ---- the set protocol --------------------------------------------------------------------
 
@@ -361,6 +356,8 @@ class GrowthGame:
                 unsatisfied = (~result.reshape(self.n_q + 1, self.n_s) & self.possible).any(axis=0)
                 todo |= self._near_states(added) & unsatisfied
             s = np.flatnonzero(todo)
+            if s.size and not self.arrays.ideal:  # NCS: the window is loose; test each state's boxes
+                s = s[self._touches(s, self._cells(removed | added))]
             if s.size:
                 words = self.words_at(z, s)
                 hit = (words != 0).any(axis=-1)  # (n_q + 1, |s|)
@@ -374,30 +371,61 @@ class GrowthGame:
 
     # ---- evaluation --------------------------------------------------------------------------
 
+    def _cells(self, states: np.ndarray) -> np.ndarray:
+        """Cells (n_x,) of a mask of states."""
+        a = self.arrays
+        return states if a.ideal else states.reshape(a.n_x, a.n_u).any(axis=1)
+
     def _near_states(self, changed_states: np.ndarray) -> np.ndarray:
         """States (n_s,) of the cells some successor box of which may hold a changed state's cell."""
-        a = self.arrays
-        cells = changed_states if a.ideal else changed_states.reshape(a.n_x, a.n_u).any(axis=1)
-        near = self._near_cells(cells)
-        return near if a.ideal else np.repeat(near, a.n_u)
+        near = self._near_cells(self._cells(changed_states))
+        return near if self.arrays.ideal else np.repeat(near, self.arrays.n_u)
+
+    def _touches(self, s: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """NCS: which states `s` have, for some hold count, a successor box that holds one of
+        `cells` (a summed-area count per box): the others' inputs cannot change. (A box that
+        pokes out of the grid counts too: its state is evaluated, and finds no input there.)"""
+        a, t = self.arrays, self._ncs_static()
+        sat = _sat(cells, a.grid_x.shape).ravel()
+        xi, b = self._states(s)
+        base = t["padded_base"][xi]
+        rb = (a.r_index[xi].astype(np.int32) * self.n_u + b.astype(np.int32)) * a.steps
+        hit = np.zeros(s.size, dtype=bool)
+        for n in a.n_range:
+            rbj = rb + (n - 1)
+            count = None
+            for c, positive in enumerate(t["signs"]):
+                v = np.take(sat, base + t["corners"][c].take(rbj), mode="clip")
+                count = (v if positive else -v) if count is None else (count + v if positive else count - v)
+            hit |= count > 0
+        return hit
 
     def _near_cells(self, cells: np.ndarray) -> np.ndarray:
-        """Cells `xi` whose window `[k + dlo, k + dhi]` holds one of `cells`."""
-        a = self.arrays
-        shape = np.asarray(a.grid_x.shape)
-        idx = np.flatnonzero(cells)
-        out = np.zeros(a.n_x, dtype=bool)
-        if idx.size * self.window.shape[0] <= a.n_x:  # few changes: enumerate their windows
-            k = a.k_cells[idx][:, None, :] - self.window[None, :, :]
-            ok = np.all((k >= 0) & (k < shape), axis=-1)
-            out[np.ravel_multi_index(tuple(k[ok].T), a.grid_x.shape)] = True
-            return out
-        sat = _sat(cells, a.grid_x.shape)
-        k = a.k_cells
-        lo = np.clip(k + self.dlo, 0, shape - 1)
-        hi = np.clip(k + self.dhi, 0, shape - 1)
-        empty = np.any((k + self.dhi < 0) | (k + self.dlo > shape - 1), axis=1)
-        return (_box_count(sat, lo, hi) > 0) & ~empty
+        """Cells `xi` whose window `[k + dlo, k + dhi]` holds one of `cells`: the window is a box,
+        so a dilation one dimension at a time (a shifted OR per offset, or prefix sums when the
+        window is wide)."""
+        out = cells.reshape(self.arrays.grid_x.shape)
+        for d, (lo, hi) in enumerate(zip(self.dlo, self.dhi)):
+            lo, hi, size = int(lo), int(hi), out.shape[d]
+            if hi - lo > 8:  # acc[k] = any(out[k + lo .. k + hi]) from prefix sums along d
+                c = np.concatenate([np.zeros_like(out.take([0], axis=d), dtype=np.int32),
+                                    np.cumsum(out, axis=d, dtype=np.int32)], axis=d)
+                k = np.arange(size)
+                top = np.take(c, np.clip(k + hi, -1, size - 1) + 1, axis=d)
+                bottom = np.take(c, np.clip(k + lo, 0, size), axis=d)
+                out = top > bottom
+                continue
+            acc = np.zeros_like(out)
+            for off in range(lo, hi + 1):  # acc[k] |= out[k + off]
+                if abs(off) >= size:
+                    continue
+                dst = [slice(None)] * out.ndim
+                src = [slice(None)] * out.ndim
+                dst[d], src[d] = (slice(0, size - off), slice(off, size)) if off >= 0 else \
+                    (slice(-off, size), slice(0, size + off))
+                acc[tuple(dst)] |= out[tuple(src)]
+            out = acc
+        return out.ravel()
 
     def words_at(self, z: np.ndarray, s_all: np.ndarray) -> np.ndarray:
         """Input words (n_q + 1, len(s_all), W) of the entries `(q, s)`, `s` in `s_all`, for `z`."""
@@ -433,48 +461,141 @@ class GrowthGame:
 
     def _successors_in(self, zq: np.ndarray, s: np.ndarray, n: int, cache: dict, q: int) -> np.ndarray:
         """(len(s), W) words: inputs whose every successor of `(s, n)` is in `zq` (spec state `q`)."""
-        a = self.arrays
         if ("empty", q) not in cache:
             cache["empty", q] = not zq.any()
         if cache["empty", q]:  # no successor box lies in an empty set
             return np.zeros((s.size, self.words), dtype=np.uint64)
+        if self.arrays.ideal:
+            return self._all_in_ideal(self._table("sat", q, zq, cache), s)
+        return self._all_in_ncs(self._table("packed", q, zq, cache), s, n)
+
+    def _table(self, kind: str, q: int, zq: np.ndarray, cache: dict) -> np.ndarray:
+        """The summed-area table (`"sat"`) or the packed input words (`"packed"`) of `zq`, kept
+        across calls while `zq` stays the same (in an attractor most spec states' sets do)."""
+        if (kind, q) in cache:
+            return cache[kind, q]
+        digest = _key(zq)
+        known = self._tables.get((kind, q))
+        if known is not None and known[0] == digest:
+            table = known[1]
+        elif kind == "sat":
+            table = _sat(zq, self.arrays.grid_x.shape).ravel()
+        else:
+            table = _pack(zq.reshape(self.arrays.n_x, self.n_u), self.words)
+        self._tables[kind, q] = (digest, table)
+        cache[kind, q] = table
+        return table
+
+    def _ideal_static(self) -> dict:
+        """Per read-grid point and input: the summed-area offsets of the successor box's `2^n`
+        corners (relative to the cell's own corner), its volume, and per dimension the cell
+        indices for which the box lies in the grid; per cell its corner. Computed once."""
+        t = self.__dict__.get("_ideal_t")
+        if t is not None:
+            return t
+        a = self.arrays
+        dim, shape = a.grid_x.dim, np.asarray(a.grid_x.shape, dtype=np.int64)
+        padded = tuple(int(x) + 1 for x in shape)
+        strides = np.cumprod((1,) + padded[:0:-1])[::-1].astype(np.int64)
+        lo = a.lo_off[:, :, 0].astype(np.int64)  # (n_r, n_u, n)
+        hi = a.hi_off[:, :, 0].astype(np.int64)
+        k_min, k_max = -lo, shape - 1 - hi  # the box lies in the grid for k in [k_min, k_max]
+        valid = np.all(k_min <= k_max, axis=-1)
+        corners = np.zeros((1 << dim,) + lo.shape[:2], dtype=np.int64)
+        signs = []
+        for c in range(1 << dim):  # inclusion-exclusion: sat[hi + 1] on upper sides, sat[lo] else
+            upper = [c >> d & 1 for d in range(dim)]
+            corners[c] = sum((hi[..., d] + 1 if upper[d] else lo[..., d]) * strides[d] for d in range(dim))
+            signs.append((dim - sum(upper)) % 2 == 0)
+        big = np.iinfo(np.int32).max
+        t = self.__dict__["_ideal_t"] = {
+            "corners": np.where(valid, corners, 0).astype(np.int32), "signs": signs,
+            "volume": np.where(valid, np.prod(hi - lo + 1, axis=-1), -1).astype(np.int32),
+            "k_min": np.moveaxis(np.clip(k_min, -big, big), -1, 0).astype(np.int32),
+            "k_max": np.moveaxis(np.clip(k_max, -big, big), -1, 0).astype(np.int32),
+            "base": (a.k_cells.astype(np.int64) @ strides).astype(np.int32)}
+        return t
+
+    def _all_in_ideal(self, sat: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """Ideal network: the successors of `(xi, u)` are the cells of `B_2` under `u`; each
+        box is counted in the summed-area table `sat` (flat), `2^n` lookups."""
+        t = self._ideal_static()
+        r = self.arrays.r_index[xi]
+        base = t["base"][xi][:, None]
+        count = None
+        for c, positive in enumerate(t["signs"]):
+            v = np.take(sat, base + t["corners"][c][r], mode="clip")  # clip: boxes outside, masked below
+            count = (v if positive else -v) if count is None else (count + v if positive else count - v)
+        full = count == t["volume"][r]
+        k = self.arrays.k_cells[xi]
+        for d in range(k.shape[1]):
+            kd = k[:, d:d + 1]
+            full &= (kd >= t["k_min"][d][r]) & (kd <= t["k_max"][d][r])
+        return _pack(full, self.words)
+
+    def _ncs_static(self) -> dict:
+        """Per read-grid point, input and step: the successor box's shape (a key), its first
+        cell's flat offset from the cell's own, and per dimension the cell indices for which
+        the box lies in the grid; per cell its flat index. Computed once."""
+        t = self.__dict__.get("_ncs_t")
+        if t is not None:
+            return t
+        a = self.arrays
+        shape = np.asarray(a.grid_x.shape, dtype=np.int64)
+        strides = np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64)
+        lo, hi = a.lo_off.astype(np.int64), a.hi_off.astype(np.int64)  # (n_r, n_u, steps, n)
+        k_min, k_max = -lo, shape - 1 - hi
+        valid = np.all(k_min <= k_max, axis=-1)
+        ext = np.where(valid[..., None], hi - lo, 0)
+        dims = tuple(int(e) + 1 for e in ext.reshape(-1, ext.shape[-1]).max(axis=0))
+        big = np.iinfo(np.int32).max
+        dim = shape.size
+        padded = np.cumprod((1,) + tuple(shape[:0:-1] + 1))[::-1].astype(np.int64)
+        corners = np.zeros((1 << dim,) + lo.shape[:3], dtype=np.int64)
+        signs = []
+        for c in range(1 << dim):  # summed-area corners of the box, as in `_ideal_static`
+            upper = [c >> d & 1 for d in range(dim)]
+            corners[c] = sum((hi[..., d] + 1 if upper[d] else lo[..., d]) * padded[d] for d in range(dim))
+            signs.append((dim - sum(upper)) % 2 == 0)
+        t = self.__dict__["_ncs_t"] = {
+            "dims": dims, "strides": strides, "padded_strides": padded, "signs": signs,
+            "corners": np.where(valid, corners, 0).reshape(1 << dim, -1).astype(np.int32),
+            "padded_base": (a.k_cells.astype(np.int64) @ padded).astype(np.int32),
+            "key": np.ravel_multi_index(tuple(np.moveaxis(ext, -1, 0)), dims),
+            "offset": np.where(valid, lo @ strides, 0),
+            "k_min": np.moveaxis(np.where(valid[..., None], k_min, big), -1, 0).clip(-big, big).astype(np.int32),
+            "k_max": np.moveaxis(np.where(valid[..., None], k_max, -big), -1, 0).clip(-big, big).astype(np.int32)}
+        return t
+
+    def _all_in_ncs(self, words: np.ndarray, s: np.ndarray, n: int) -> np.ndarray:
+        """NCS: the successors of `(xi, b)`, hold count `n`, under `u` are `(xi', u)`, `xi'` a
+        cell of `B_{n+1}`: the AND of the packed input words of those cells. The states are
+        grouped by the shape of their box, so each box costs its own cells only."""
+        a, t = self.arrays, self._ncs_static()
         xi, b = self._states(s)
-        if a.ideal:  # successors of (xi, u) are the cells of B_2 under u: a summed-area query per u
-            if ("sat", q) not in cache:
-                cache["sat", q] = _sat(zq, a.grid_x.shape)
-            k = self._k_t[:, xi]
-            ru = a.r_index[xi][:, None] * self.n_u + np.arange(self.n_u)[None, :]
-            inside = np.ones(ru.shape, dtype=bool)
-            lo, hi = [], []
-            for d in range(a.grid_x.dim):  # per dimension: arrays (K, n_u)
-                lo.append(k[d][:, None] + self._lo1[d][ru])
-                hi.append(k[d][:, None] + self._hi1[d][ru])
-                inside &= (lo[d] >= 0) & (hi[d] < self._shape[d])
-            volume = np.ones(ru.shape, dtype=np.int64)
-            for d in range(a.grid_x.dim):
-                lo[d] = np.where(inside, lo[d], 0)
-                hi[d] = np.where(inside, hi[d], 0)
-                volume *= hi[d] - lo[d] + 1
-            full = _box_count(cache["sat", q], lo, hi) == volume
-            return _pack(full & inside, self.words)
-        # NCS: successors (xi', u), xi' in the box of (xi, b, n): AND of packed input words
-        if ("packed", q) not in cache:
-            cache["packed", q] = _pack(zq.reshape(a.n_x, self.n_u), self.words)
-        words = cache["packed", q]
-        lo, hi, inside = a.box(n, xi, b)
-        ok = inside.copy()
-        shape = np.array(a.grid_x.shape)
-        lo = np.clip(lo, 0, shape - 1)
-        hi = np.clip(hi, lo, shape - 1)
-        ext = (hi - lo)[ok].max(axis=0) + 1 if ok.any() else np.ones(len(shape), np.int64)
-        acc = np.where(ok[:, None], ALL, np.uint64(0)).astype(np.uint64)
-        strides = np.cumprod((1,) + tuple(shape[:0:-1]))[::-1]
-        base = (lo * strides).sum(axis=1)
-        for off in np.ndindex(*ext):  # offsets within the largest box (a handful), not cells
-            off = np.asarray(off)
-            within = np.all(lo + off <= hi, axis=1)
-            cell = base + int((off * strides).sum())
-            acc &= np.where(within[:, None], words[np.where(within, cell, 0)], ALL)
+        r, j = a.r_index[xi], n - 1
+        k = a.k_cells[xi]
+        inside = np.ones(s.size, dtype=bool)
+        for d in range(k.shape[1]):
+            inside &= (k[:, d] >= t["k_min"][d][r, b, j]) & (k[:, d] <= t["k_max"][d][r, b, j])
+        acc = np.zeros((s.size, self.words), dtype=np.uint64)
+        ok = np.flatnonzero(inside)
+        if not ok.size:
+            return acc
+        r, b = r[ok], b[ok]
+        start = k[ok].astype(np.int64) @ t["strides"] + t["offset"][r, b, j]
+        key = t["key"][r, b, j]
+        small = np.int16 if int(np.prod(t["dims"])) < 1 << 15 else np.int64  # radix sort when it fits
+        order = np.argsort(key.astype(small), kind="stable")
+        cuts = np.flatnonzero(np.diff(key[order])) + 1
+        for rows in np.split(order, cuts):
+            extent = np.unravel_index(int(key[rows[0]]), t["dims"])
+            at = start[rows]
+            w = None
+            for off in np.ndindex(*(int(e) + 1 for e in extent)):  # the box's own cells
+                cell = words[at + int(np.dot(off, t["strides"]))]
+                w = cell if w is None else w & cell
+            acc[ok[rows]] = w
         return acc
 
 
