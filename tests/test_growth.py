@@ -225,3 +225,35 @@ def test_near_cells_is_the_window_preimage(dlo, dhi):
             d = marked - np.array(k)
             want[k] = bool(np.any(np.all((d >= dlo) & (d <= dhi), axis=1)))
         assert np.array_equal(game._near_cells(cells), want.ravel())
+
+
+def _counts_by_cells(arr):
+    """Transitions cell by cell: per state, hold count, input, one per successor cell."""
+    n_u, total = arr.n_u, 0
+    for xi in range(arr.n_x):
+        for v in range(n_u):
+            ok = True
+            for n in range(1, arr.n_max + 1):
+                lo, hi, inside = arr.box(n, xi, v)
+                if n >= arr.n_min and ok and inside:
+                    total += int(np.prod(hi - lo + 1)) * (1 if arr.ideal else n_u)
+                ok &= bool(inside)
+    return total
+
+
+@pytest.mark.parametrize("network", [None, "network {\n    sampling = 0.3; bandwidth = 1e6; compute = [0, 0]\n"
+                                           "    delay = [0.2, 0.4]\n}"])
+def test_transition_count_matches_a_cell_by_cell_count(network):
+    p = tiny(network=network)
+    arr = compute_growth_arrays(p)
+    assert arr.counts() == (arr.n_states, _counts_by_cells(arr)) and arr.counts()[1] > 0
+
+
+def test_transition_count_with_free_coordinates():
+    """A vehicle on a coarse grid: x and y are free (the flow translates them)."""
+    text = (ROOT / "specs/sense_vehicle_ncs.ncs").read_text().replace("state = 0.2", "state = (1, 1, 0.85)") \
+        .replace("input = 0.3", "input = 0.9")
+    p = nb.problem.from_problem_file(parse_problem(text, "v.ncs"))
+    arr = compute_growth_arrays(p)
+    assert arr.free.tolist() == [True, True, False] and arr.n_min == 4
+    assert arr.counts()[1] == _counts_by_cells(arr) > 0

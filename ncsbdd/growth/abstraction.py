@@ -141,24 +141,27 @@ class GrowthArrays:
 
     def counts(self) -> tuple[int, int]:
         """Exact `(states, transitions)`: every state, and per state, hold count, input and
-        successor cell one transition, where the tube and the successor box stay inside."""
-        n_u, vol = self.n_u, lambda lo, hi: np.prod(hi - lo + 1, axis=-1, dtype=np.int64)
-        transitions = 0
-        xi_all = np.arange(self.n_x)
-        for start in range(0, self.n_x, max(1, CHUNK_PAIRS // n_u)):
-            xi = xi_all[start:start + max(1, CHUNK_PAIRS // n_u), None]
-            v = np.arange(n_u)[None, :]
-            if self.ideal:
-                lo, hi, inside = self.box(1, xi, v)
-                transitions += int(np.where(inside, vol(lo, hi), 0).sum())
-                continue
-            ok = np.ones(np.broadcast_shapes(xi.shape, v.shape), dtype=bool)
-            for n in range(1, self.n_max + 1):
-                lo, hi, inside = self.box(n, xi, v)
-                if n >= self.n_min:
-                    transitions += n_u * int(np.where(ok & inside, vol(lo, hi), 0).sum())
-                ok &= inside
-        return self.n_states, transitions
+        successor cell one transition, where the tube and the successor box stay inside.
+
+        Counted on the factored arrays, not cell by cell: for a read-grid point `r`, an input
+        and a step, the box lies in the grid for the cells whose index `k_d` lies in an interval
+        per dimension; a read coordinate is fixed by `r`, a free one ranges over its axis, so
+        the cells that qualify are a product of per-dimension counts.
+        """
+        shape = np.asarray(self.grid_x.shape, dtype=np.int64)
+        lo, hi = self.lo_off.astype(np.int64), self.hi_off.astype(np.int64)  # (n_r, n_u, steps, n)
+        k_min = np.maximum.accumulate(np.maximum(-lo, 0), axis=2)  # the tube so far inside: every step
+        k_max = np.minimum.accumulate(np.minimum(shape - 1 - hi, shape - 1), axis=2)
+        k_read = np.zeros((self.lo_off.shape[0], shape.size), dtype=np.int64)
+        k_read[self.r_index] = self.k_cells  # the read coordinates of each read-grid point
+        k = k_read[:, None, None, :]
+        per_dim = np.where(self.free, np.maximum(k_max - k_min + 1, 0), (k >= k_min) & (k <= k_max))
+        cells = np.prod(per_dim, axis=-1)  # (n_r, n_u, steps): cells whose boxes B_2..B_{j+2} lie inside
+        volume = np.prod(hi - lo + 1, axis=-1)
+        if self.ideal:
+            return self.n_states, int(np.sum(cells[:, :, 0] * volume[:, :, 0]))
+        per_n = np.sum(cells * volume, axis=(0, 1))  # per step j: hold count n = j + 1
+        return self.n_states, int(self.n_u * per_n[self.n_min - 1:self.n_max].sum())
 
 
 def estimate_bytes(problem, steps: int, n_r: int) -> int:
