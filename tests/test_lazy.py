@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import ncsbdd as nb
 from ncsbdd.cli import main
-from ncsbdd.spec import Automaton, BoxLabel, reach, safe, trajectory
+from ncsbdd.spec import Automaton, BoxLabel
+from test_synthesis import small_games
 
 SHIPPED = ["specs/borri2012_loop_b_coarse.ncs", "specs/pendulum_safe.ncs", "specs/pendulum_reach.ncs"]
 
@@ -44,32 +45,12 @@ def test_shipped_coarse_files_agree_with_the_full_synthesis(path):
     agree(problem, None, None, picks)
 
 
-@st.composite
-def small_games(draw):
-    dim = draw(st.integers(1, 2))
-    A = np.array(draw(st.lists(st.floats(-1.5, 0.5), min_size=dim * dim, max_size=dim * dim))).reshape(dim, dim)
-    plant = nb.Plant(lambda x, u: x @ A.T + u[:, :1], nb.Box([-1] * dim, [1] * dim), nb.Box([-1], [1]))
-    net = nb.Network(sampling=draw(st.sampled_from([0.2, 0.3])), bandwidth=1000, compute=(0.01, 0.02),
-                     delay=(0.0, draw(st.floats(0.0, 0.35))), wait_max=0.05)
-    problem = nb.Problem(plant, net, mu_x=draw(st.sampled_from([0.25, 0.4])), mu_u=0.5)
-    coords = tuple(f"x{i + 1}" for i in range(dim))
-    kind = draw(st.sampled_from(["safe", "reach", "track"]))
-    lo = [draw(st.floats(-1, 0)) for _ in coords]
-    hi = [draw(st.floats(0, 1)) for _ in coords]
-    if kind == "safe":
-        spec = safe(coords, lo, hi)
-    elif kind == "reach":
-        spec = reach(coords, [v / 2 for v in lo], [v / 2 for v in hi], avoid=[([0.5] * dim, [0.9] * dim)])
-    else:
-        spec = trajectory(coords, [tuple(draw(st.floats(-0.8, 0.8)) for _ in coords) for _ in range(3)])
-    picks = draw(st.lists(st.integers(0, problem.grid_x.size - 1), min_size=2, max_size=3, unique=True))
-    return problem, spec, draw(st.sampled_from([None, 0.3, 0.5])), picks
-
-
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(small_games())
-def test_random_small_games_agree_with_the_full_synthesis(game):
-    problem, spec, theta, picks = game
+@given(small_games(), st.data())
+def test_random_small_games_agree_with_the_full_synthesis(game, data):
+    problem, spec, theta = game
+    assume(not spec.accept)  # Buchi games are refused on the fly (tested below)
+    picks = data.draw(st.lists(st.integers(0, problem.grid_x.size - 1), min_size=2, max_size=3, unique=True))
     agree(problem, spec, theta, picks)
 
 
