@@ -2,8 +2,9 @@
 
 The modules, in the order the work flows: `bound` (L(u), beta, the flow's error bound),
 `abstraction` (tube boxes and successor cell boxes as factored arrays), `model` (`GrowthModel`),
-`game` (the set algebra and CPre for `synthesis/fixpoint.py`), `synthesis`, `controller` (the
-state feedback, saved with a fingerprint). `ncsbdd.abstract` and `ncsbdd.synthesize` dispatch
+`sets` and `game` (the set algebra and CPre for `synthesis/fixpoint.py`), `synthesis`,
+`controller` (the state feedback, saved with a fingerprint); its closed loop is
+`ncsbdd.simulate.feedback`. `ncsbdd.abstract` and `ncsbdd.synthesize` dispatch
 here for a plant with `abstraction = growth_bound`.
 """
 
