@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
-from . import bench_growth, bench_parallel
+from . import bench_growth, bench_lazy, bench_parallel
 from .cases import abstraction_case, synthesis_case
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -72,7 +72,11 @@ def main(argv=None) -> int:
     print()  # SCOTS's and SENSE's examples on the growth-bound model (baseline: the tool's figures)
     growth = bench_growth.run(args.quick)
     (RESULTS / "growth.json").write_text(json.dumps(growth, indent=1))
-    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json")
+    print()  # on-the-fly synthesis: coarse loops (baseline: full synthesis), the paper's grids
+    lazy = bench_lazy.run(args.quick)
+    bench_lazy.table(lazy)
+    (RESULTS / "lazy.json").write_text(json.dumps(lazy, indent=1))
+    print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json, lazy.json")
     return 0
 
 
