@@ -278,3 +278,13 @@ def test_sense_vehicle_closed_loop_keeps_the_spec():
     s = nb.simulate(p, ctrl, runs=100, seed=0).summary()
     assert (s["violations"], s["soundness_failures"], s["reached"]) == (0, 0, 100)
     assert s["hold_counts"].keys() == {4}
+
+
+def test_a_given_x0_and_the_shared_medium_refused():
+    p = problem()
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "box")
+    x0 = p.grid_x.points(ctrl.initial_points()[:1])[0]
+    rep = nb.simulate(p, ctrl, runs=3, seed=0, x0=x0)
+    assert all(np.allclose(r.x0, x0) for r in rep.runs) and rep.summary()["violations"] == 0
+    with pytest.raises(nb.ParameterError, match="simulated alone"):
+        nb.simulate_shared([(p, ctrl), (p, ctrl)], runs=1)

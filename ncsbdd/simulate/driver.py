@@ -250,6 +250,9 @@ def simulate_shared(loops: Sequence[tuple[Problem, Controller]], runs: int = 100
     L = len(loops)
     if L < 1:
         raise ParameterError("simulate_shared", "loops", "give at least one (problem, controller) pair")
+    if any(getattr(c, "representation", None) == "growth_table" for _, c in loops):
+        raise ParameterError("simulate_shared", "loops", "a growth-bound controller (a state feedback, "
+                             "DESIGN.md Sec. 4b) is simulated alone for now: use simulate")
     problems = [p for p, _ in loops]
     if bandwidth is None:
         bws = {p.network.bandwidth for p in problems}
