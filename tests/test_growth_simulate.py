@@ -288,3 +288,19 @@ def test_a_given_x0_and_the_shared_medium_refused():
     assert all(np.allclose(r.x0, x0) for r in rep.runs) and rep.summary()["violations"] == 0
     with pytest.raises(nb.ParameterError, match="simulated alone"):
         nb.simulate_shared([(p, ctrl), (p, ctrl)], runs=1)
+
+
+@pytest.mark.parametrize("spec", ["box", "home"])
+def test_stored_preimages_give_the_same_controller(spec, monkeypatch):
+    """Ideal network: with pre-images stored (as for SCOTS's DC-DC converter, whose window is
+    loose), every winning entry and enabled input is the same as with the window."""
+    from ncsbdd.growth import game
+    p = problem(a=0.5, b=-1.0, ideal=True)
+    model = nb.abstract(p, backend="explicit")
+    plain = nb.synthesize(model, spec)
+    monkeypatch.setattr(game, "PREIMAGE_WINDOW", 0)
+    stored = nb.synthesize(model, spec)
+    assert np.array_equal(plain.entries, stored.entries) and np.array_equal(plain.words, stored.words)
+    assert plain.initial_winning > 0
+    g = game.GrowthGame(model.arrays, p, p.specs[spec], p.theta_s)
+    assert g._preimage() is not None and g._preimage()[1].size == model.arrays.counts()[1]

@@ -33,6 +33,11 @@ __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs", "GrowthGame", "spe
 ALL = np.uint64(0xFFFFFFFFFFFFFFFF)
 #: entries per chunk of a full refresh
 CHUNK = 1 << 16
+#: the ideal network stores pre-images (`GrowthGame._preimage`) when the window of a cell's
+#: successor boxes holds more cells than this and the model has at most `PREIMAGE_MAX`
+#: transitions (8 bytes each while built)
+PREIMAGE_WINDOW = 512
+PREIMAGE_MAX = 1 << 24
 
 
 def _walks(automaton, length: int) -> np.ndarray:
@@ -253,8 +258,68 @@ class GrowthGame:
 
     def _near_states(self, changed_states: np.ndarray) -> np.ndarray:
         """States (n_s,) of the cells some successor box of which may hold a changed state's cell."""
-        near = self._near_cells(self._cells(changed_states))
+        cells = self._cells(changed_states)
+        if self.arrays.ideal and self._preimage() is not None:
+            return self._predecessors(cells)
+        near = self._near_cells(cells)
         return near if self.arrays.ideal else np.repeat(near, self.arrays.n_u)
+
+    def _preimage(self):
+        """Ideal network, when the window is loose and the transitions few (`PREIMAGE_MAX`):
+        per cell, the cells with a successor box (some input, inside the grid) that holds it,
+        as `(indptr, cells)` (SCOTS's stored pre-images). None otherwise; built once."""
+        if "_pre" in self.__dict__:
+            return self._pre
+        a = self.arrays
+        self._pre = None
+        if int(np.prod(self.dhi - self.dlo + 1)) <= PREIMAGE_WINDOW:
+            return None
+        t = self._ideal_static()
+        shape = np.asarray(a.grid_x.shape, dtype=np.int64)
+        strides = np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64)
+        lo = a.lo_off[:, :, 0].astype(np.int64)
+        ext = a.hi_off[:, :, 0].astype(np.int64) - lo + 1
+        succ, pred, total = [], [], 0
+        step = max(1, CHUNK // self.n_u)
+        for first in range(0, a.n_x, step):  # every box's cells: a box's j-th cell by divmod of j
+            xi = np.arange(first, min(first + step, a.n_x))
+            r, k = a.r_index[xi], a.k_cells[xi]
+            inside = np.ones((xi.size, self.n_u), dtype=bool)
+            for d in range(k.shape[1]):
+                kd = k[:, d:d + 1]
+                inside &= (kd >= t["k_min"][d][r]) & (kd <= t["k_max"][d][r])
+            row, u = np.nonzero(inside)
+            e = ext[r[row], u]
+            vol = np.prod(e, axis=1)
+            total += int(vol.sum())
+            if total > PREIMAGE_MAX:  # too many to store: the window stays
+                return None
+            start = np.repeat(k[row].astype(np.int64) @ strides + lo[r[row], u] @ strides, vol)
+            j = np.arange(int(vol.sum())) - np.repeat(np.cumsum(vol) - vol, vol)
+            for d in range(k.shape[1] - 1, -1, -1):
+                j, off = np.divmod(j, np.repeat(e[:, d], vol))
+                start += off * strides[d]
+            succ.append(start.astype(np.int32))
+            pred.append(np.repeat(xi[row], vol).astype(np.int32))
+        succ = np.concatenate(succ) if succ else np.zeros(0, np.int32)
+        pred = np.concatenate(pred).astype(np.int32) if pred else np.zeros(0, np.int32)
+        order = np.argsort(succ, kind="stable")
+        indptr = np.zeros(a.n_x + 1, dtype=np.int64)
+        np.cumsum(np.bincount(succ, minlength=a.n_x), out=indptr[1:])
+        self._pre = (indptr, pred[order])
+        return self._pre
+
+    def _predecessors(self, cells: np.ndarray) -> np.ndarray:
+        """Cells (n_x,) with a successor box that holds one of `cells` (from `_preimage`)."""
+        indptr, pred = self._pre
+        idx = np.flatnonzero(cells)
+        lo, hi = indptr[idx], indptr[idx + 1]
+        lengths = hi - lo
+        out = np.zeros(self.arrays.n_x, dtype=bool)
+        if lengths.sum():
+            at = np.repeat(lo - np.concatenate([[0], np.cumsum(lengths)[:-1]]), lengths) + np.arange(lengths.sum())
+            out[pred[at]] = True
+        return out
 
     def _touches(self, s: np.ndarray, cells: np.ndarray) -> np.ndarray:
         """NCS: which states `s` have, for some hold count, a successor box that holds one of
@@ -341,6 +406,8 @@ class GrowthGame:
         if cache["empty", q]:  # no successor box lies in an empty set
             return np.zeros((s.size, self.words), dtype=np.uint64)
         if self.arrays.ideal:
+            if s.size * self.n_u * self._ideal_static()["mean_volume"] < self.arrays.n_x:
+                return self._all_in_ideal_direct(zq, s)  # fewer cells to read than a table costs
             return self._all_in_ideal(self._table("sat", q, zq, cache), s)
         return self._all_in_ncs(self._table("packed", q, zq, cache), s, n)
 
@@ -388,8 +455,34 @@ class GrowthGame:
             "volume": np.where(valid, np.prod(hi - lo + 1, axis=-1), -1).astype(np.int32),
             "k_min": np.moveaxis(np.clip(k_min, -big, big), -1, 0).astype(np.int32),
             "k_max": np.moveaxis(np.clip(k_max, -big, big), -1, 0).astype(np.int32),
-            "base": (a.k_cells.astype(np.int64) @ strides).astype(np.int32)}
+            "base": (a.k_cells.astype(np.int64) @ strides).astype(np.int32),
+            "extent": np.where(valid[..., None], hi - lo + 1, 1),
+            "offset": lo @ np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64)}
+        t["mean_volume"] = float(np.mean(t["volume"][valid])) if valid.any() else 1.0
         return t
+
+    def _all_in_ideal_direct(self, zq: np.ndarray, xi: np.ndarray) -> np.ndarray:
+        """As `_all_in_ideal`, reading every cell of each box in `zq` (for few states: no
+        table to build); a box's `j`-th cell by `divmod` of `j` over its extents."""
+        t, a = self._ideal_static(), self.arrays
+        r, k = a.r_index[xi], a.k_cells[xi]
+        full = np.ones((xi.size, self.n_u), dtype=bool)
+        for d in range(k.shape[1]):
+            kd = k[:, d:d + 1]
+            full &= (kd >= t["k_min"][d][r]) & (kd <= t["k_max"][d][r])
+        row, u = np.nonzero(full)
+        if row.size:
+            e = t["extent"][r[row], u]
+            vol = np.prod(e, axis=1)
+            cell = np.repeat(xi[row] + t["offset"][r[row], u], vol)
+            j = np.arange(int(vol.sum())) - np.repeat(np.cumsum(vol) - vol, vol)
+            stride = 1
+            for d in range(k.shape[1] - 1, -1, -1):
+                j, off = np.divmod(j, np.repeat(e[:, d], vol))
+                cell += off * stride
+                stride *= a.grid_x.shape[d]
+            full[row, u] = np.logical_and.reduceat(zq[cell], np.cumsum(vol) - vol)
+        return _pack(full, self.words)
 
     def _all_in_ideal(self, sat: np.ndarray, xi: np.ndarray) -> np.ndarray:
         """Ideal network: the successors of `(xi, u)` are the cells of `B_2` under `u`; each
