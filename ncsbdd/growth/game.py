@@ -17,7 +17,11 @@ query per box: a summed-area table of `Z` (ideal network: `Z` per cell) or the A
 input words over the box (NCS: the successor `(xi', u)` carries the input). Both are
 computed for every entry once and then only where `Z` changed nearby (`cpre`): the
 fixed points of `synthesis/fixpoint.py` add or remove thin layers, so an iteration costs what
-its layer touches.
+its layer touches. "Nearby": the cells whose window (the box of every successor box's
+offsets) holds a changed cell; for the NCS each such state's own boxes are then tested, and
+for the ideal network with a loose window the pre-images are stored (`_preimage`).
+Everything here is a speed-up of the one formula: the tests compare it with a naive fixed
+point entry by entry.
 """
 
 from __future__ import annotations
