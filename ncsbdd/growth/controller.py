@@ -128,8 +128,10 @@ class GrowthController:
         options = self.enabled_inputs(i)
         if not options.size:
             return -1
-        gu = self.grid_u
-        dist = np.abs(gu.unflat(options) - gu.unflat(np.array([held]))).max(axis=1)
+        k = self.__dict__.get("_u_k")
+        if k is None:  # every input's grid integers, once
+            k = self.__dict__["_u_k"] = self.grid_u.unflat(np.arange(self.grid_u.size))
+        dist = np.abs(k[options] - k[held]).max(axis=1)
         return int(options[np.argmin(dist)])
 
     def inputs(self, x, u_prev=None, spec_state=None) -> np.ndarray:

@@ -53,7 +53,7 @@ __all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL", "FEE
 #: a sample is inside its box within `BOX_TOL * (1 + |centre|)`: the integrator's tolerance
 BOX_TOL = 1e-8
 #: runs stacked in one `solve_ivp` system
-CHUNK_RUNS = 250
+CHUNK_RUNS = 1000
 #: how a run can end, in the order the summaries count them
 FEEDBACK_ENDS = ("reached", "horizon", "no_input", "lost", "outside_model")
 
