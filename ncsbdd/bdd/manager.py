@@ -328,6 +328,35 @@ class Manager:
             u = u & self._ge(vec, lo)
         return u
 
+    def box(self, vectors: Sequence[BitVector], lo: Sequence[int], hi: Sequence[int]) -> BDD:
+        """Return the BDD of ``lo[j] <= vectors[j] <= hi[j]`` for every `j`: an integer box.
+
+        O(total width) nodes: one `range` per vector, conjoined from the bottom level up.
+        """
+        vecs = self._vecs("Manager.box", "vectors", vectors)
+        lo, hi = list(lo), list(hi)
+        if not len(lo) == len(hi) == len(vecs):
+            raise ParameterError("Manager.box", "lo", f"needs {len(vecs)} bounds per corner, got {len(lo)} and {len(hi)}")
+        parts = sorted(zip(vecs, lo, hi), key=lambda t: -self._bdd.level_of_var(t[0].bits[0]))
+        u = self.true
+        for vec, a, b in parts:
+            u = self.range(vec, a, b) & u
+            if u == self.false:
+                break
+        return u
+
+    def runs(self, vec: BitVector, mask: Any) -> BDD:
+        """Return the BDD of ``mask[vec]``, `mask` a 1-D boolean array over ``0..len-1``, as the
+        union of one `range` per run of consecutive true entries (codes beyond are false)."""
+        (vec,) = self._vecs("Manager.runs", "vec", vec)
+        m = np.asarray(mask, dtype=bool).ravel()
+        edges = np.diff(np.concatenate([[0], m.view(np.int8), [0]]))
+        starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+        u = self.false
+        for a, b in zip(starts.tolist(), stops.tolist()):
+            u |= self.range(vec, a, b)
+        return u
+
     def valid(self, vec: BitVector) -> BDD:
         """Return the BDD of ``vec <= vec.size - 1``: the codes that are values."""
         (vec,) = self._vecs("Manager.valid", "vec", vec)

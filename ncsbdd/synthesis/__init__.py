@@ -77,8 +77,12 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
         raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
     kind = game_kind(automaton)
     t0 = time.perf_counter()
-    product = build_product(model.problem, model.arrays, automaton, theta_s)
-    game = BddGame.build(model, product) if model.backend == "bdd" else ExplicitGame.build(product)
+    if model.backend == "bdd":  # the product as BDDs, never enumerated
+        game = BddGame.build(model, automaton, theta_s)
+        product = game.product
+    else:
+        product = build_product(model.problem, model.arrays, automaton, theta_s)
+        game = ExplicitGame.build(product)
     bar = progress(desc=f"fixed point ({kind}, {model.backend})", quiet=quiet, unit="iter")
     iterations = []
 
@@ -90,30 +94,34 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
     bar.close()
     enabled = fixpoint.strategy(game, layers)
     if model.backend == "bdd":
-        key, rank, representation = _bdd_entries(game, layers, enabled)
+        key, rank, rows, representation = _bdd_entries(game, layers, enabled)
+        xi_next, tube_end, initial = product.per_entry(*rows)
+        initial_entries, product_states = np.flatnonzero(initial), game.product_states()
     else:
         rank_all = np.full(product.size, -1, dtype=np.int64)
         for k, layer in enumerate(layers):
             rank_all[layer.bits] = k
         key, rank = product.key[win.bits], rank_all[win.bits]
         representation = {"table": enabled.bits[win.bits]}
+        idx = product.lookup(key)
+        xi_next, tube_end = product.xi_next[idx], product.tube_end[idx]
+        initial_entries = np.flatnonzero(np.isin(key, product.key[product.initial]))
+        product_states = int(product.in_range.sum())
     seconds = time.perf_counter() - t0
-    idx = product.lookup(key)
     one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
     if model.n_min == 1:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
-        ends, one_row = np.unique(product.tube_end[idx], return_inverse=True)
+        ends, one_row = np.unique(tube_end, return_inverse=True)
         one_rows = product.arrays.step[ends]
     paths = product.paths
     fields = dict(grid_x=model.problem.grid_x, grid_u=model.problem.grid_u, n_min=model.n_min,
                   n_max=model.n_max, kind=kind, spec_name=automaton.name, spec_states=tuple(automaton.states),
                   path_states=paths.states, path_length=paths.length, post=paths.post, key=key, rank=rank,
-                  xi_next=product.xi_next[idx], one_row=one_row, one_rows=one_rows,
-                  initial_entries=np.flatnonzero(np.isin(key, product.key[product.initial])),
+                  xi_next=xi_next, one_row=one_row, one_rows=one_rows, initial_entries=initial_entries,
                   a0=product.a0, theta_s=theta_s, backend=model.backend,
                   fingerprint=fingerprint(model.problem), spec=automaton, **representation)
     ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
     ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
-                      "product_states": int(product.in_range.sum()), "winning": ctrl.winning,
+                      "product_states": product_states, "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
     return ctrl
 
@@ -135,20 +143,18 @@ def _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit) -> Cont
 
 
 def _bdd_entries(game: BddGame, layers, enabled):
-    """Winning keys and ranks from the BDD layers; the enabled inputs stay a BDD."""
+    """Winning keys, ranks and entry columns `(n, xi, a, b, p)` (sorted by key) from the BDD
+    layers; the enabled inputs stay a BDD."""
     model, product = game.model, game.product
     mgr, v, gx = model.manager, model.vars, model.problem.grid_x
-    entry_vectors = (*v.x, v.a, v.b, v.n, game.p)
-
-    def keys_of(bdd) -> np.ndarray:
-        rows = mgr.to_tuples(bdd, entry_vectors)
-        d = gx.dim
-        return product.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1],
-                              rows[:, d + 3])
-
-    per_layer = [keys_of(layer) for layer in layers]
-    key = np.concatenate(per_layer)
-    rank = np.concatenate([np.full(k.size, r, dtype=np.int64) for r, k in enumerate(per_layer)])
+    entry_vectors = game.entry_vectors
+    d = gx.dim
+    per_layer = [mgr.to_tuples(layer, entry_vectors) for layer in layers]
+    rows = np.concatenate(per_layer) if per_layer else np.zeros((0, d + 4), np.int64)
+    n, xi, a, b, p = rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3]
+    key = product.encode(n, xi, a, b, p)
+    rank = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(per_layer)])
     order = np.argsort(key)
-    return key[order], rank[order], {"manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
-                                     "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}
+    return key[order], rank[order], tuple(c[order] for c in (n, xi, a, b, p)), {
+        "manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
+        "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}

@@ -17,6 +17,19 @@ the successor `xi' = F(x_N, u)` with `N' = 1`::
     CPre(s, p)           = exists b'. A and B
 
 With `N_min >= 2`, `B` is true and `exists b'` moves inside: `CPre = exists x'. G and (exists b'. H)`.
+
+The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
+`i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
+(`labels.py`: interval predicates), `P_i(xi, a, x')` the tube point `x_i = F^{i-1}(xi, a)`
+(the model's prefix tables) and `F(x, b, x')` the one-step map::
+
+    Pos_i(p, xi, a)     = exists q. R_i(p, q) and exists x'. P_i(xi, a, x') and L(q, x')
+    End_N(p, xi, a, b)  = exists q. R_N(p, q) and exists x'. P_{N-1}(xi, a, x') and
+                          exists x''. F(x', b, x'') and L(q, x'')
+    Close(s, p)         = OR_N [N] and [|p| = N] and Pos_1 and ... and Pos_{N-1} and End_N
+
+(`x_1 = xi`: `Pos_1` is `exists q. R_1 and L(q, xi)`, and `End_1` likewise.) A label holds
+only at an existing tube point, so `Close` holds only at states, every tube point in X.
 """
 
 from __future__ import annotations
@@ -26,10 +39,94 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..bdd import BDD, BitVector, Manager
+from ..entries import encode_entry
 from ..model import BddModel
-from .product import Product
+from ..spec.paths import PathTable, path_table
+from .labels import domain_bdd, initial_bdd, label_bdd, label_columns
 
-__all__ = ["BddGame"]
+__all__ = ["BddGame", "SymbolicProduct"]
+
+
+@dataclass
+class SymbolicProduct:
+    """What the controller needs of the product, without its entries: the paths, and the
+    per-entry data (`xi_next`, `tube_end`, initial) computed for the rows asked (winning ones)."""
+
+    arrays: object
+    paths: PathTable
+    theta_s: float
+    a0: int
+    x0_ok: np.ndarray  # (n_x,) the grid points of X0
+
+    def encode(self, n, xi, a, b, p) -> np.ndarray:
+        return encode_entry(n, xi, a, b, p, self.arrays.n_x, self.arrays.n_u, self.paths.size)
+
+    def per_entry(self, n, xi, a, b, p):
+        """`(xi_next, tube_end, initial)` of entries given as columns (each an int array)."""
+        arr = self.arrays
+        xi_next, tube_end = np.empty(n.size, np.int64), np.empty(n.size, np.int64)
+        for hold in np.unique(n):
+            sel = n == hold
+            xi_next[sel] = arr.successor_at(int(hold), xi[sel], a[sel], b[sel])
+            tube_end[sel] = arr.tube_end_at(int(hold), xi[sel], a[sel], b[sel])
+        initial = (n == 1) & np.isin(p, self.paths.initial) & (a == self.a0) & (b == self.a0) & self.x0_ok[xi]
+        return xi_next, tube_end, initial
+
+
+def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, p: BitVector):
+    """`(close, final, accept)` over the model's state vectors and `p`, by BDD operations."""
+    mgr, v, arr = model.manager, model.vars, model.arrays
+    problem = model.problem
+    gx = problem.grid_x
+    cols = label_columns(problem, automaton)
+    n_q = len(automaton.states)
+    (q,) = mgr.declare([[(f"q{len(mgr.vectors)}", max(n_q, 1))]])
+    labels_next = mgr.false  # L(q, x')
+    for k, label in enumerate(automaton.labels):
+        labels_next |= mgr.equal_const(q, k) & label_bdd(mgr, v.x_next, gx, cols, label, theta_s)
+    labels_here = mgr.rename(labels_next, dict(zip(v.x_next, v.x)))  # L(q, x)
+    x_rows = gx.unflat(np.arange(arr.n_x)) - gx.k_lo
+
+    def table(values: np.ndarray, vectors) -> BDD:
+        """`x' = values[x, u]` over `(x, u-vector, x')`, where defined, in bulk."""
+        x, u = np.nonzero(values >= 0)
+        return mgr.from_tuples((*v.x, *vectors, *v.x_next),
+                               np.hstack([x_rows[x], u[:, None], x_rows[values[x, u]]]))
+
+    def at(i: int) -> BDD:
+        """`R_i(p, q)`: position `i` (1-based) of the paths that have one."""
+        rows = np.flatnonzero(paths.length >= i)
+        return mgr.from_tuples((p, q), np.stack([rows, paths.states[rows, i - 1]], axis=1))
+
+    step_label = mgr.and_exists(table(arr.step, (v.b,)), labels_next, list(v.x_next))  # M(q, x, b)
+    pos = {1: mgr.and_exists(at(1), labels_here, [q])}
+    domain = domain_bdd(mgr, v.x, gx) & mgr.valid(v.a) & mgr.valid(v.b)
+    x0 = initial_bdd(mgr, v.x, problem)
+    n_values = sorted(set(arr.n_range) | {1})
+    close = mgr.false
+    for n in n_values:
+        length = mgr.from_tuples([p], np.flatnonzero(paths.length == n))
+        if length == mgr.false:
+            continue
+        if n == 1:
+            block = pos[1]
+            if arr.n_min > 1:  # initial blocks only: (x0, a0, a0, 1)
+                block &= x0 & mgr.equal_const(v.a, model.problem.a0) & mgr.equal_const(v.b, model.problem.a0)
+        else:
+            for i in range(2, n):
+                if i not in pos:
+                    lab = mgr.and_exists(table(arr.prefix[i - 1], (v.a,)), labels_next, list(v.x_next))
+                    pos[i] = mgr.and_exists(at(i), lab, [q])
+            end = step_label if n == 2 else mgr.and_exists(
+                table(arr.prefix[n - 2], (v.a,)), mgr.rename(step_label, dict(zip(v.x, v.x_next))),
+                list(v.x_next))
+            block = mgr.and_exists(at(n), end, [q])
+            for i in range(1, n):
+                block &= pos[i]
+        close |= mgr.equal_const(v.n, n) & length & block & domain
+    final = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.final)))
+    accept = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.accept)))
+    return close, close & final, close & accept
 
 
 @dataclass
@@ -37,7 +134,7 @@ class BddGame:
     """The product as BDDs over the model's variables plus the spec path `p`, `p'`."""
 
     model: BddModel
-    product: Product
+    product: SymbolicProduct
     p: BitVector
     p_next: BitVector
     close: BDD
@@ -50,31 +147,37 @@ class BddGame:
     accept: BDD
 
     @classmethod
-    def build(cls, model: BddModel, product: Product) -> "BddGame":
+    def build(cls, model: BddModel, automaton, theta_s: float) -> "BddGame":
+        """The game of `automaton` at spec precision `theta_s` on `model`, never enumerating
+        the product (see the module docstring)."""
         mgr, v = model.manager, model.vars
+        paths = path_table(automaton, model.n_min, model.n_max)
         name = f"p{len(mgr.vectors)}"  # fresh names: a model may host several games
-        p, p_next = mgr.declare([[(name, max(product.paths.size, 1)), (name + "'", max(product.paths.size, 1))]])
-        gx = model.problem.grid_x
-        vectors = (*v.state, p)
-
-        def entries(mask: np.ndarray) -> BDD:
-            rows = np.hstack([gx.unflat(product.xi[mask]) - gx.k_lo, product.a[mask, None],
-                              product.b[mask, None], product.n[mask, None], product.p[mask, None]])
-            return mgr.from_tuples(vectors, rows)
-
+        p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]])
+        product = SymbolicProduct(model.arrays, paths, theta_s, model.problem.a0, model.problem.initial_mask())
         relation = model.relation
         if model.n_min > 1:  # initial blocks (x0, a0, a0, 1) are not model states: add their rows
             first_blocks = model.rows_to_bdd([1], "successor")
             relation = relation | (first_blocks & mgr.equal_const(v.a, product.a0)
                                    & mgr.equal_const(v.b, product.a0))
-        post = mgr.from_tuples((p, p_next), product.paths.post)
-        close = entries(np.ones(product.size, dtype=bool))
+        post = mgr.from_tuples((p, p_next), paths.post)
+        close, final, accept = _product_bdds(model, automaton, paths, theta_s, p)
         # CPre is always taken inside Close: keep only the relation rows of product states
         states = mgr.exist([p], close)
         end = None if model.end is None else model.end & states
         hold_range = mgr.range(v.n_next, max(2, model.n_min), model.n_max) if model.n_max >= 2 else mgr.false
         return cls(model, product, p, p_next, close, relation & states, end, model.step, post, hold_range,
-                   entries(product.final), entries(product.accept))
+                   final, accept)
+
+    @property
+    def entry_vectors(self) -> tuple:
+        v = self.model.vars
+        return (*v.x, v.a, v.b, v.n, self.p)
+
+    def product_states(self) -> int:
+        """Product states with `N` in `[N_min..N_max]` (initial blocks not counted)."""
+        mgr, v = self.manager, self.model.vars
+        return mgr.count(self.close & mgr.range(v.n, self.model.n_min, self.model.n_max), self.entry_vectors)
 
     # ---- the set protocol ------------------------------------------------------------------
 

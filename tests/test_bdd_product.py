@@ -1,0 +1,127 @@
+"""The BDD backend's labels and product, built symbolically, against the enumerated product."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import ncsbdd as nb
+from ncsbdd.bdd import Manager
+from ncsbdd.spec import BoxLabel, PointLabel, reach, safe, trajectory
+from ncsbdd.synthesis import BddGame, build_product
+from ncsbdd.synthesis.labels import domain_bdd, initial_bdd, label_bdd
+from conftest import loop_a_problem, loop_b_problem
+from test_synthesis import small_games
+
+INF = math.inf
+
+
+def grid_rows(grid):
+    k = grid.all_k()
+    return k - grid.k_lo
+
+
+def test_box_is_the_conjunction_of_ranges():
+    mgr = Manager()
+    x, y = mgr.declare([[("x", 11), ("y", 6)]])
+    u = mgr.box([x, y], [2, 1], [9, 4])
+    rows = mgr.to_tuples(u, [x, y])
+    expected = [[i, j] for i in range(2, 10) for j in range(1, 5)]
+    assert rows.tolist() == expected
+    assert mgr.box([x, y], [5, 1], [4, 4]) == mgr.false
+
+
+def test_runs_is_the_mask():
+    mgr = Manager()
+    (x,) = mgr.declare([[("x", 13)]])
+    mask = np.array([1, 1, 0, 1, 0, 0, 1, 1, 1, 0, 0, 0, 1], dtype=bool)
+    assert mgr.to_tuples(mgr.runs(x, mask), [x])[:, 0].tolist() == np.flatnonzero(mask).tolist()
+    assert mgr.runs(x, np.zeros(13, bool)) == mgr.false
+
+
+labels = st.one_of(
+    st.builds(lambda c, lo, w: BoxLabel(tuple(lo), tuple(l + v for l, v in zip(lo, w)),
+                                        avoid=(((c, c), (c + 0.3, c + 0.2)),)),
+              st.floats(-1, 1), st.lists(st.floats(-1.2, 1), min_size=2, max_size=2),
+              st.lists(st.floats(0, 2), min_size=2, max_size=2)),
+    st.builds(lambda p: PointLabel(tuple(p)), st.lists(st.floats(-1, 1), min_size=2, max_size=2)),
+    st.just(BoxLabel((-INF, -INF), (INF, 0.0))),
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(labels, st.sampled_from([0.1, 0.2, 0.25]), st.sampled_from([0.05, 0.1, 0.3]))
+def test_label_bdd_is_label_contains_on_the_grid(label, mu, theta_s):
+    grid = nb.Grid(nb.Box([-1, -0.7], [1, 0.9]), mu)
+    mgr = Manager()
+    x = mgr.declare([[("x0", grid.shape[0]), ("x1", grid.shape[1])]])
+    got = mgr.to_tuples(label_bdd(mgr, x, grid, [0, 1], label, theta_s) & domain_bdd(mgr, x, grid), x)
+    inside = label.contains(grid.points(grid.all_k()), theta_s)
+    assert got.tolist() == grid_rows(grid)[inside].tolist()
+
+
+def test_initial_bdd_is_the_initial_mask():
+    problem = loop_a_problem(mu_x=0.1, mu_u=2.5)
+    mgr = Manager()
+    gx = problem.grid_x
+    x = mgr.declare([[(f"x{d}", s)] for d, s in enumerate(gx.shape)])
+    got = mgr.to_tuples(initial_bdd(mgr, x, problem), x)
+    assert got.tolist() == grid_rows(gx)[problem.initial_mask()].tolist()
+
+
+def entry_keys(game, u):
+    gx, d = game.model.problem.grid_x, game.model.problem.grid_x.dim
+    rows = game.manager.to_tuples(u, game.entry_vectors)
+    return np.sort(game.product.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d],
+                                       rows[:, d + 1], rows[:, d + 3]))
+
+
+def same_product(problem, spec, theta_s):
+    model = nb.abstract(problem, backend="bdd")
+    product = build_product(problem, model.arrays, spec, theta_s)
+    game = BddGame.build(model, spec, theta_s)
+    assert np.array_equal(entry_keys(game, game.close), product.key)
+    assert np.array_equal(entry_keys(game, game.final), product.key[product.final])
+    assert np.array_equal(entry_keys(game, game.accept), product.key[product.accept])
+    assert game.product_states() == int(product.in_range.sum())
+    n, xi, a, b, p = (np.asarray(c) for c in (product.n, product.xi, product.a, product.b, product.p))
+    xi_next, tube_end, initial = game.product.per_entry(n, xi, a, b, p)
+    assert np.array_equal(xi_next, product.xi_next) and np.array_equal(tube_end, product.tube_end)
+    assert np.array_equal(initial, product.initial)
+    return product.size
+
+
+@pytest.mark.parametrize("make,spec,theta", [
+    (loop_a_problem, trajectory("x1", [0.5, 0.4, 0.3, 0.2, 0.1, 0, -0.2]), 0.1),
+    (loop_a_problem, reach(("x1", "x2"), [-0.2, -0.2], [0.2, 0.2], avoid=[([0.3, -0.1], [0.5, 0.2])]), 0.1),
+    (loop_b_problem, trajectory(("z1", "z2"), [(0.5, 0.5), (0.4, 0.3), (0.3, 0.2)]), 0.15),
+    (loop_b_problem, safe(("z1",), [-0.5], [0.6]), 0.1),
+])
+def test_symbolic_product_is_the_enumerated_one_on_coarse_loops(make, spec, theta):
+    assert same_product(make(mu_x=0.1, mu_u=2.5), spec, theta) > 0
+
+
+@settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_games())
+def test_symbolic_product_is_the_enumerated_one_on_random_games(game):
+    problem, spec, theta = game
+    same_product(problem, spec, problem.theta_s if theta is None else theta)
+
+
+SHIPPED = [("borri2012_loop_a_coarse.ncs", "track_a"), ("borri2012_loop_b_coarse.ncs", "track_b"),
+           ("pendulum_reach.ncs", "park"), ("pendulum_reach.ncs", "swing"), ("pendulum_safe.ncs", "stay")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name,spec", SHIPPED)
+def test_backends_agree_on_the_shipped_delta_gas_problems(name, spec):
+    """Every shipped delta-GAS problem small enough for a full model (the paper's 1e8-point grids
+    are for on-the-fly synthesis): same winning entries, ranks and inputs on both backends."""
+    from pathlib import Path
+    problem = nb.load(Path(__file__).parent.parent / "specs" / name)
+    c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in ("explicit", "bdd")]
+    assert np.array_equal(c[0].key, c[1].key) and np.array_equal(c[0].rank, c[1].rank)
+    assert np.array_equal(c[0].enabled_table, c[1].enabled_table)
+    assert c[0].initial_winning == c[1].initial_winning
+    assert c[0].info["product_states"] == c[1].info["product_states"]
