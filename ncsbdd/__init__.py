@@ -8,7 +8,7 @@ abstraction and model (S*(Sigma) on the BDD or explicit backend), synthesis and 
 
 from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError
 from .grid import Box, Grid
-from .network import Network, Timing, timing
+from .network import HoldRange, Network, Timing, timing
 from .plant import FlowAccuracy, Plant
 from .problem import Problem, load
 from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
@@ -28,7 +28,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError",
-    "Box", "Grid", "Network", "Timing", "timing", "Plant", "FlowAccuracy", "Problem", "load",
+    "Box", "Grid", "HoldRange", "Network", "Timing", "timing", "Plant", "FlowAccuracy", "Problem", "load",
     "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
     "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",

@@ -21,6 +21,7 @@ import numpy as np
 from .executor import Executor, check_options, from_options
 from .grid import Grid
 from .memory import guard
+from .network import HoldRange
 from .problem import Problem
 from .progress import progress
 
@@ -45,6 +46,8 @@ class ConciseArrays:
 
     Attributes
     ----------
+    holds : HoldRange
+        The hold counts `[N_min..N_max]` of the model (`n_min`, `n_max` its ends).
     step : ndarray (n_x, n_u) int32
         `F(x, u)`.
     step2 : ndarray (n_x, n_u) int32
@@ -55,8 +58,7 @@ class ConciseArrays:
 
     grid_x: Grid
     grid_u: Grid
-    n_min: int
-    n_max: int
+    holds: HoldRange
     step: np.ndarray
     step2: np.ndarray
     prefix: list
@@ -72,8 +74,17 @@ class ConciseArrays:
         return self.grid_u.size
 
     @property
-    def n_range(self) -> range:
-        return range(self.n_min, self.n_max + 1)
+    def n_min(self) -> int:
+        return self.holds.lo
+
+    @property
+    def n_max(self) -> int:
+        return self.holds.hi
+
+    @property
+    def n_range(self) -> HoldRange:
+        """The hold counts, `holds` (kept for scripts that iterate over `n_range`)."""
+        return self.holds
 
     # ---- gathers -----------------------------------------------------------------------------
 
@@ -172,15 +183,15 @@ class ConciseArrays:
 
         # out_degree(x', a') = #(b', N' >= 2) making (x', a', b', N') a state
         degree = np.zeros((n_x + 1, n_u), dtype=np.int64)
-        for n in self.n_range:
+        for n in self.holds:
             if n == 2:
                 degree[:-1] += row_valid[:-1, None]
             elif n > 2:
                 degree[:-1] += row_valid[self.prefix[n - 2]]
-        one = self.n_min == 1  # successors with N' = 1: #u with F(x_N, u) in X, i.e. row_valid[x_N]
+        one = 1 in self.holds  # successors with N' = 1: #u with F(x_N, u) in X, i.e. row_valid[x_N]
         b = np.arange(n_u)[None, :]
         states = transitions = 0
-        for n in self.n_range:
+        for n in self.holds:
             if n == 1:
                 states += n_x * n_u * n_u
                 transitions += n_u * int(degree[self.step, b].sum(dtype=np.int64))
@@ -392,5 +403,5 @@ def tubes_from_step(problem: Problem, step: np.ndarray, flow_seconds: float, t0:
     prefix = [np.broadcast_to(np.arange(n_x, dtype=np.int32)[:, None], (n_x, n_u))]
     for _ in progress(range(max(0, n_max - 2)), desc="tubes", quiet=quiet):
         prefix.append(ConciseArrays._apply(step, prefix[-1], u))
-    return ConciseArrays(problem.grid_x, problem.grid_u, problem.n_min, n_max, step, step2, prefix,
+    return ConciseArrays(problem.grid_x, problem.grid_u, problem.holds, step, step2, prefix,
                          flow_seconds, time.perf_counter() - t_start)

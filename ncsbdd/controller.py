@@ -19,6 +19,7 @@ from .entries import decode_entry, encode_entry, find_sorted
 from .errors import NcsbddError, ParameterError
 from .fingerprint import check_fingerprint
 from .grid import Box, Grid
+from .network import HoldRange
 
 __all__ = ["Controller", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
 
@@ -97,7 +98,7 @@ class Controller:
 
     def __repr__(self) -> str:
         return (f"{type(self).__name__}(spec={self.spec_name!r}, game={self.kind!r}, backend={self.backend!r}, "
-                f"N={self.n_min}..{self.n_max}, winning={self.winning:,}, initial_winning={self.initial_winning:,})")
+                f"N={self.holds}, winning={self.winning:,}, initial_winning={self.initial_winning:,})")
 
     # ---- the representation's part -----------------------------------------------------------
 
@@ -150,9 +151,13 @@ class Controller:
         return int(hits[0])
 
     @property
+    def holds(self) -> HoldRange:
+        """The hold counts `[N_min..N_max]` the controller was synthesized for."""
+        return HoldRange(self.n_min, self.n_max)
+
+    @property
     def in_range(self) -> np.ndarray:
-        n = self.decode(self.key)[0]
-        return (n >= self.n_min) & (n <= self.n_max)
+        return self.holds.contains(self.decode(self.key)[0])
 
     @property
     def winning(self) -> int:
@@ -238,7 +243,7 @@ class Controller:
         cand = self.post[self.post[:, 0] == p, 1]
         cand = cand[self.path_length[cand] == n_next]
         if xi is None:
-            if not self.n_min <= n_next <= self.n_max:
+            if n_next not in self.holds:
                 return -1
             xi = self.next_sample(i, u, n_next)
         if xi < 0:

@@ -20,6 +20,7 @@ from .bdd import BitVector, Manager
 from .errors import NcsbddError, ParameterError
 from .fingerprint import check_fingerprint, fingerprint
 from .memory import guard
+from .network import HoldRange
 from .problem import Problem
 
 __all__ = ["SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
@@ -131,12 +132,17 @@ class SymbolicModel:
         return self.counts()[1]
 
     @property
+    def holds(self) -> HoldRange:
+        """The hold counts `[N_min..N_max]` of the model."""
+        return self.arrays.holds
+
+    @property
     def n_min(self) -> int:
-        return self.arrays.n_min
+        return self.holds.lo
 
     @property
     def n_max(self) -> int:
-        return self.arrays.n_max
+        return self.holds.hi
 
     @property
     def bdd_nodes(self) -> int | None:
@@ -219,12 +225,11 @@ class BddModel(SymbolicModel):
     def _build(self, reordering: bool) -> None:
         self.manager = Manager(reordering=reordering)
         self.vars = declare_model_vars(self.manager, self.problem, self.order)
-        n_range = self.arrays.n_range
-        self.valid = self.rows_to_bdd(n_range, "state")
-        self.relation = self.rows_to_bdd(n_range, "successor")
+        self.valid = self.rows_to_bdd(self.holds, "state")
+        self.relation = self.rows_to_bdd(self.holds, "successor")
         self.end, self.step = None, None
-        if self.n_min == 1:
-            self.end = self.rows_to_bdd(n_range, "tube_end")
+        if 1 in self.holds:
+            self.end = self.rows_to_bdd(self.holds, "tube_end")
             self.step = self._step_bdd()
 
     @property

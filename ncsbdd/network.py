@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import ParameterError, require_finite
 
-__all__ = ["Network", "Timing", "timing", "hold_count"]
+__all__ = ["HoldRange", "Network", "Timing", "timing", "hold_count"]
 
 #: a quotient Delta/tau within this of an integer counts as that integer
 RATIO_TOL = 1e-9
@@ -70,6 +70,64 @@ class Network:
 
 
 @dataclass(frozen=True)
+class HoldRange:
+    """The hold counts `N_min..N_max` of a model, both ends included (DESIGN.md Sec. 2).
+
+    Iterates over the counts in increasing order; `n in holds` tests one count and
+    `holds.contains(n)` an array of them elementwise; `len(holds)` is `N_max - N_min + 1` and
+    `holds.offset(n)` is `n - N_min`, the column of `n` in a table with one column per count.
+
+    Parameters
+    ----------
+    lo, hi : int
+        `N_min` and `N_max`, `1 <= lo <= hi`.
+
+    Raises
+    ------
+    ParameterError
+        For bounds that are not integers with `1 <= lo <= hi`.
+    """
+
+    lo: int
+    hi: int
+
+    def __post_init__(self):
+        for name in ("lo", "hi"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not float(value).is_integer():
+                raise ParameterError("HoldRange", name, f"expected an integer hold count, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if not 1 <= self.lo <= self.hi:
+            raise ParameterError("HoldRange", "lo", f"expected 1 <= lo <= hi, got [{self.lo}, {self.hi}]")
+
+    @classmethod
+    def from_timing(cls, t: "Timing") -> "HoldRange":
+        """The range `[t.n_min..t.n_max]` of a loop's timing."""
+        return cls(t.n_min, t.n_max)
+
+    def __iter__(self):
+        return iter(range(self.lo, self.hi + 1))
+
+    def __len__(self) -> int:
+        return self.hi - self.lo + 1
+
+    def __contains__(self, n) -> bool:
+        return bool(self.lo <= n <= self.hi)
+
+    def contains(self, n) -> np.ndarray:
+        """Elementwise `N_min <= n <= N_max` on an array of hold counts."""
+        n = np.asarray(n)
+        return (n >= self.lo) & (n <= self.hi)
+
+    def offset(self, n):
+        """`n - N_min`: the index of hold count `n` among `self` (ints or arrays)."""
+        return n - self.lo
+
+    def __str__(self) -> str:
+        return f"{self.lo}..{self.hi}"
+
+
+@dataclass(frozen=True)
 class Timing:
     """Every quantity of DESIGN.md Sec. 2 for one loop (seconds and sample counts)."""
 
@@ -81,6 +139,11 @@ class Timing:
     delay_max_equivalent: float
     n_min: int
     n_max: int
+
+    @property
+    def holds(self) -> HoldRange:
+        """`[N_min..N_max]` as one value."""
+        return HoldRange.from_timing(self)
 
 
 def hold_count(delta, tau: float):

@@ -10,7 +10,7 @@ import numpy as np
 
 from .errors import ParameterError, require_finite
 from .grid import Box, Grid
-from .network import Network, Timing, timing
+from .network import HoldRange, Network, Timing, timing
 from .plant import Plant
 
 __all__ = ["Problem", "load", "from_problem_file"]
@@ -97,17 +97,22 @@ class Problem:
         return self.network.sampling
 
     @property
+    def holds(self) -> HoldRange:
+        """The hold counts `[N_min..N_max]` of the network."""
+        return self.timing.holds
+
+    @property
     def n_min(self) -> int:
-        return self.timing.n_min
+        return self.holds.lo
 
     @property
     def n_max(self) -> int:
-        return self.timing.n_max
+        return self.holds.hi
 
     @property
     def concise_states(self) -> int:
         """`|[X]| * |[U]|^2 * (N_max - N_min + 1)`, the concise states before validity."""
-        return self.grid_x.size * self.grid_u.size ** 2 * (self.n_max - self.n_min + 1)
+        return self.grid_x.size * self.grid_u.size ** 2 * len(self.holds)
 
     @property
     def theta_s(self) -> float:

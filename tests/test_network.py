@@ -2,7 +2,9 @@ import math
 
 import pytest
 
-from ncsbdd import Network, ParameterError, timing
+import numpy as np
+
+from ncsbdd import HoldRange, Network, ParameterError, timing
 
 
 def paper_net(delay):
@@ -17,6 +19,24 @@ def test_paper_section_7_hold_counts():
     assert a.send_sc == pytest.approx(0.027) and a.send_ca == pytest.approx(0.013)
     # Delta_max = 27/1000 + 0.01 + 13/1000 + 2*0.1 + 2*0.12
     assert a.delta_max == pytest.approx(0.49)
+    assert a.holds == HoldRange(1, 3) == HoldRange.from_timing(a) and b.holds == HoldRange(2, 4)
+
+
+def test_hold_range_is_the_counts_lo_to_hi():
+    h = HoldRange(2, 4)
+    assert list(h) == [2, 3, 4] and len(h) == 3 and (h.lo, h.hi) == (2, 4) and str(h) == "2..4"
+    assert [n in h for n in range(6)] == [False, False, True, True, True, False]
+    assert h.contains(np.arange(6)).tolist() == [False, False, True, True, True, False]
+    assert h.offset(np.array([2, 4])).tolist() == [0, 2]
+    assert list(HoldRange(1, 1)) == [1] and hash(h) == hash(HoldRange(2, 4))
+    with pytest.raises(AttributeError):
+        h.lo = 1  # immutable
+
+
+@pytest.mark.parametrize("lo, hi", [(0, 2), (3, 2), (1.5, 2), (True, 2)])
+def test_hold_range_refuses_impossible_bounds(lo, hi):
+    with pytest.raises(ParameterError, match="HoldRange"):
+        HoldRange(lo, hi)
 
 
 def test_dropouts_enter_as_equivalent_delay():

@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..network import HoldRange
+
 __all__ = ["PathTable", "path_table"]
 
 
@@ -73,15 +75,16 @@ def path_table(automaton, n_min: int, n_max: int) -> PathTable:
     ----------
     automaton : Automaton
     n_min, n_max : int
-        The model's hold-count range.
+        The model's hold-count range (`HoldRange(n_min, n_max)`).
     """
+    holds = HoldRange(n_min, n_max)
     edges = _edges(automaton)
     n_q = len(automaton.states)
     init = np.array(sorted(automaton.states.index(q) for q in automaton.init), dtype=np.int64)
     blocks = []
     paths = np.arange(n_q, dtype=np.int64)[:, None]
     for n in range(1, n_max + 1):
-        if n >= n_min:
+        if n in holds:
             blocks.append(paths)
         elif n == 1:
             blocks.append(init[:, None])  # initial blocks only
@@ -101,6 +104,6 @@ def path_table(automaton, n_min: int, n_max: int) -> PathTable:
     first = states[:, 0]
     adjacency = np.zeros((n_q, n_q), dtype=bool)
     adjacency[edges[:, 0], edges[:, 1]] = True
-    target_ok = (length >= n_min)
+    target_ok = holds.contains(length)
     src, dst = np.nonzero(adjacency[last][:, first] & target_ok[None, :])
     return PathTable(automaton, states, length, np.stack([src, dst], axis=1), initial)

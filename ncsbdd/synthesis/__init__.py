@@ -109,7 +109,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
         product_states = int(product.in_range.sum())
     seconds = time.perf_counter() - t0
     one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
-    if model.n_min == 1:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
+    if 1 in model.holds:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
         ends, one_row = np.unique(tube_end, return_inverse=True)
         one_rows = product.arrays.step[ends]
     paths = product.paths

@@ -102,8 +102,7 @@ class ExplicitGame:
     def build(cls, product: Product) -> "ExplicitGame":
         arr, paths = product.arrays, product.paths
         n_u, n_p, m = arr.n_u, paths.size, product.size
-        holds2 = [n for n in arr.n_range if n >= 2]
-        n_hold = arr.n_max - arr.n_min + 1
+        holds2 = [n for n in arr.holds if n >= 2]
         xi_next = product.xi_next
         class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
                                             return_inverse=True)
@@ -119,9 +118,9 @@ class ExplicitGame:
         live = (n_next == 1) | (xi_next[entry] >= 0)
         entry, p_next, n_next = entry[live], p_next[live], n_next[live]
         # an entry can win only if Post(p) has paths of every hold count
-        holds = np.zeros((m, n_hold), dtype=bool)
-        holds[entry, n_next - arr.n_min] = True
-        full = np.flatnonzero(holds.all(axis=1))
+        reached = np.zeros((m, len(arr.holds)), dtype=bool)
+        reached[entry, arr.holds.offset(n_next)] = True
+        full = np.flatnonzero(reached.all(axis=1))
         keep = np.isin(entry, full)
         entry, p_next, n_next = entry[keep], p_next[keep], n_next[keep]
         two = n_next >= 2

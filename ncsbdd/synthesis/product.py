@@ -70,7 +70,7 @@ class Product:
     @property
     def in_range(self) -> np.ndarray:
         """Entries whose `N` is in `[N_min..N_max]` (the others are initial blocks)."""
-        return self.n >= self.arrays.n_min
+        return self.arrays.holds.contains(self.n)
 
     def encode(self, n, xi, a, b, p) -> np.ndarray:
         return encode_entry(n, xi, a, b, p, self.arrays.n_x, self.arrays.n_u, self.paths.size)
@@ -102,7 +102,7 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
         ok = np.ones((xi.size, n_u, n_u), dtype=bool)
         for i in range(2, length + 1):
             ok &= masks[qs[i - 1]][arrays.tube(length, i, xi)]
-        in_range = length >= arrays.n_min
+        in_range = length in arrays.holds
         init = np.zeros_like(ok)
         if initial_path[p]:
             init[:, a0, a0] = x0_ok[xi]
