@@ -76,7 +76,8 @@ def _model(args, problem):
         return SymbolicModel.load(args.model, problem)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FlowWarning)
-        model = abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet,
+        backend = args.backend or ("explicit" if problem.plant.abstraction == "growth_bound" else "bdd")
+        model = abstract(problem, backend=backend, order=args.order, quiet=args.quiet,
                          workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local)
     for w in caught:  # ours as plain lines; any other warning goes on as it came
         if issubclass(w.category, FlowWarning):
@@ -215,7 +216,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     def model_options(p):
         p.add_argument("file")
-        p.add_argument("--backend", choices=["bdd", "explicit"], default="bdd")
+        p.add_argument("--backend", choices=["bdd", "explicit"], default=None,
+                       help="default: bdd, or explicit for a growth-bound plant (its BDD backend is issue 13)")
         p.add_argument("--order", choices=["interleaved", "blocked"], default="interleaved")
         p.add_argument("--json", action="store_true")
         p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -7,7 +7,6 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from .errors import ParameterError, require_finite
 from .expr import Expr
@@ -188,6 +187,8 @@ class Plant:
         either integrator (the trajectory left the domain of `f`) are left out of the error
         and counted in `FlowAccuracy.nonfinite`; no floating-point warning escapes.
         """
+        from scipy.integrate import solve_ivp  # here, not at import: half of `import ncsbdd`
+
         rng = np.random.default_rng(seed)
         x = rng.uniform(self.states.lo, self.states.hi, size=(samples, self.n))
         u = rng.uniform(self.inputs.lo, self.inputs.hi, size=(samples, self.m))

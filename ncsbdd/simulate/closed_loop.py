@@ -65,7 +65,6 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..controller import Controller
 from ..errors import NcsbddError, ParameterError
@@ -284,6 +283,8 @@ class _Run:
 def _integrate(plant, x: np.ndarray, u: np.ndarray, t0: float, t1: float, points: int,
                rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray]:
     """All runs over one interval of constant (per run) input: end states and interior points."""
+    from scipy.integrate import solve_ivp  # scipy on use: `import ncsbdd` stays quick
+
     shape = x.shape
 
     def rhs(t, y):

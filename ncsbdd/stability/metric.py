@@ -15,8 +15,6 @@ import math
 from typing import Callable
 
 import numpy as np
-from scipy.linalg import solve_continuous_lyapunov
-from scipy.optimize import minimize
 
 from .bound import _gamma_widths, alpha_coefficients
 from .interval import _Jacobian
@@ -57,6 +55,8 @@ def _rate_on(M: np.ndarray, Js: np.ndarray) -> float:
 
 
 def _starts(Js: np.ndarray, n: int) -> list[np.ndarray]:
+    from scipy.linalg import solve_continuous_lyapunov  # scipy on use: `import ncsbdd` stays quick
+
     starts = [np.eye(n)]
     for A in (Js.mean(axis=0), Js[np.argmax(np.abs(Js).sum(axis=(1, 2)))]):
         if np.all(np.linalg.eigvals(A).real < 0):
@@ -73,6 +73,8 @@ def _starts(Js: np.ndarray, n: int) -> list[np.ndarray]:
 def _fit(objective: Callable, t0: np.ndarray, Js: np.ndarray, n: int) -> tuple[np.ndarray, float]:
     """Minimize ``objective(t, J)`` (which reads ``J`` only through the least rate) by
     Nelder-Mead on an active subset of ``Js``, grown until no Jacobian outside it is worse."""
+    from scipy.optimize import minimize
+
     k = len(t0)
     active = np.argsort(_rates(_from_params(t0, n), Js))[:256]
     for _ in range(8):
