@@ -1,0 +1,272 @@
+"""The growth-bound game (DESIGN.md Sec. 4b) on BDDs: successor boxes as interval relations.
+
+Variables: per state dimension `x_d` and `x'_d` (interleaved), the held input `b` and the
+chosen input `u` (NCS only: the ideal network's state is `x`), and the entry's spec state `q`
+with `q'` (`q = n_q`: the virtual `q_init`). With `Succ_N(x, b, x')` "the cell `x'` meets the
+step of `B_N` under `b`" and `In_N(x, b)` "that step lies inside the grid's cells",
+
+    Succ_N = AND_d OR_{(l, h)} Sel_{d,l,h}(x, b) and l <= x'_d - x_d <= h and
+                               -l <= x_d <= shape_d - 1 - h
+
+built from the integer corners of `abstraction.py` in bulk: `Sel` is the set of read-grid
+points and inputs whose offsets are `(l, h)` (a few distinct pairs per dimension), the
+difference interval a relation on one axis. No successor cell of any state is listed. The
+tube boxes' label conditions are per-coordinate conditions too, decided on the factored arrays
+(per read-grid point, input and free-axis index). Then, in the quantifier order of Sec. 4b,
+
+    W_N(q, x, b, q') = OR_{p in Paths_N(q), not final, last(p) = q'} matched_p(x, b)
+    F_N(q, x, b)     = OR_{p in Paths_N(q), final} matched_p(x, b)
+    Good_N(q', x, b, u) = In_N and not exists x'. Succ_N and not Z(q', x', u)
+    enabled(Z)       = AND_N F_N or exists q'. W_N and Good_N
+    CPre(Z)          = exists u. enabled(Z)
+
+(ideal network: `N = 1`, the successor box under `u`, `Z(q', x')`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..bdd import BDD, Manager
+from ..errors import SpecError
+from ..spec.automaton import TOLERANCE
+from .abstraction import GrowthArrays
+from .game import spec_paths
+
+__all__ = ["BddGrowthGame", "ORDERS"]
+
+#: "interleaved": x_d, x'_d bits alternate per dimension, inputs and spec states below;
+#: "inputs_first": b, u above the state bits; "blocked": all x above all x'
+ORDERS = ("interleaved", "inputs_first", "blocked")
+
+
+class BddGrowthGame:
+    """Sec. 4b's game on BDDs, with the set protocol of `synthesis/fixpoint.py`."""
+
+    def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "interleaved"):
+        if automaton.accept:
+            raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
+                            "growth-bound model yet; use final states (reach) or a safety spec")
+        names = problem.plant.state_names
+        unknown = [c for c in automaton.coords if c not in names]
+        if unknown:
+            raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, not a state of the "
+                            f"plant ({', '.join(names)})")
+        self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
+        self.cols = [names.index(c) for c in automaton.coords]
+        self.n_q = len(automaton.states)
+        self.paths = spec_paths(automaton, arrays.n_range)
+        self.mgr = mgr = Manager()
+        self._declare(order)
+        a = arrays
+        gx = a.grid_x
+        self.shape = np.asarray(gx.shape, dtype=np.int64)
+        self.read = ~np.asarray(a.free, dtype=bool)
+        sub = tuple(int(s) for s in self.shape[self.read]) or (1,)
+        n_r = a.lo_off.shape[0]
+        self.r_k = np.stack(np.unravel_index(np.arange(n_r), sub), axis=-1) if self.read.any() \
+            else np.zeros((n_r, 0), np.int64)  # read coordinates (0-based) of each read-grid point
+        ideal = a.ideal
+        self.domain = mgr.box(self.x, [0] * gx.dim, (self.shape - 1).tolist())
+        self.valid_u = mgr.valid(self.u)
+        self.state_ok = self.domain if ideal else self.domain & mgr.valid(self.b)
+        q_ok = mgr.range(self.q, 0, self.n_q)
+        self._close = self.state_ok & q_ok
+        self.succ, self.inside = {}, {}
+        for n in ([1] if ideal else a.n_range):
+            self.succ[n], self.inside[n] = self._successor_box(n - 1, self.u if ideal else self.b)
+        self.w, self.f, self.matched = {}, {}, {}
+        self._build_paths()
+
+    # ---- variables ---------------------------------------------------------------------------
+
+    def _declare(self, order: str) -> None:
+        if order not in ORDERS:
+            raise ValueError(f"order must be one of {ORDERS}, got {order!r}")
+        mgr, a = self.mgr, self.arrays
+        shape = a.grid_x.shape
+        xs = [[(f"x{d}", s), (f"x{d}'", s)] for d, s in enumerate(shape)]
+        if order == "blocked":
+            xs = [[(f"x{d}", s)] for d, s in enumerate(shape)] + [[(f"x{d}'", s)] for d, s in enumerate(shape)]
+        inputs = [[("b", a.n_u), ("u", a.n_u)]] if not a.ideal else [[("u", a.n_u)]]
+        qs = [[("q", self.n_q + 1), ("q'", self.n_q + 1)]]
+        mgr.declare(inputs + xs + qs if order == "inputs_first" else xs + inputs + qs)
+        v = mgr.vector
+        self.x = [v(f"x{d}") for d in range(len(shape))]
+        self.x_next = [v(f"x{d}'") for d in range(len(shape))]
+        self.u, self.b = v("u"), (None if a.ideal else v("b"))
+        self.q, self.q_next = v("q"), v("q'")
+
+    @property
+    def entry_vectors(self) -> list:
+        return [self.q, *self.x] + ([] if self.arrays.ideal else [self.b])
+
+    # ---- relations from the arrays, in bulk ----------------------------------------------------
+
+    def _sel(self, mask: np.ndarray, input_vec) -> BDD:
+        """`(x_read, input)` with `mask[r, v]` (shape (n_r, n_u)), over the read coordinates."""
+        r, v = np.nonzero(mask)
+        reads = [x for x, rd in zip(self.x, self.read) if rd]
+        return self.mgr.from_tuples([*reads, input_vec], np.hstack([self.r_k[r], v[:, None]]))
+
+    def _per_axis(self, cond: np.ndarray, d: int, input_vec) -> BDD:
+        """`cond[r, v, k]` over `(x_read, input, x_d)` for a free coordinate `d` (k along its axis)."""
+        r, v, k = np.nonzero(cond)
+        reads = [x for x, rd in zip(self.x, self.read) if rd]
+        return self.mgr.from_tuples([*reads, input_vec, self.x[d]],
+                                    np.hstack([self.r_k[r], v[:, None], k[:, None]]))
+
+    def _offset(self, d: int, lo: int, hi: int) -> BDD:
+        """`lo <= x'_d - x_d <= hi` on the axis of dimension `d`, both in the grid."""
+        size = int(self.shape[d])
+        k = np.arange(size)
+        rows = [np.stack([k, k + o], axis=1) for o in range(max(lo, -size + 1), min(hi, size - 1) + 1)]
+        rows = np.concatenate(rows) if rows else np.zeros((0, 2), np.int64)
+        rows = rows[(rows[:, 1] >= 0) & (rows[:, 1] < size)]
+        return self.mgr.from_tuples([self.x[d], self.x_next[d]], rows)
+
+    def _successor_box(self, j: int, input_vec) -> tuple[BDD, BDD]:
+        """`(Succ, In)` of the boxes `B_{j+2}` (`lo_off[:, :, j]`) under `input_vec`."""
+        mgr, a = self.mgr, self.arrays
+        succ, inside = mgr.true, mgr.true
+        for d in range(a.grid_x.dim):
+            lo, hi = a.lo_off[:, :, j, d].astype(np.int64), a.hi_off[:, :, j, d].astype(np.int64)
+            size = int(self.shape[d])
+            pairs = np.unique(np.stack([lo.ravel(), hi.ravel()], axis=1), axis=0)
+            rel, ok = mgr.false, mgr.false
+            for l, h in pairs.tolist():
+                k_lo, k_hi = max(0, -l), size - 1 - h
+                if k_lo > k_hi or h < l:  # the box never lies in the grid (or the flow failed)
+                    continue
+                sel = self._sel((lo == l) & (hi == h), input_vec) & mgr.range(self.x[d], k_lo, k_hi)
+                ok |= sel
+                rel |= sel & self._offset(d, l, h)
+            succ &= rel
+            inside &= ok
+        return succ, inside
+
+    def _tube_box(self, i: int, q: int) -> BDD:
+        """Box `B_i` (1-based) of `(x, b)` inside the label of `q` and inside the grid's cells."""
+        key = (i, q)
+        if key in self.matched:
+            return self.matched[key]
+        mgr, a = self.mgr, self.arrays
+        gx, label = a.grid_x, self.automaton.labels[q]
+        if label.is_point:
+            p = np.asarray(label.point)
+            lo, hi, avoid = p - self.theta_s, p + self.theta_s, ()
+        else:
+            lo, hi, avoid = np.asarray(label.lo), np.asarray(label.hi), label.avoid
+        n_r, n_u = a.lo_off.shape[:2]
+        in_vec = self.u if self.b is None else self.b
+        # centre c = k mu + delta[r, v] per coordinate, radius rad[v]; evaluated per read-grid
+        # point r and input v, and along the axis where the coordinate is free
+        k_read = np.zeros((n_r, gx.dim), dtype=np.int64)
+        k_read[:, self.read] = self.r_k
+
+        def centre_radius(d: int):
+            """(n_r, n_u, K) centres and (1, n_u, 1) radii of coordinate d; K the axis or 1."""
+            k = (np.arange(self.shape[d])[None, None, :] if not self.read[d] else k_read[:, d][:, None, None])
+            point = (k + gx.k_lo[d]).astype(float) * gx.mu[d]
+            if i == 1:
+                return np.broadcast_to(point, (n_r if self.read[d] else 1, 1, point.shape[2])), \
+                    np.full((1, 1, 1), 0.5 * gx.mu[d])
+            return point + a.delta[:, :, i - 2, d][:, :, None], a.radius[:, i - 1, d][None, :, None]
+
+        def conditions(test) -> BDD:
+            """AND over the label coordinates of `test(c, r, j)` (j: the label's index of d)."""
+            u = mgr.true
+            for j, d in enumerate(self.cols):
+                c, r = centre_radius(d)
+                ok = np.broadcast_to(test(c, r, j), (n_r, n_u, c.shape[2]))
+                u &= self._sel(ok[:, :, 0], in_vec) if self.read[d] else self._per_axis(ok, d, in_vec)
+            return u
+
+        u = conditions(lambda c, r, j: (c - r >= lo[j] - TOLERANCE) & (c + r <= hi[j] + TOLERANCE))
+        for a_lo, a_hi in avoid:
+            u &= ~conditions(lambda c, r, j: (c - r <= a_hi[j] + TOLERANCE) & (c + r >= a_lo[j] - TOLERANCE))
+        if i >= 2:
+            u &= self.inside_box(i - 1)
+        u &= self.state_ok if self.b is not None else self.domain
+        self.matched[key] = u
+        return u
+
+    def inside_box(self, j: int) -> BDD:
+        """The step `B_{j+1}` of `(x, b)` lies inside the grid's cells."""
+        if ("in", j) not in self.matched:
+            self.matched["in", j] = self._successor_box(j - 1, self.b)[1]
+        return self.matched["in", j]
+
+    def path_bdd(self, n: int, p: int) -> BDD:
+        """`matched_p(x, b)`: every tube box of the path's states inside its label."""
+        key = ("path", n, p)
+        if key not in self.matched:
+            u = self.mgr.true
+            for i, q in enumerate(self.paths[n]["states"][p], start=1):
+                u &= self._tube_box(i, int(q))
+            self.matched[key] = u
+        return self.matched[key]
+
+    def _build_paths(self) -> None:
+        mgr = self.mgr
+        for n in self.succ:
+            info = self.paths[n]
+            w, f = mgr.false, mgr.false
+            for q in range(self.n_q + 1):
+                at_q = mgr.equal_const(self.q, q)
+                for p in info["starts"][q]:
+                    m = at_q & self.path_bdd(n, int(p))
+                    if info["final"][p]:
+                        f |= m
+                    else:
+                        w |= m & mgr.equal_const(self.q_next, int(info["states"][p, -1]))
+            self.w[n], self.f[n] = w, f
+
+    # ---- the set protocol --------------------------------------------------------------------
+
+    @property
+    def manager(self) -> Manager:
+        return self.mgr
+
+    @property
+    def close(self) -> BDD:
+        return self._close
+
+    @property
+    def false(self) -> BDD:
+        return self.mgr.false
+
+    @property
+    def final(self) -> BDD:
+        """No entry is final: a matched final path ends the game inside `cpre` (Sec. 4b)."""
+        return self.mgr.false
+
+    @property
+    def accept(self) -> BDD:
+        return self.mgr.false
+
+    def enabled(self, z: BDD) -> BDD:
+        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`."""
+        mgr = self.mgr
+        rename = {self.q: self.q_next, **dict(zip(self.x, self.x_next))}
+        if self.b is not None:
+            rename[self.b] = self.u
+        bad = ~mgr.rename(z, rename)  # (q', x', u)
+        out = self.valid_u
+        for n, succ in self.succ.items():
+            good = self.inside[n] & ~mgr.and_exists(succ, bad, self.x_next)  # (q', x, b, u)
+            out &= self.f[n] | mgr.and_exists(self.w[n], good, [self.q_next])
+        return out
+
+    def cpre(self, z: BDD) -> BDD:
+        return self.mgr.exist([self.u], self.enabled(z))
+
+    # ---- reading back ------------------------------------------------------------------------
+
+    def dense(self, u: BDD) -> np.ndarray:
+        """Entry indices `q * n_s + s` (the explicit game's) of a set of entries, sorted."""
+        a = self.arrays
+        rows = self.mgr.to_tuples(u, self.entry_vectors)
+        xi = a.grid_x.flat(rows[:, 1:1 + a.grid_x.dim] + a.grid_x.k_lo)
+        s = xi if a.ideal else xi * a.n_u + rows[:, -1]
+        return np.sort(rows[:, 0] * a.n_states + s)
