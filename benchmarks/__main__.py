@@ -76,6 +76,8 @@ def main(argv=None) -> int:
     lazy = bench_lazy.run(args.quick)
     bench_lazy.table(lazy)
     (RESULTS / "lazy.json").write_text(json.dumps(lazy, indent=1))
+    print()  # the growth-bound game of SCOTS's vehicle on BDDs (baseline: SCOTS's BDD engine)
+    __import__("benchmarks.bench_bdd").bench_bdd.main()  # writes results/bdd.json
     print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json, lazy.json")
     return 0
 
