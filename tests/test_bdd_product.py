@@ -109,8 +109,11 @@ def test_symbolic_product_is_the_enumerated_one_on_random_games(game):
     same_product(problem, spec, problem.theta_s if theta is None else theta)
 
 
-SHIPPED = [("borri2012_loop_a_coarse.ncs", "track_a"), ("borri2012_loop_b_coarse.ncs", "track_b"),
-           ("pendulum_reach.ncs", "park"), ("pendulum_reach.ncs", "swing"), ("pendulum_safe.ncs", "stay")]
+HEAVY = pytest.mark.heavy  # minutes each on 2 cores: `python -m pytest -m heavy`
+SHIPPED = [pytest.param("borri2012_loop_a_coarse.ncs", "track_a", marks=HEAVY),
+           ("borri2012_loop_b_coarse.ncs", "track_b"),
+           pytest.param("pendulum_reach.ncs", "park", marks=HEAVY),
+           pytest.param("pendulum_reach.ncs", "swing", marks=HEAVY), ("pendulum_safe.ncs", "stay")]
 
 
 @pytest.mark.slow
