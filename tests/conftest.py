@@ -1,8 +1,10 @@
-"""Shared problems: the paper's two plants, at grids small enough for brute force."""
+"""Shared problems: the paper's two plants, at grids small enough for brute force, and the shipped
+coarse loops solved once per session."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -41,3 +43,24 @@ def tiny_a():
 def tiny_b():
     """Loop b at 0.25 x 5: 8 x 8 states, 3 inputs, N = 2..4."""
     return loop_b_problem(mu_x=0.25, mu_u=5.0)
+
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _shipped_explicit(name: str):
+    problem = nb.load(ROOT / "specs" / name)
+    return problem, nb.synthesize(nb.abstract(problem, backend="explicit"))
+
+
+@pytest.fixture(scope="session")
+def coarse_a():
+    """`specs/borri2012_loop_a_coarse.ncs` and its explicit controller (its own spec), solved once
+    for every test module that needs them."""
+    return _shipped_explicit("borri2012_loop_a_coarse.ncs")
+
+
+@pytest.fixture(scope="session")
+def coarse_b():
+    """`specs/borri2012_loop_b_coarse.ncs` and its explicit controller (its own spec), solved once."""
+    return _shipped_explicit("borri2012_loop_b_coarse.ncs")

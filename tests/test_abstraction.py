@@ -33,8 +33,16 @@ def check_against_naive(problem):
     return states, transitions, model
 
 
-def test_loop_a_tiny_matches_naive(tiny_a):
-    states, transitions, model = check_against_naive(tiny_a)
+@pytest.fixture(scope="module")
+def checked_a():
+    """`tiny_a` (loop a at 0.2 x 2.5, N = 1..3), checked against the naive model once for the two
+    tests that read its BDD model back."""
+    problem = loop_a_problem(mu_x=0.2, mu_u=2.5)
+    return (problem, *check_against_naive(problem))
+
+
+def test_loop_a_tiny_matches_naive(checked_a):
+    tiny_a, states, transitions, model = checked_a
     assert len(transitions) > 1000  # a real case, not an empty model
     # the BDD enumerated back is the naive set of states
     v = model.vars
@@ -49,8 +57,8 @@ def test_loop_b_tiny_matches_naive(tiny_b):
     check_against_naive(tiny_b)
 
 
-def test_bdd_transitions_enumerated_back(tiny_a):
-    states, transitions, model = check_against_naive(tiny_a)
+def test_bdd_transitions_enumerated_back(checked_a):
+    tiny_a, states, transitions, model = checked_a
     gx, gu = tiny_a.grid_x, tiny_a.grid_u
     rows = model.manager.to_tuples(model.transition_bdd(), model.transition_vectors)
 

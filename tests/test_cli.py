@@ -155,7 +155,15 @@ def test_abstract_json_keys(capsys, tmp_path):
 
 @pytest.mark.slow
 def test_synth_json_and_winning_npz(capsys, tmp_path):
-    spec = ROOT / "specs/borri2012_loop_a_coarse.ncs"
+    # the shipped loop a at mu_x = 0.1, mu_u = 2.5, theta_s = 0.25 (the BDD backend solves the
+    # file's own grid in about 10 s; the BDD controller of a shipped file is test_fingerprint's)
+    text = (ROOT / "specs/borri2012_loop_a_coarse.ncs").read_text()
+    for old, new in (("state = 0.05", "state = 0.1"), ("input = 1 ", "input = 2.5 "),
+                     ("spec_precision = 0.15", "spec_precision = 0.25")):
+        assert old in text
+        text = text.replace(old, new)
+    spec = tmp_path / "loop_a.ncs"
+    spec.write_text(text)
     code, out, err = run(capsys, "synth", spec, "--json", "--quiet", "--out", tmp_path / "c",
                          "--winning-out", tmp_path / "w.npz")
     assert code == 0, err
@@ -196,9 +204,9 @@ def test_synth_on_an_uncertified_plant_says_so(capsys, tmp_path):
     assert "no real-plant guarantee" in err
 
 
-def test_simulate_cli_json_and_plot(capsys, tmp_path):
+def test_simulate_cli_json_and_plot(capsys, tmp_path, coarse_b):
     spec = ROOT / "specs/borri2012_loop_b_coarse.ncs"
-    assert run(capsys, "synth", spec, "--quiet", "--out", tmp_path / "c", "--backend", "explicit")[0] == 0
+    coarse_b[1].save(tmp_path / "c")  # what `synth` writes (synth itself is tested above)
     code, out, err = run(capsys, "simulate", spec, "--controller", tmp_path / "c", "--runs", "50", "--json",
                          "--quiet", "--plot", tmp_path / "b.png")
     assert code == 0, err

@@ -1,24 +1,16 @@
 """The shipped coarse problems, end to end: file -> model -> controller -> 1000 closed-loop runs."""
 
-from pathlib import Path
-
 import pytest
 
 import ncsbdd as nb
 from ncsbdd.simulate import simulate, simulate_shared
 from ncsbdd.stability import certify
 
-ROOT = Path(__file__).resolve().parent.parent
-COARSE = {"a": ROOT / "specs/borri2012_loop_a_coarse.ncs", "b": ROOT / "specs/borri2012_loop_b_coarse.ncs"}
-
 
 @pytest.fixture(scope="module")
-def solved():
-    out = {}
-    for name, path in COARSE.items():
-        problem = nb.load(path)
-        out[name] = problem, nb.synthesize(nb.abstract(problem, backend="explicit"))
-    return out
+def solved(coarse_a, coarse_b):
+    """specs/borri2012_loop_{a,b}_coarse.ncs with their explicit controllers (conftest)."""
+    return {"a": coarse_a, "b": coarse_b}
 
 
 @pytest.mark.slow

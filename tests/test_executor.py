@@ -157,18 +157,16 @@ def test_import_ncsbdd_does_not_import_dask():
     assert out.strip() == "[]"
 
 
-def test_cli_workers_give_the_serial_controller(capsys, tmp_path):
-    outs = {}
-    for name, extra in (("serial", []), ("workers", ["--workers", "2"])):
-        code = main(["synth", str(SAFE), "--backend", "explicit", "--quiet", "--json", "--out",
-                     str(tmp_path / name), *extra])
-        out, err = capsys.readouterr()
-        assert code == 0, err
-        outs[name] = json.loads(out)
-    keys = ("states", "transitions", "winning", "initial_winning")
-    assert {k: outs["workers"][k] for k in keys} == {k: outs["serial"][k] for k in keys}
-    a, b = (nb.Controller.load(tmp_path / name) for name in ("serial", "workers"))
-    same_controller(a, b)
+def test_cli_workers_give_the_serial_controller(capsys, tmp_path, serial):
+    code = main(["synth", str(SAFE), "--backend", "explicit", "--quiet", "--json", "--out",
+                 str(tmp_path / "workers"), "--workers", "2"])
+    out, err = capsys.readouterr()
+    assert code == 0, err
+    got = json.loads(out)
+    model, ctrl = serial  # the library's serial model and controller of the same file
+    assert (got["states"], got["transitions"], got["winning"], got["initial_winning"]) == \
+        (model.states, model.transitions, ctrl.winning, ctrl.initial_winning)
+    same_controller(nb.Controller.load(tmp_path / "workers"), ctrl)
 
 
 @pytest.mark.parametrize("argv", [["--workers", "0"], ["--dask-local", "-1"]])

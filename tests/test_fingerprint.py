@@ -101,9 +101,9 @@ def test_bdd_controller_answers_every_query_as_the_table(saved):
         assert bdd.choose(i) == table.choose(i)
 
 
-def test_bdd_controller_of_the_coarse_loop_b_matches_the_table():
-    problem = nb.load("specs/borri2012_loop_b_coarse.ncs")
-    bdd, table = (nb.synthesize(nb.abstract(problem, backend=b)) for b in ("bdd", "explicit"))
+def test_bdd_controller_of_the_coarse_loop_b_matches_the_table(coarse_b):
+    problem, table = coarse_b  # the explicit controller of the shipped file (conftest)
+    bdd = nb.synthesize(nb.abstract(problem, backend="bdd"))
     assert bdd.winning > 0 and bdd.initial_winning > 0
     assert np.array_equal(bdd.key, table.key) and np.array_equal(bdd.rank, table.rank)
     assert np.array_equal(bdd.enabled_table, table.enabled_table)  # every (entry, input) pair

@@ -36,10 +36,11 @@ def _problem(path: str, name: str, **quantization) -> Problem:
 
 
 @pytest.fixture(scope="module")
-def loop_a():
-    """The paper's loop a at mu_x = 0.05, mu_u = 1, theta_s = 0.15: N = 1..3."""
-    problem = _problem("borri2012_loop_a_coarse.ncs", "a")
-    ctrl = synthesize(abstract(problem, backend="explicit"))
+def loop_a(coarse_a):
+    """The paper's loop a at mu_x = 0.05, mu_u = 1, theta_s = 0.15: N = 1..3 (the shipped file's
+    controller, solved once in conftest)."""
+    problem = replace(coarse_a[0], name="a")
+    ctrl = coarse_a[1]
     assert (problem.n_min, problem.n_max) == (1, 3) and ctrl.initial_winning > 0
     assert problem.theta_s == THETA_S_A
     return problem, ctrl
