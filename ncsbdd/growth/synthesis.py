@@ -8,7 +8,6 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..memory import guard
-from ..progress import progress
 from ..synthesis import fixpoint
 from ..synthesis.product import game_kind
 from .controller import GrowthController, growth_fingerprint
@@ -50,16 +49,7 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
           f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
     t0 = time.perf_counter()
     game = GrowthGame(arrays, problem, automaton, theta_s)
-    bar = progress(desc=f"fixed point ({kind}, growth bound)", quiet=quiet, unit="iter")
-    iterations = []
-
-    def step() -> None:
-        iterations.append(1)
-        bar.update()
-
-    win, layers = fixpoint.solve(game, kind, step)
-    bar.close()
-    enabled = fixpoint.strategy(game, layers)
+    win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, growth bound)", quiet)
     rank = np.full(game.size, -1, dtype=np.int64)
     for k, layer in enumerate(layers):
         rank[layer.bits & (rank < 0)] = k
@@ -77,7 +67,7 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
                             n_min=arrays.n_min, n_max=arrays.n_max, kind=kind, spec=automaton,
                             theta_s=theta_s, a0=problem.a0, fingerprint=growth_fingerprint(problem),
                             entries=idx, rank=rank[idx], words=enabled.words[idx], path_bits=path_bits)
-    ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
                       "product_states": int(game.size), "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning, "abstraction": "growth_bound"})
     return ctrl

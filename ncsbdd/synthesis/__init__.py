@@ -9,8 +9,6 @@ import numpy as np
 from ..controller import BddController, Controller, TableController
 from ..errors import ParameterError, SpecError
 from ..fingerprint import fingerprint
-from ..model import SymbolicModel
-from ..progress import progress
 from . import fixpoint
 from .bdd import BddGame
 from .explicit import ExplicitGame
@@ -83,16 +81,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
     else:
         product = build_product(model.problem, model.arrays, automaton, theta_s)
         game = ExplicitGame.build(product)
-    bar = progress(desc=f"fixed point ({kind}, {model.backend})", quiet=quiet, unit="iter")
-    iterations = []
-
-    def step() -> None:
-        iterations.append(1)
-        bar.update()
-
-    win, layers = fixpoint.solve(game, kind, step)
-    bar.close()
-    enabled = fixpoint.strategy(game, layers)
+    win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, {model.backend})", quiet)
     if model.backend == "bdd":
         key, rank, rows, representation = _bdd_entries(game, layers, enabled)
         xi_next, tube_end, initial = product.per_entry(*rows)
@@ -120,7 +109,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
                   a0=product.a0, theta_s=theta_s, backend=model.backend,
                   fingerprint=fingerprint(model.problem), spec=automaton, **representation)
     ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
-    ctrl.info.update({"synthesis_seconds": seconds, "iterations": len(iterations),
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
                       "product_states": product_states, "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
     return ctrl

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-__all__ = ["safety", "attractor", "reach", "buchi", "solve", "strategy"]
+__all__ = ["safety", "attractor", "reach", "buchi", "solve", "strategy", "run"]
 
 
 def _noop() -> None:
@@ -103,3 +103,19 @@ def strategy(game, layers):
         controller = controller | (layer & game.enabled(below))
         below = below | layer
     return controller
+
+
+def run(game, kind: str, desc: str, quiet: bool = True):
+    """`solve` then `strategy`, with a progress bar: `(win, layers, enabled, iterations)`."""
+    from ..progress import progress
+
+    bar = progress(desc=desc, quiet=quiet, unit="iter")
+    count = [0]
+
+    def step() -> None:
+        count[0] += 1
+        bar.update()
+
+    win, layers = solve(game, kind, step)
+    bar.close()
+    return win, layers, strategy(game, layers), count[0]
