@@ -10,7 +10,7 @@ lark raises.
 from __future__ import annotations
 
 import re
-from typing import Iterable, NoReturn, Union
+from typing import Iterable, NoReturn, Optional, Union
 
 from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
