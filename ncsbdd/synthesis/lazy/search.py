@@ -1,0 +1,313 @@
+"""The explored part of the product game: states, their expansion (valid inputs best first,
+pruned one block ahead) and the hold-forever orbits that settle a self-looping spec state."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...errors import SpecError
+from ...spec.paths import path_table
+from .flows import Flows
+
+__all__ = ["Search", "Hold", "OPEN", "LOST", "WON"]
+
+#: inputs up to which a state's candidates are checked against the states already explored
+REUSE_LOOKUPS = 64
+OPEN, LOST, WON = 0, 1, 2
+
+
+@dataclass
+class Hold:
+    """Expansion data of one state for one hold count `N'`, restricted to its valid inputs."""
+
+    n: int
+    paths: np.ndarray  # (K,) candidate p' of length N' in Post(p)
+    first: np.ndarray  # (V,) successor first sample per valid input
+    last: np.ndarray  # (V,) successor tube end per valid input
+    good: np.ndarray  # (V, K) p' matched by the successor tube
+    score: np.ndarray  # (V, K) best first: lower is better
+
+
+class Search:
+    """The explored part of the product game and the strategy on it."""
+
+    def __init__(self, problem, automaton, theta_s: float, kind: str):
+        self.problem, self.automaton, self.theta_s, self.kind = problem, automaton, theta_s, kind
+        self.flows = Flows(problem)
+        self.n_min, self.n_max = problem.n_min, problem.n_max
+        self.holds = list(problem.holds)
+        self.paths = path_table(automaton, self.n_min, self.n_max)
+        names = problem.plant.state_names
+        unknown = [c for c in automaton.coords if c not in names]
+        if unknown:
+            raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, "
+                            f"not a state of the plant ({', '.join(names)})")
+        self.cols = [names.index(c) for c in automaton.coords]
+        post = self.paths.post
+        self.post = {}  # (p, N') -> candidate p'
+        for p, q in post:
+            self.post.setdefault((int(p), int(self.paths.length[q])), []).append(int(q))
+        self.post = {k: np.array(v) for k, v in self.post.items()}
+        self.final_path = self.paths.contains_state(automaton.final)
+        self.next_states = [np.array([automaton.index(t) for t in automaton.successors(s)])
+                            for s in automaton.states]
+        # paths that stay in one spec state with a self-loop (the end of a trajectory, a safe box)
+        loops = np.array([q in self.next_states[q] for q in range(len(automaton.states))] + [False])
+        st = self.paths.states
+        self.staying = loops[st[:, 0]] & np.all((st == st[:, :1]) | (st < 0), axis=1)
+        # nodes
+        self.ids: dict[tuple, int] = {}
+        self.key: list[tuple] = []
+        self.end: list[int] = []
+        self.status: list[int] = []
+        self.depth: list[int] = []
+        self.data: list = []  # per node: None (not expanded) or (G, order, [ Hold ])
+        self.ptr: list[int] = []
+        self.choice: list = []  # current successor per hold count (safety), or the winning input
+        self.deps: list[list[int]] = []
+        self.choosers: list[int] = []
+        self.rank: list[int] = []
+        self.initial: list[int] = []
+
+    # ---- labels ----------------------------------------------------------------------------
+
+    def _coords(self, x: np.ndarray) -> np.ndarray:
+        return self.flows.point(x)[:, self.cols]
+
+    def _fits(self, q: int, x: np.ndarray) -> np.ndarray:
+        """Grid points `x` (flat, -1 outside) that lie in X and satisfy the label of `q`."""
+        out = x >= 0
+        if out.any():
+            out[out] = self.automaton.labels[q].contains(self._coords(x[out]), self.theta_s)
+        return out
+
+    def _distance(self, q_set: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """Least distance of grid points `x` to the labels of the states `q_set` (inf outside X)."""
+        out = np.full(x.shape, np.inf)
+        ok = x >= 0
+        if ok.any() and q_set.size:
+            pts = self._coords(x[ok])
+            out[ok] = np.min([self.automaton.labels[q].distance(pts) for q in q_set], axis=0)
+        return out
+
+    # ---- nodes ---------------------------------------------------------------------------------
+
+    def node(self, key: tuple, end: int, depth: int) -> int:
+        v = self.ids.get(key)
+        if v is not None:
+            return v
+        v = len(self.key)
+        self.ids[key] = v
+        self.key.append(key)
+        self.end.append(end)
+        won = self.kind == "final" and self.final_path[key[4]]
+        self.status.append(WON if won else OPEN)
+        self.rank.append(0 if won else -1)
+        self.depth.append(depth)
+        self.data.append(None)
+        self.ptr.append(0)
+        self.choice.append(None)
+        self.deps.append([])
+        self.choosers.append(0)
+        return v
+
+    def expand(self, v: int, hold_first: bool = False) -> None:
+        """Integrate what the successors of `v` need and list its valid inputs, best first.
+
+        With `hold_first`, only the input held now is tried (a few cached single steps: under a
+        held input the states follow one orbit); the others are expanded if it fails.
+        """
+        n, xi, a, b, p = self.key[v]
+        x_end, flows = self.end[v], self.flows
+        tried = None
+        if self.data[v] is not None:  # the held input failed: expand the others
+            tried = self.data[v][1]
+        us = np.array([b]) if hold_first else None
+        if us is None and 1 in self.holds:
+            flows.fetch([x_end])
+        g = flows.step(x_end, b)  # G(s): first sample of the successors with N' >= 2
+        # per hold count: the samples before the input takes over (none for N' = 1)
+        plans = []
+        for n_next in self.holds:
+            cand = self.post.get((p, n_next))
+            if cand is None:
+                self.data[v] = (g, np.zeros(0, np.int64), [], False)
+                return
+            if n_next == 1:
+                plans.append((n_next, cand, x_end, np.ones(cand.size, dtype=bool)))
+                continue
+            ys = [g]  # y_1 = G, y_{i+1} = F(y_i, b) up to y_{N'-1}
+            for _ in range(n_next - 2):
+                ys.append(flows.step(ys[-1], b) if ys[-1] >= 0 else -1)
+            states = self.paths.states[cand]
+            prefix_ok = np.array([self._fits_all(states[k, : n_next - 1], np.array(ys)) for k in range(cand.size)])
+            if not prefix_ok.any():
+                self.data[v] = (g, np.zeros(0, np.int64), [], False)
+                return
+            plans.append((n_next, cand, ys[-1], prefix_ok))
+        n_u = flows.gu.size
+        if us is None:
+            rows = flows.fetch([plan[2] for plan in plans])
+        else:  # one input: rows of -1 but at the input tried
+            rows = []
+            for plan in plans:
+                row = np.full(n_u, -1, dtype=np.int64)
+                row[us] = flows.pairs(np.full(us.size, plan[2]), us)
+                rows.append(row)
+        holds, valid = [], np.zeros(n_u, dtype=bool)
+        valid[np.arange(n_u) if us is None else us] = True
+        if tried is not None:
+            valid[tried] = False
+        for (n_next, cand, _, prefix_ok), last in zip(plans, rows):
+            good = np.zeros((n_u, cand.size), dtype=bool)
+            for k in np.flatnonzero(prefix_ok):
+                good[:, k] = self._fits(int(self.paths.states[cand[k], n_next - 1]), last)
+            valid &= good.any(axis=1)
+            first = last if n_next == 1 else np.full(last.size, g)
+            holds.append((n_next, cand, first, last, good))
+        order = np.flatnonzero(valid)
+        if not order.size:
+            self.data[v] = (g, order, [], hold_first)
+            return
+        # one step further, still without choosing: a successor (first, b, u, N') continues with
+        # G' = F(last, u), then F(G', u), ... under u until its own next input takes over, so
+        # for every N'' >= 2 those samples must fit some p'' in Post(p') (else it is dead)
+        after = flows.pairs(np.concatenate([h[3][order] for h in holds]), np.tile(order, len(holds)))
+        afters = [after[i * order.size:(i + 1) * order.size] for i in range(len(holds))]
+        longest = max((m for m in self.holds if m >= 2), default=1) - 1
+        for i, (n_next, cand, first, last, good) in enumerate(holds):
+            chain = [afters[i]]
+            while len(chain) < longest:
+                chain.append(flows.pairs(chain[-1], order))
+            for k in np.flatnonzero(good[order].any(axis=0)):
+                if self.kind == "final" and self.final_path[cand[k]]:
+                    continue  # the play may end won there: its future does not matter
+                alive = good[order, k]
+                for m in self.holds:
+                    if m < 2:
+                        continue
+                    nxt = self.post.get((int(cand[k]), m))
+                    fits = np.zeros(order.size, dtype=bool)
+                    for q2 in (() if nxt is None else nxt):
+                        qs = self.paths.states[q2]
+                        ok = np.ones(order.size, dtype=bool)
+                        for j in range(m - 1):
+                            ok &= self._fits(int(qs[j]), chain[j])
+                        fits |= ok
+                    alive &= fits
+                good[order, k] = alive
+        keep = np.zeros(flows.gu.size, dtype=bool)
+        keep[order] = np.all([h[4][order].any(axis=1) for h in holds], axis=0)
+        sel = keep[order]
+        order, afters = order[sel], [a[sel] for a in afters]
+        if not order.size:
+            self.data[v] = (g, order, [], hold_first)
+            return
+        # best first: the successor tube's end and the sample after it near their labels (in
+        # steps of theta_s / 2), the nearest input to the held one, successors already explored;
+        # on a path that stays in one self-looping spec state, the held input first if it is
+        # valid (the states then repeat, and the cycle closes)
+        worst = np.zeros(order.size)
+        reuse = np.zeros(order.size)
+        kept = []
+        for i, (n_next, cand, first, last, good) in enumerate(holds):
+            lst, aft = last[order], afters[i]
+            score = np.full((order.size, cand.size), np.inf)
+            for k in range(cand.size):
+                q_end = int(self.paths.states[cand[k], n_next - 1])
+                d = np.maximum(self._distance(np.array([q_end]), lst),
+                               self._distance(self.next_states[q_end], aft))
+                score[:, k] = np.where(good[order, k], d, np.inf)
+            worst = np.maximum(worst, score.min(axis=1))
+            if order.size <= REUSE_LOOKUPS:  # a dict lookup per input: only where inputs are few
+                reuse += [any((n_next, int(first[u]), b, int(u), int(q)) in self.ids for q in cand) for u in order]
+            kept.append(Hold(n_next, cand, first[order], lst, good[order], score))
+        gu = flows.gu
+        near = np.abs(gu.unflat(order) - gu.unflat(np.array([b]))).max(axis=1)
+        bucket = np.floor(worst / (0.5 * self.theta_s))
+        if self.staying[p]:
+            bucket[near == 0] = -1
+        rank = np.lexsort((order, worst, -reuse, near, bucket))
+        for h in kept:
+            h.first, h.last, h.good, h.score = h.first[rank], h.last[rank], h.good[rank], h.score[rank]
+        self.data[v] = (g, order[rank], kept, hold_first)
+
+    def can_settle(self, v: int) -> bool:
+        """`v` stays in a self-looping spec state with `a = b`: holding `b` may win forever."""
+        _, _, a, b, p = self.key[v]
+        return a == b and bool(self.staying[p])
+
+    def settle(self, vs: list[int], limit: int = 4000) -> list[bool]:
+        """Hold forever, where that wins, for the states `vs` (all `can_settle`).
+
+        Every later block runs under `b`, whatever the hold counts: its samples are the orbit
+        `o_0 = x_N, o_1 = F(x_N, b), ...`, which ends in a cycle. When the whole orbit
+        satisfies the label of the spec state `q`, holding `b` wins, and every state the play
+        can reach, `(o_k, b, b, N', (q..q))`, is added as won with that input (no expansion).
+        The orbits of all `vs` are integrated together, one step for all at a time.
+        """
+        k_all = len(vs)
+        b = np.array([self.key[v][3] for v in vs], dtype=np.int64)
+        q = np.array([self.paths.states[self.key[v][4], 0] for v in vs], dtype=np.int64)
+        orbits = [[self.end[v]] for v in vs]
+        seen = [{self.end[v]: 0} for v in vs]
+        result = [None] * k_all
+        cur = np.array([self.end[v] for v in vs], dtype=np.int64)
+        active = np.arange(k_all)
+        for _ in range(limit):
+            if not active.size:
+                break
+            nxt = self.flows.pairs(cur[active], b[active])
+            ok = np.zeros(active.size, dtype=bool)
+            for qq in np.unique(q[active]):
+                sel = q[active] == qq
+                ok[sel] = self._fits(int(qq), nxt[sel])
+            still = []
+            for i, k in enumerate(active.tolist()):
+                x = int(nxt[i])
+                if not ok[i]:
+                    result[k] = False
+                elif x in seen[k]:
+                    result[k] = seen[k][x]  # where the cycle starts
+                else:
+                    seen[k][x] = len(orbits[k])
+                    orbits[k].append(x)
+                    still.append(k)
+            active = np.array(still, dtype=np.int64)
+            cur[active] = [orbits[k][-1] for k in still]
+        out = []
+        for k, v in enumerate(vs):
+            if result[k] is None or result[k] is False:
+                out.append(False)
+                continue
+            self._hold_forever(v, orbits[k], int(result[k]), int(q[k]))
+            out.append(True)
+        return out
+
+    def _hold_forever(self, v: int, orbit: list[int], cycle_start: int, q: int) -> None:
+        b, period = self.key[v][3], len(orbit) - cycle_start
+
+        def at(k: int) -> int:  # o_k, continuing around the cycle
+            return orbit[k] if k < len(orbit) else orbit[cycle_start + (k - cycle_start) % period]
+
+        stay = {m: int(np.flatnonzero((self.paths.length == m) & self.staying
+                                      & (self.paths.states[:, 0] == q))[0]) for m in self.holds}
+        self.data[v] = (at(1), np.array([b]), [], False)
+        for k in range(1, len(orbit) + max(self.holds)):
+            for m in self.holds:
+                w = self.node((m, at(k), b, b, stay[m]), at(k + m - 1), self.depth[v] + 1)
+                if self.data[w] is None and self.status[w] == OPEN:
+                    self.data[w] = (at(k + m), np.array([b]), [], False)
+
+    def _fits_all(self, qs: np.ndarray, ys: np.ndarray) -> bool:
+        return bool(all(self._fits(int(q), np.array([y]))[0] for q, y in zip(qs, ys)))
+
+    def candidates(self, v: int, j: int, h: Hold):
+        """Successor `(key, tube end)` of `v` under its `j`-th input for hold count `h.n`, best first."""
+        _, _, _, b, _ = self.key[v]
+        u = int(self.data[v][1][j])
+        for k in np.argsort(h.score[j], kind="stable"):
+            if h.good[j, k]:
+                yield (h.n, int(h.first[j]), b, u, int(h.paths[k])), int(h.last[j])
