@@ -23,7 +23,7 @@ from .memory import guard
 from .network import HoldRange
 from .problem import Problem
 
-__all__ = ["SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
+__all__ = ["Counted", "SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
 
 BACKENDS = ("bdd", "explicit")
 #: "interleaved": each state dimension's current and next bits alternate; "blocked": all
@@ -74,7 +74,33 @@ def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelV
                      v("b"), v("b'"), v("N"), v("N'"))
 
 
-class SymbolicModel:
+class Counted:
+    """Exact `(states, transitions)` of a model, counted once (`_count`) and timed."""
+
+    _counts: tuple[int, int] | None = None
+    count_seconds: float | None = None
+
+    def _count(self) -> tuple[int, int]:
+        return self.arrays.counts()
+
+    def counts(self) -> tuple[int, int]:
+        """Exact `(states, transitions)`, counted once on the backend's own representation."""
+        if self._counts is None:
+            t0 = time.perf_counter()
+            self._counts = self._count()
+            self.count_seconds = time.perf_counter() - t0
+        return self._counts
+
+    @property
+    def states(self) -> int:
+        return self.counts()[0]
+
+    @property
+    def transitions(self) -> int:
+        return self.counts()[1]
+
+
+class SymbolicModel(Counted):
     """The concise symbolic model of a problem, on one backend.
 
     `SymbolicModel(problem, arrays, backend)` makes the backend's class (`ExplicitModel` or
@@ -111,25 +137,6 @@ class SymbolicModel:
 
     def _build(self, reordering: bool) -> None:
         """The backend's own representation, from `self.arrays`."""
-
-    def _count(self) -> tuple[int, int]:
-        return self.arrays.counts()
-
-    def counts(self) -> tuple[int, int]:
-        """Exact `(states, transitions)`, counted once on the backend's own representation."""
-        if self._counts is None:
-            t0 = time.perf_counter()
-            self._counts = self._count()
-            self.count_seconds = time.perf_counter() - t0
-        return self._counts
-
-    @property
-    def states(self) -> int:
-        return self.counts()[0]
-
-    @property
-    def transitions(self) -> int:
-        return self.counts()[1]
 
     @property
     def holds(self) -> HoldRange:

@@ -7,16 +7,16 @@ backend of this model is issue 13: asking for it is refused here, before any wor
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 from ..errors import NcsbddError, ParameterError
+from ..model import Counted
 from .abstraction import GrowthArrays, compute_growth_arrays
 
 __all__ = ["GrowthModel", "abstract_growth"]
 
 
-class GrowthModel:
+class GrowthModel(Counted):
     """The growth-bound symbolic model of a problem (explicit backend).
 
     Attributes
@@ -49,22 +49,6 @@ class GrowthModel:
     @property
     def n_max(self) -> int:
         return self.arrays.n_max
-
-    def counts(self) -> tuple[int, int]:
-        """`(states, transitions)`, counted once."""
-        if self._counts is None:
-            t0 = time.perf_counter()
-            self._counts = self.arrays.counts()
-            self.count_seconds = time.perf_counter() - t0
-        return self._counts
-
-    @property
-    def states(self) -> int:
-        return self.counts()[0]
-
-    @property
-    def transitions(self) -> int:
-        return self.counts()[1]
 
     def summary(self) -> dict:
         return {
