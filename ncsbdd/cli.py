@@ -217,7 +217,8 @@ def build_parser() -> argparse.ArgumentParser:
     def model_options(p):
         p.add_argument("file")
         p.add_argument("--backend", choices=["bdd", "explicit"], default=None,
-                       help="default: bdd, or explicit for a growth-bound plant (its BDD backend is issue 13)")
+                       help="default: bdd, or explicit for a growth-bound plant (faster there; "
+                            "bdd takes less memory)")
         p.add_argument("--order", choices=["interleaved", "blocked"], default="interleaved")
         p.add_argument("--json", action="store_true")
         p.add_argument("--quiet", action="store_true", help="no progress bars")

@@ -1,4 +1,5 @@
-"""The growth-bound game on BDDs (`ncsbdd.growth.bdd`) against the explicit one, layer by layer."""
+"""The growth-bound game on BDDs (`ncsbdd.growth.bdd`) against the explicit one: layer by layer,
+and the controllers `ncsbdd.synthesize` makes on both backends (`--backend bdd`), table for table."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import ncsbdd as nb
+from ncsbdd.cli import main
 from ncsbdd.growth.abstraction import compute_growth_arrays
 from ncsbdd.growth.bdd import ORDERS, BddGrowthGame
 from ncsbdd.growth.game import GrowthGame
@@ -48,15 +50,73 @@ def test_every_variable_order_gives_the_same_game(order):
     assert same_game(p, p.specs["home"], order) > 0
 
 
+def coarse(name: str, *replace) -> nb.Problem:
+    """A shipped problem file with its grids widened (`replace`: (old, new) text pairs)."""
+    text = (ROOT / "specs" / name).read_text()
+    for old, new in replace:
+        assert old in text
+        text = text.replace(old, new)
+    return nb.problem.from_problem_file(parse_problem(text, name))
+
+
+SENSE = ("sense_vehicle_ncs.ncs", ("state = 0.2", "state = (1, 1, 0.85)"), ("input = 0.3", "input = 0.9"))
+VEHICLE = (("state = 0.2", "state = (0.2, 0.2, 0.4)"), ("input = 0.3", "input = 0.45"))
+SHIPPED = {  # every shipped growth-bound problem, coarsened to run in well under a second (and win)
+    "scots_vehicle": ("scots_vehicle.ncs", *VEHICLE),
+    "scots_dcdc": ("scots_dcdc.ncs", ("state = 0.0005", "state = 0.005")),
+    "sense_vehicle_ncs": ("sense_vehicle_ncs.ncs", ("state = 0.2", "state = (0.4, 0.4, 0.85)"),
+                          ("input = 0.3", "input = 0.9")),
+}
+
+
 def test_free_coordinates_and_hold_counts_on_a_coarse_vehicle():
     """The SENSE vehicle coarsened: x, y free (the flow translates them), N = 4."""
-    text = (ROOT / "specs/sense_vehicle_ncs.ncs").read_text().replace("state = 0.2", "state = (1, 1, 0.85)") \
-        .replace("input = 0.3", "input = 0.9")
-    p = nb.problem.from_problem_file(parse_problem(text, "v.ncs"))
+    p = coarse(*SENSE)
     same_game(p, p.specs[p.spec or next(iter(p.specs))])
 
 
-@pytest.mark.slow
+def same_controller(problem, spec=None) -> nb.GrowthController:
+    """`nb.synthesize` on both backends: the same entries, ranks, enabled inputs, paths."""
+    ctrl = {b: nb.synthesize(nb.abstract(problem, backend=b), spec) for b in ("explicit", "bdd")}
+    for key in ("entries", "rank", "words", "path_bits"):
+        assert np.array_equal(getattr(ctrl["explicit"], key), getattr(ctrl["bdd"], key)), key
+    assert ctrl["bdd"].backend == "bdd" and ctrl["bdd"].bdd_nodes > 0
+    return ctrl["bdd"]
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_growth_problems_give_the_same_controller_on_both_backends(name):
+    assert same_controller(coarse(*SHIPPED[name])).winning > 0
+
+
+@settings(max_examples=10, deadline=None)
+@given(a=st.floats(-2.0, 1.0), network=st.sampled_from([None, NCS]), spec=st.sampled_from(["box", "home"]))
+def test_bdd_growth_controller_is_the_explicit_one_on_tiny_plants(a, network, spec):
+    same_controller(tiny(a, network), spec)
+
+
+def test_cli_synth_backend_bdd_saves_loads_and_simulates(tmp_path, capsys):
+    """`ncsbdd synth --backend bdd` on a growth-bound plant: the explicit controller's tables."""
+    p = coarse(*SHIPPED["scots_vehicle"])
+    path = tmp_path / "v.ncs"
+    text = (ROOT / "specs/scots_vehicle.ncs").read_text()
+    for old, new in VEHICLE:
+        text = text.replace(old, new)
+    path.write_text(text)
+    for backend in ("bdd", "explicit"):
+        assert main(["synth", str(path), "--backend", backend, "--out", str(tmp_path / backend), "--quiet"]) == 0
+    back = {b: nb.Controller.load(tmp_path / b, p) for b in ("bdd", "explicit")}
+    assert back["bdd"].backend == "bdd" and back["explicit"].backend == "explicit"
+    for key in ("entries", "rank", "words", "path_bits"):
+        assert np.array_equal(getattr(back["bdd"], key), getattr(back["explicit"], key))
+    capsys.readouterr()
+    assert main(["simulate", str(path), "--controller", str(tmp_path / "bdd"), "--runs", "5", "--json",
+                 "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert '"violations": 0' in out
+
+
+@pytest.mark.heavy
 def test_scots_vehicle_on_bdds_is_the_explicit_game():
     """SCOTS v0.2's vehicle (91,035 cells, 49 inputs): the same 48,158 winning cells."""
     p = nb.load(ROOT / "specs/scots_vehicle.ncs")

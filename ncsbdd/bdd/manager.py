@@ -306,6 +306,26 @@ class Manager(Predicates):
             d.update((x, y) for x, y in zip(a.bits, b.bits) if x != y)
         return self._bdd.let(d, u) if d else u
 
+    def swap(self, u: BDD, mapping: Mapping[BitVector, BitVector]) -> BDD:
+        """Exchange vectors with vectors (``{a: b}``: `a`'s bits and `b`'s trade places).
+
+        The same as `rename` when `u` does not depend on the targets (a set over `x` moved to
+        `x'`), and several times faster in CUDD (a permutation, not a vector composition).
+        """
+        owner = "Manager.swap"
+        d: dict[str, str] = {}
+        for a, b in dict(mapping).items():
+            (a,) = self._vecs(owner, "mapping", a)
+            (b,) = self._vecs(owner, "mapping", b)
+            if a.width != b.width:
+                raise ParameterError(owner, "mapping", f"{a.name!r} has {a.width} bits, {b.name!r} {b.width}")
+            d.update((x, y) for x, y in zip(a.bits, b.bits) if x != y)
+        if not d:
+            return u
+        if self._backend == "cudd":
+            return self._bdd._swap(u, d)
+        return self._bdd.let({**d, **{y: x for x, y in d.items()}}, u)
+
     # ---- bulk construction -------------------------------------------------------------------
 
     def _layout(self, vecs: Sequence[BitVector]) -> tuple[list[tuple[int, int, str]], int]:

@@ -5,22 +5,28 @@ chosen input `u` (NCS only: the ideal network's state is `x`), and the entry's s
 with `q'` (`q = n_q`: the virtual `q_init`). With `Succ_N(x, b, x')` "the cell `x'` meets the
 step of `B_N` under `b`" and `In_N(x, b)` "that step lies inside the grid's cells",
 
-    Succ_N = AND_d OR_{(l, h)} Sel_{d,l,h}(x, b) and l <= x'_d - x_d <= h and
-                               -l <= x_d <= shape_d - 1 - h
+    Succ_N = AND_d R_{N,d},  R_{N,d} = OR_{(l, h)} Sel_{d,l,h}(x, b) and l <= x'_d - x_d <= h and
+                                                 -l <= x_d <= shape_d - 1 - h
 
 built from the integer corners of `abstraction.py` in bulk: `Sel` is the set of read-grid
 points and inputs whose offsets are `(l, h)` (a few distinct pairs per dimension), the
-difference interval a relation on one axis. No successor cell of any state is listed. The
-tube boxes' label conditions are per-coordinate conditions too, decided on the factored arrays
-(per read-grid point, input and free-axis index). Then, in the quantifier order of Sec. 4b,
+difference interval a relation on one axis. No successor cell of any state is listed, and the
+conjunction is never formed: `R_{N,d}` reads `x_d, x'_d` and the read coordinates and input
+only, so `exists x'. Succ_N and B(x')` is a chain of relational products (`and_exists`), one
+axis at a time, top axis first (measured on SCOTS's vehicle: 4.4x faster than one product
+with the monolithic relation). The tube boxes' label conditions are per-coordinate conditions
+too, decided on the factored arrays (per read-grid point, input and free-axis index). Then,
+in the quantifier order of Sec. 4b, with `Z_{q'}(x, b)` the entries of `Z` at spec state `q'`,
 
-    W_N(q, x, b, q') = OR_{p in Paths_N(q), not final, last(p) = q'} matched_p(x, b)
-    F_N(q, x, b)     = OR_{p in Paths_N(q), final} matched_p(x, b)
-    Good_N(q', x, b, u) = In_N and not exists x'. Succ_N and not Z(q', x', u)
-    enabled(Z)       = AND_N F_N or exists q'. W_N and Good_N
-    CPre(Z)          = exists u. enabled(Z)
+    W_N^{q'}(q, x, b) = OR_{p in Paths_N(q), not final, last(p) = q'} matched_p(x, b)
+    F_N(q, x, b)      = OR_{p in Paths_N(q), final} matched_p(x, b)
+    Good_N^{q'}(x, b, u) = In_N and not exists x'. Succ_N and not Z_{q'}(x', u)
+    enabled(Z)        = AND_N F_N or OR_{q'} W_N^{q'} and Good_N^{q'}
+    CPre(Z)           = exists u. enabled(Z)
 
-(ideal network: `N = 1`, the successor box under `u`, `Z(q', x')`).
+(ideal network: `N = 1`, the successor box under `u`, `Z_{q'}(x')`; with one hold count
+`exists u` goes inside: `CPre = F or OR_{q'} W^{q'} and exists u. Good^{q'}`, and the
+`(q, x, u)` set is formed only for the entries that join, for the controller).
 """
 
 from __future__ import annotations
@@ -35,15 +41,34 @@ from .game import spec_paths
 
 __all__ = ["BddGrowthGame", "ORDERS"]
 
-#: "interleaved": x_d, x'_d bits alternate per dimension, inputs and spec states below;
-#: "inputs_first": b, u above the state bits; "blocked": all x above all x'
-ORDERS = ("interleaved", "inputs_first", "blocked")
+#: "factored" (the default): the inputs `b, u`, then the coordinates the flow reads, then the
+#: free ones (`x_d, x'_d` interleaved per dimension), then `q, q'`: the offsets of a box depend
+#: on the inputs and the read coordinates only; "interleaved": every dimension in its own
+#: order, inputs and spec states below; "inputs_first": as "interleaved" with the inputs on
+#: top; "blocked": all x above all x'
+ORDERS = ("factored", "interleaved", "inputs_first", "blocked")
 
 
 class BddGrowthGame:
-    """Sec. 4b's game on BDDs, with the set protocol of `synthesis/fixpoint.py`."""
+    """Sec. 4b's game on BDDs, with the set protocol of `synthesis/fixpoint.py`.
 
-    def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "interleaved"):
+    Parameters
+    ----------
+    arrays : GrowthArrays
+    problem : Problem
+    automaton : Automaton
+    theta_s : float
+        Point labels hold within `theta_s`.
+    order : str
+        The variable order, one of `ORDERS`.
+
+    Notes
+    -----
+    In a reach game `cpre` keeps, for the entries that join the attractor, their enabled inputs
+    at that same `Z` (`strategy` reads them), so the controller costs no second pass.
+    """
+
+    def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "factored"):
         if automaton.accept:
             raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
                             "growth-bound model yet; use final states (reach) or a safety spec")
@@ -72,11 +97,17 @@ class BddGrowthGame:
         self.state_ok = self.domain if ideal else self.domain & mgr.valid(self.b)
         q_ok = mgr.range(self.q, 0, self.n_q)
         self._close = self.state_ok & q_ok
-        self.succ, self.inside = {}, {}
+        self.rel, self.inside = {}, {}
         for n in ([1] if ideal else a.n_range):
-            self.succ[n], self.inside[n] = self._successor_box(n - 1, self.u if ideal else self.b)
+            self.rel[n], self.inside[n] = self._successor_box(n - 1, self.u if ideal else self.b)
+        # the axes top first: `exists x'` one axis at a time in this order (`_good`)
+        self.axes = sorted(range(gx.dim), key=lambda d: mgr.level_of(self.x_next[d].bits[0]))
         self.w, self.f, self.matched = {}, {}, {}
         self._build_paths()
+        self._record = bool(automaton.final)  # a reach game: keep the joining entries' inputs
+        self._parts: dict = {}  # int(z) -> (z, entries that joined at z, their enabled pairs)
+        self._last = None  # (z, goods) of the last `cpre`
+        self._valid_in = {n: self.valid_u & inside for n, inside in self.inside.items()}
 
     # ---- variables ---------------------------------------------------------------------------
 
@@ -90,7 +121,10 @@ class BddGrowthGame:
             xs = [[(f"x{d}", s)] for d, s in enumerate(shape)] + [[(f"x{d}'", s)] for d, s in enumerate(shape)]
         inputs = [[("b", a.n_u), ("u", a.n_u)]] if not a.ideal else [[("u", a.n_u)]]
         qs = [[("q", self.n_q + 1), ("q'", self.n_q + 1)]]
-        mgr.declare(inputs + xs + qs if order == "inputs_first" else xs + inputs + qs)
+        if order == "factored":
+            read = ~np.asarray(a.free, dtype=bool)
+            xs = [xs[d] for d in range(len(shape)) if read[d]] + [xs[d] for d in range(len(shape)) if not read[d]]
+        mgr.declare(inputs + xs + qs if order in ("inputs_first", "factored") else xs + inputs + qs)
         v = mgr.vector
         self.x = [v(f"x{d}") for d in range(len(shape))]
         self.x_next = [v(f"x{d}'") for d in range(len(shape))]
@@ -125,10 +159,11 @@ class BddGrowthGame:
         rows = rows[(rows[:, 1] >= 0) & (rows[:, 1] < size)]
         return self.mgr.from_tuples([self.x[d], self.x_next[d]], rows)
 
-    def _successor_box(self, j: int, input_vec) -> tuple[BDD, BDD]:
-        """`(Succ, In)` of the boxes `B_{j+2}` (`lo_off[:, :, j]`) under `input_vec`."""
+    def _successor_box(self, j: int, input_vec) -> tuple[list, BDD]:
+        """`([R_d], In)` of the boxes `B_{j+2}` (`lo_off[:, :, j]`) under `input_vec`: per
+        dimension the relation of `x_d` and `x'_d` (`Succ` is their conjunction)."""
         mgr, a = self.mgr, self.arrays
-        succ, inside = mgr.true, mgr.true
+        succ, inside = [], mgr.true
         for d in range(a.grid_x.dim):
             lo, hi = a.lo_off[:, :, j, d].astype(np.int64), a.hi_off[:, :, j, d].astype(np.int64)
             size = int(self.shape[d])
@@ -141,9 +176,16 @@ class BddGrowthGame:
                 sel = self._sel((lo == l) & (hi == h), input_vec) & mgr.range(self.x[d], k_lo, k_hi)
                 ok |= sel
                 rel |= sel & self._offset(d, l, h)
-            succ &= rel
+            succ.append(rel)
             inside &= ok
         return succ, inside
+
+    def successors(self, n: int) -> BDD:
+        """The monolithic `Succ_N(x, b, x')` (for inspection; the game never forms it)."""
+        out = self.mgr.true
+        for r in self.rel[n]:
+            out &= r
+        return out
 
     def _tube_box(self, i: int, q: int) -> BDD:
         """Box `B_i` (1-based) of `(x, b)` inside the label of `q` and inside the grid's cells."""
@@ -185,7 +227,9 @@ class BddGrowthGame:
         u = conditions(lambda c, r, j: (c - r >= lo[j] - TOLERANCE) & (c + r <= hi[j] + TOLERANCE))
         for a_lo, a_hi in avoid:
             u &= ~conditions(lambda c, r, j: (c - r <= a_hi[j] + TOLERANCE) & (c + r >= a_lo[j] - TOLERANCE))
-        if i >= 2:
+        if i == 1:  # the cell itself: no input reads it (the rows above list every input)
+            u = mgr.exist([in_vec], u)
+        else:
             u &= self.inside_box(i - 1)
         u &= self.state_ok if self.b is not None else self.domain
         self.matched[key] = u
@@ -208,10 +252,11 @@ class BddGrowthGame:
         return self.matched[key]
 
     def _build_paths(self) -> None:
+        """`F_N(q, x, b)` and, per last spec state `q'`, `W_N^{q'}(q, x, b)`."""
         mgr = self.mgr
-        for n in self.succ:
+        for n in self.rel:
             info = self.paths[n]
-            w, f = mgr.false, mgr.false
+            w, f = {}, mgr.false
             for q in range(self.n_q + 1):
                 at_q = mgr.equal_const(self.q, q)
                 for p in info["starts"][q]:
@@ -219,7 +264,8 @@ class BddGrowthGame:
                     if info["final"][p]:
                         f |= m
                     else:
-                        w |= m & mgr.equal_const(self.q_next, int(info["states"][p, -1]))
+                        last = int(info["states"][p, -1])
+                        w[last] = w.get(last, mgr.false) | m
             self.w[n], self.f[n] = w, f
 
     # ---- the set protocol --------------------------------------------------------------------
@@ -245,21 +291,89 @@ class BddGrowthGame:
     def accept(self) -> BDD:
         return self.mgr.false
 
-    def enabled(self, z: BDD) -> BDD:
-        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`."""
+    def _bad(self, n: int, zq: BDD) -> BDD:
+        """`exists x'. Succ_N and not Z_{q'}(x', u)` over `(x, b, u)` of `Z_{q'}(x, b)`, one
+        axis at a time, top axis first (`Good_N^{q'}` is `In_N` and not this)."""
         mgr = self.mgr
-        rename = {self.q: self.q_next, **dict(zip(self.x, self.x_next))}
+        moves = dict(zip(self.x, self.x_next))
         if self.b is not None:
-            rename[self.b] = self.u
-        bad = ~mgr.rename(z, rename)  # (q', x', u)
-        out = self.valid_u
-        for n, succ in self.succ.items():
-            good = self.inside[n] & ~mgr.and_exists(succ, bad, self.x_next)  # (q', x, b, u)
-            out &= self.f[n] | mgr.and_exists(self.w[n], good, [self.q_next])
+            moves[self.b] = self.u
+        bad = ~mgr.swap(zq, moves)  # (x', u): zq reads neither x' nor u
+        for d in self.axes:
+            bad = mgr.and_exists(self.rel[n][d], bad, [self.x_next[d]])
+        return bad
+
+    def _goods(self, z: BDD) -> dict:
+        """`_bad` for every hold count and every last spec state of a path (not yet `Good`)."""
+        mgr, out, at = self.mgr, {}, {}
+        for n, w in self.w.items():
+            for last in w:
+                if last not in at:
+                    at[last] = mgr.and_exists(z, mgr.equal_const(self.q, last), [self.q])
+                out[n, last] = self._bad(n, at[last])
         return out
 
+    def _enabled_from(self, goods: dict, entries: BDD | None = None) -> BDD:
+        """`enabled(Z)` from its goods, restricted to `entries` (q, x, b) when given."""
+        mgr = self.mgr
+        out = self.valid_u if entries is None else self.valid_u & entries
+        for n, w in self.w.items():
+            f = self.f[n] if entries is None else self.f[n] & entries
+            per_n = f
+            for last, wl in w.items():
+                wl = wl if entries is None else wl & entries
+                per_n |= (wl & self.inside[n]) & ~goods[n, last]
+            out &= per_n
+        return out
+
+    def enabled(self, z: BDD) -> BDD:
+        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`."""
+        goods = self._last[1] if self._last is not None and self._last[0] == z else self._goods(z)
+        return self._enabled_from(goods)
+
     def cpre(self, z: BDD) -> BDD:
-        return self.mgr.exist([self.u], self.enabled(z))
+        """`exists u. enabled(z)`; with one hold count without forming `enabled(z)`."""
+        mgr = self.mgr
+        goods = self._goods(z)
+        self._last = (z, goods)
+        if len(self.w) == 1:
+            (n, w), = self.w.items()
+            out = self.f[n]
+            for last, wl in w.items():  # exists u. valid and In and not bad
+                out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, last], [self.u])
+        else:
+            out = mgr.exist([self.u], self._enabled_from(goods))
+        if self._record:
+            joined = self._close & out & ~z
+            if joined != mgr.false:
+                self._parts[int(z)] = (z, joined, self._enabled_from(goods, joined))
+        return out
+
+    def strategy(self, layers: list) -> BDD:
+        """The maximal controller as pairs `(q, x, b, u)`, as `fixpoint.strategy` defines it
+        (`layers[k] & enabled(layers[0] | ... | layers[k - 1])`), from what `cpre` kept."""
+        mgr = self.mgr
+        win = mgr.false
+        for layer in layers:
+            win |= layer
+        controller = layers[0] & self.enabled(win) if layers[0] != mgr.false else mgr.false
+        below = layers[0]
+        for layer in layers[1:]:
+            kept = self._parts.get(int(below))
+            if kept is not None and kept[0] == below and kept[1] == layer:
+                controller |= kept[2]
+            else:
+                controller |= layer & self.enabled(below)
+            below |= layer
+        return controller
+
+    def entry_pairs(self, controller: BDD) -> np.ndarray:
+        """Rows `(entry index, u)` of a set of pairs, the entry index as `dense` gives it."""
+        a = self.arrays
+        rows = self.mgr.to_tuples(controller, self.entry_vectors + [self.u])
+        xi = a.grid_x.flat(rows[:, 1:1 + a.grid_x.dim] + a.grid_x.k_lo)
+        s = xi if a.ideal else xi * a.n_u + rows[:, -2]
+        return np.stack([rows[:, 0] * a.n_states + s, rows[:, -1]], axis=1)
 
     # ---- reading back ------------------------------------------------------------------------
 

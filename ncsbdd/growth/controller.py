@@ -61,8 +61,16 @@ class GrowthController:
     info: dict = field(default_factory=dict)
 
     representation = "growth_table"
-    backend = "explicit"
-    bdd_nodes = None
+
+    @property
+    def backend(self) -> str:
+        """The backend that solved the game ("explicit" or "bdd"; the table is the same)."""
+        return self.info.get("backend", "explicit")
+
+    @property
+    def bdd_nodes(self):
+        """Nodes of the controller's BDD before it was read into the table (BDD backend)."""
+        return self.info.get("bdd_nodes")
 
     def __post_init__(self):
         self.paths = spec_paths(self.spec, range(self.n_min, self.n_max + 1))

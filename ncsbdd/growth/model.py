@@ -1,8 +1,9 @@
 """`GrowthModel`: the growth-bound model of DESIGN.md Sec. 4b on the explicit backend.
 
 The model is the factored box arrays of `abstraction.py`; its states are the cells (ideal
-network) or the pairs `(xi, b)`, its transitions counted from the successor boxes. The BDD
-backend of this model is issue 13: asking for it is refused here, before any work.
+network) or the pairs `(xi, b)`, its transitions counted from the successor boxes. The arrays
+are the same for both backends; `backend` says which one solves its games
+(`growth/game.py` explicit, `growth/bdd.py` on BDDs, built from the arrays by the synthesis).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ __all__ = ["GrowthModel", "abstract_growth"]
 
 
 class GrowthModel(Counted):
-    """The growth-bound symbolic model of a problem (explicit backend).
+    """The growth-bound symbolic model of a problem.
 
     Attributes
     ----------
@@ -25,6 +26,8 @@ class GrowthModel(Counted):
     arrays : GrowthArrays
     states, transitions : int
         Exact counts (`GrowthArrays.counts`).
+    backend : {"explicit", "bdd"}
+        Which game the synthesis solves.
     """
 
     backend = "explicit"
@@ -32,15 +35,15 @@ class GrowthModel(Counted):
     order = "interleaved"
     bdd_nodes = None
 
-    def __init__(self, problem, arrays: GrowthArrays):
-        self.problem, self.arrays = problem, arrays
+    def __init__(self, problem, arrays: GrowthArrays, backend: str = "explicit"):
+        self.problem, self.arrays, self.backend = problem, arrays, backend
         self.flow_seconds, self.abstraction_seconds = arrays.flow_seconds, arrays.seconds
         self._counts, self.count_seconds = None, None
 
     def __repr__(self) -> str:
         net = "ideal network" if self.arrays.ideal else f"N = {self.n_min}..{self.n_max}"
         return (f"GrowthModel({self.problem.name!r}: {self.arrays.n_x:,} cells x {self.arrays.n_u:,} inputs, "
-                f"{net}, explicit)")
+                f"{net}, {self.backend})")
 
     @property
     def n_min(self) -> int:
@@ -72,19 +75,18 @@ def abstract_growth(problem, backend: str = "explicit", quiet: bool = True) -> G
     Parameters
     ----------
     problem : Problem
-    backend : {"explicit"}
-        The BDD backend of the growth-bound model is issue 13, and refused.
+    backend : {"explicit", "bdd"}
+        The backend that solves the model's games (`ncsbdd.synthesize`).
     quiet : bool
         No progress bars.
 
     Raises
     ------
     ParameterError
-        For `backend="bdd"`, or a plant without a usable growth bound.
+        For another backend, or a plant without a usable growth bound.
     ModelTooLargeError
         Before any work, when the arrays would not fit in memory.
     """
-    if backend != "explicit":
-        raise ParameterError("abstract", "backend", f"the growth-bound model has the explicit backend only "
-                             f"(its BDD backend is issue 13); got {backend!r}: use --backend explicit")
-    return GrowthModel(problem, compute_growth_arrays(problem, quiet=quiet))
+    if backend not in ("explicit", "bdd"):
+        raise ParameterError("abstract", "backend", f"must be 'explicit' or 'bdd', got {backend!r}")
+    return GrowthModel(problem, compute_growth_arrays(problem, quiet=quiet), backend)

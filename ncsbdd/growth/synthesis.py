@@ -1,4 +1,5 @@
-"""Synthesis on the growth-bound model: the game of `game.py` through `synthesis/fixpoint.py`."""
+"""Synthesis on the growth-bound model: the game of `game.py` (explicit) or `bdd.py` (BDDs)
+through `synthesis/fixpoint.py`; both give the same `GrowthController` (a table)."""
 
 from __future__ import annotations
 
@@ -11,30 +12,33 @@ from ..memory import guard
 from ..synthesis import fixpoint
 from ..synthesis.product import game_kind
 from .controller import GrowthController, growth_fingerprint
-from .game import GrowthGame
+from .game import GrowthGame, _pack
 
 __all__ = ["synthesize_growth"]
 
 
 def synthesize_growth(model, spec=None, spec_precision: float | None = None,
-                      quiet: bool = True) -> GrowthController:
+                      quiet: bool = True, order: str | None = None) -> GrowthController:
     """The maximal controller enforcing `spec` on a `GrowthModel` (DESIGN.md Sec. 4b).
 
     Parameters
     ----------
     model : GrowthModel
+        Its `backend` ("explicit" or "bdd") solves the game.
     spec : Automaton or str, optional
         Default the problem's spec.
     spec_precision : float, optional
         `theta_s` of point labels; default the problem's, else `mu_x`.
     quiet : bool
         No progress bar.
+    order : str, optional
+        BDD backend: the variable order (`ncsbdd.growth.bdd.ORDERS`; default "factored").
 
     Returns
     -------
     GrowthController
         `info` holds `winning`, `initial_winning` (the winning domain), `synthesis_seconds`,
-        `iterations`.
+        `iterations`, `backend` (and for BDDs `bdd_nodes`: the controller's BDD before export).
     """
     from ..synthesis import _resolve_spec
 
@@ -45,10 +49,37 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
         raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
     kind = game_kind(automaton)
     entries = (len(automaton.states) + 1) * arrays.n_states
-    guard(entries * 48 + arrays.n_states * 8 * (arrays.n_max + 1) * 2, "the growth-bound game of "
-          f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
+    backend = getattr(model, "backend", "explicit")
     t0 = time.perf_counter()
-    game = GrowthGame(arrays, problem, automaton, theta_s)
+    if backend == "bdd":
+        # the sets are BDDs; only the export tables (winning entries) are arrays
+        guard(entries * (16 + 8 * ((arrays.n_u + 63) // 64)), f"the growth-bound controller of {problem.name} "
+              f"({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
+        idx, rank, words, path_bits, iterations, nodes = _solve_bdd(model, automaton, theta_s, kind, quiet,
+                                                                    order or "factored")
+    else:
+        guard(entries * 48 + arrays.n_states * 8 * (arrays.n_max + 1) * 2, "the growth-bound game of "
+              f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
+        idx, rank, words, path_bits, iterations = _solve_explicit(model, automaton, theta_s, kind, quiet)
+        nodes = None
+    seconds = time.perf_counter() - t0
+    ctrl = GrowthController(grid_x=problem.grid_x, grid_u=problem.grid_u, ideal=arrays.ideal,
+                            n_min=arrays.n_min, n_max=arrays.n_max, kind=kind, spec=automaton,
+                            theta_s=theta_s, a0=problem.a0, fingerprint=growth_fingerprint(problem),
+                            entries=idx, rank=rank, words=words, path_bits=path_bits)
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
+                      "product_states": int(entries), "winning": ctrl.winning,
+                      "initial_winning": ctrl.initial_winning, "abstraction": "growth_bound",
+                      "backend": backend})
+    if nodes is not None:
+        ctrl.info["bdd_nodes"] = nodes
+    return ctrl
+
+
+def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool):
+    """`(entries, rank, words, path_bits, iterations)` on the explicit game."""
+    arrays = model.arrays
+    game = GrowthGame(arrays, model.problem, automaton, theta_s)
     win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, growth bound)", quiet)
     rank = np.full(game.size, -1, dtype=np.int64)
     for k, layer in enumerate(layers):
@@ -62,12 +93,46 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
             sel = q == qq
             for j, p in enumerate(info["starts"][qq]):
                 path_bits[sel, n - arrays.n_min] |= matched[p][s[sel]].astype(np.uint64) << np.uint64(j)
-    seconds = time.perf_counter() - t0
-    ctrl = GrowthController(grid_x=problem.grid_x, grid_u=problem.grid_u, ideal=arrays.ideal,
-                            n_min=arrays.n_min, n_max=arrays.n_max, kind=kind, spec=automaton,
-                            theta_s=theta_s, a0=problem.a0, fingerprint=growth_fingerprint(problem),
-                            entries=idx, rank=rank[idx], words=enabled.words[idx], path_bits=path_bits)
-    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
-                      "product_states": int(game.size), "winning": ctrl.winning,
-                      "initial_winning": ctrl.initial_winning, "abstraction": "growth_bound"})
-    return ctrl
+    return idx, rank[idx], enabled.words[idx], path_bits, iterations
+
+
+def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):
+    """The same on BDDs (`bdd.BddGrowthGame`), read back into the controller's tables: the
+    layers give the entries and their rank, the strategy's pairs the input words, the
+    matched-path BDDs the path bits."""
+    from ..progress import progress
+    from .bdd import BddGrowthGame
+
+    arrays = model.arrays
+    game = BddGrowthGame(arrays, model.problem, automaton, theta_s, order)
+    bar = progress(desc=f"fixed point ({kind}, growth bound, bdd)", quiet=quiet, unit="iter")
+    count = [0]
+
+    def step() -> None:
+        count[0] += 1
+        bar.update()
+
+    win, layers = fixpoint.solve(game, kind, step)
+    bar.close()
+    controller = game.strategy(layers)
+    per_layer = [game.dense(layer) for layer in layers]
+    idx = np.concatenate(per_layer) if per_layer else np.zeros(0, np.int64)
+    rank = np.concatenate([np.full(e.size, k, dtype=np.int64) for k, e in enumerate(per_layer)]) \
+        if per_layer else np.zeros(0, np.int64)
+    order_ = np.argsort(idx, kind="stable")
+    idx, first = np.unique(idx[order_], return_index=True)  # the layers are disjoint; keep the lowest rank
+    rank = rank[order_][first]
+    pairs = game.entry_pairs(controller)
+    enabled = np.zeros((idx.size, arrays.n_u), dtype=bool)
+    enabled[np.searchsorted(idx, pairs[:, 0]), pairs[:, 1]] = True
+    words = _pack(enabled, (arrays.n_u + 63) // 64)
+    path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
+    mgr = game.mgr
+    for n in arrays.n_range:
+        info = game.paths[n]
+        for qq in range(game.n_q + 1):
+            at_q = win & mgr.equal_const(game.q, qq)
+            for j, p in enumerate(info["starts"][qq]):
+                hit = game.dense(at_q & game.path_bdd(n, int(p)))
+                path_bits[np.searchsorted(idx, hit), n - arrays.n_min] |= np.uint64(1) << np.uint64(j)
+    return idx, rank, words, path_bits, count[0], mgr.node_count(controller)
