@@ -7,8 +7,9 @@ differentiates them symbolically and encloses them in intervals.
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
-from typing import Mapping, Union
+from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
 
@@ -31,12 +32,27 @@ _NUMPY = {
     "step": lambda a: np.where(np.asarray(a) >= 0, 1.0, 0.0),
 }
 
+_OPERATORS = {"+": operator.add, "-": operator.sub, "*": operator.mul, "/": operator.truediv, "^": np.power}
+
 
 class Expr:
     """Base of expression nodes (immutable, hashable)."""
 
     def evaluate(self, env: Mapping[str, Value]) -> Value:
         """Value of the expression, with names bound by `env` (arrays broadcast)."""
+        raise NotImplementedError
+
+    def compile(self, names: Sequence[str], constants: Mapping[str, float] | None = None
+                ) -> Callable[[Sequence[Value]], Value]:
+        """The expression as a function of the arrays `cols` bound to `names` (in that order).
+
+        Built once from closures, one per node, with `constants` folded in: a call walks no tree
+        and looks up no name, which is what small batches (one orbit step) pay for. It computes
+        exactly what `evaluate` computes, in the same order.
+        """
+        return self._closure({n: i for i, n in enumerate(names)}, dict(constants or {}))
+
+    def _closure(self, index: dict, constants: dict):
         raise NotImplementedError
 
     def diff(self, name: str) -> "Expr":
@@ -71,6 +87,10 @@ class Num(Expr):
     def evaluate(self, env):
         return self.value
 
+    def _closure(self, index, constants):
+        value = self.value
+        return lambda cols: value
+
     def diff(self, name):
         return Num(0.0)
 
@@ -87,6 +107,12 @@ class Var(Expr):
 
     def evaluate(self, env):
         return env[self.name]
+
+    def _closure(self, index, constants):
+        if self.name in index:
+            return operator.itemgetter(index[self.name])
+        value = constants[self.name]
+        return lambda cols: value
 
     def diff(self, name):
         return Num(1.0 if name == self.name else 0.0)
@@ -105,6 +131,10 @@ class Unary(Expr):
 
     def evaluate(self, env):
         return -self.arg.evaluate(env)
+
+    def _closure(self, index, constants):
+        arg = self.arg._closure(index, constants)
+        return lambda cols: -arg(cols)
 
     def diff(self, name):
         return -self.arg.diff(name)
@@ -133,6 +163,17 @@ class Binary(Expr):
         if self.op == "/":
             return a / b
         return np.power(a, b)
+
+    def _closure(self, index, constants):
+        op = _OPERATORS[self.op]
+        left, right = self.left._closure(index, constants), self.right._closure(index, constants)
+        if isinstance(self.right, Num):
+            value = self.right.value
+            return lambda cols: op(left(cols), value)
+        if isinstance(self.left, Num):
+            value = self.left.value
+            return lambda cols: op(value, right(cols))
+        return lambda cols: op(left(cols), right(cols))
 
     def diff(self, name):
         a, b = self.left, self.right
@@ -168,6 +209,13 @@ class Call(Expr):
 
     def evaluate(self, env):
         return _NUMPY[self.fn](*(arg.evaluate(env) for arg in self.args))
+
+    def _closure(self, index, constants):
+        fn, args = _NUMPY[self.fn], [arg._closure(index, constants) for arg in self.args]
+        if len(args) == 1:
+            (arg,) = args
+            return lambda cols: fn(arg(cols))
+        return lambda cols: fn(*(arg(cols) for arg in args))
 
     def diff(self, name):
         if self.fn in ("min", "max"):

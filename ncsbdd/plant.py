@@ -110,11 +110,17 @@ class Plant:
         exprs, params = tuple(exprs), dict(params or {})
         names_x, names_u = tuple(state_names), tuple(input_names)
 
+        fns: list = []  # compiled on first use, after the constructor has checked the names
+        n_x, n_u = len(names_x), len(names_u)
+
         def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-            env = dict(params)
-            env.update({name: x[:, i] for i, name in enumerate(names_x)})
-            env.update({name: u[:, j] for j, name in enumerate(names_u)})
-            return np.stack([np.broadcast_to(e.evaluate(env), x.shape[:1]) for e in exprs], axis=1)
+            if not fns:
+                fns.extend(e.compile(names_x + names_u, params) for e in exprs)
+            cols = [x[:, i] for i in range(n_x)] + [u[:, j] for j in range(n_u)]
+            out = np.empty(x.shape[:1] + (len(fns),))
+            for i, fn in enumerate(fns):  # a constant component broadcasts into its column
+                out[:, i] = fn(cols)
+            return out
 
         return cls(f, states, inputs, names_x, names_u, substeps, exprs, params, growth, abstraction)
 
