@@ -30,34 +30,35 @@ def safety(search: Search, bar, stop) -> None:
         losses.append(v)
 
     def choose(v: int) -> bool:
-        """Pick the first input (from the current one on) with a live successor per hold count."""
-        _, order, holds, partial = search.data[v]
-        if search.ptr[v] >= order.size and partial:  # the held input failed: the others now
-            search.expand(v)
-            _, order, holds, _ = search.data[v]
-            search.ptr[v] = 0
-        while search.ptr[v] < order.size:
-            j, picks = search.ptr[v], []
-            for h in holds:
-                pick = None
-                for key, end in search.candidates(v, j, h):
-                    w = search.node(key, end, search.depth[v] + 1)
-                    if search.status[w] != LOST:
-                        pick = w
+        """Pick the first input (from the current one on) with a live successor per hold count;
+        when a tier of inputs is used up, expand the next."""
+        while True:
+            _, order, holds, partial = search.data[v]
+            while search.ptr[v] < order.size:
+                j, picks = search.ptr[v], []
+                for h in holds:
+                    pick = None
+                    for key, end in search.candidates(v, j, h):
+                        w = search.node(key, end, search.depth[v] + 1)
+                        if search.status[w] != LOST:
+                            pick = w
+                            break
+                    if pick is None:
                         break
-                if pick is None:
-                    break
-                picks.append(pick)
-            else:
-                search.choice[v] = picks
-                for w in picks:
-                    search.deps[w].append(v)
-                    search.choosers[w] += 1
-                    if search.data[w] is None:
-                        stack.append(w)
-                return True
-            search.ptr[v] += 1
-        return False
+                    picks.append(pick)
+                else:
+                    search.choice[v] = picks
+                    for w in picks:
+                        search.deps[w].append(v)
+                        search.choosers[w] += 1
+                        if search.data[w] is None:
+                            stack.append(w)
+                    return True
+                search.ptr[v] += 1
+            if not partial:
+                return False
+            search.expand(v)
+            search.ptr[v] = 0
 
     settling, tried = [], set()
 
@@ -94,7 +95,7 @@ def safety(search: Search, bar, stop) -> None:
                     settle_all()
                 continue
             bar(v)
-            search.expand(v, hold_first=bool(search.staying[search.key[v][4]]))
+            search.expand(v)
             if not choose(v):
                 lose(v)
 
@@ -152,7 +153,7 @@ def reach(search: Search, bar, stop) -> None:
         _, _, _, v = heapq.heappop(heap)
         if search.status[v] != OPEN or search.data[v] is not None:
             continue
-        search.expand(v)
+        search.expand(v, everything=True)
         bar(v)
         _, order, holds, _ = search.data[v]
         grow()

@@ -16,6 +16,11 @@ __all__ = ["Search", "Hold", "OPEN", "LOST", "WON"]
 #: inputs up to which a state's candidates are checked against the states already explored
 REUSE_LOOKUPS = 64
 OPEN, LOST, WON = 0, 1, 2
+#: steps of the hold-forever orbits that rank the inputs of a self-looping spec state
+STEADY_STEPS = 12
+#: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
+TIER_SIZES = (128, 2048)
+SMALL_STEADY = 8
 
 
 @dataclass
@@ -28,6 +33,21 @@ class Hold:
     last: np.ndarray  # (V,) successor tube end per valid input
     good: np.ndarray  # (V, K) p' matched by the successor tube
     score: np.ndarray  # (V, K) best first: lower is better
+
+
+def input_levels(gu) -> list[np.ndarray]:
+    """Masks of the input grid thinned to about `TIER_SIZES` inputs (coarsest first), the last the
+    whole grid: the tiers in which a state's inputs are tried."""
+    k = gu.unflat(np.arange(gu.size)) - gu.k_lo
+    levels = []
+    for size in TIER_SIZES:
+        stride = [max(1, int(round(n / size ** (1 / gu.dim)))) for n in gu.shape]
+        mask = np.all(k % np.array(stride) == 0, axis=1)
+        if not levels or mask.sum() > levels[-1].sum():
+            levels.append(mask)
+    if not levels[-1].all():
+        levels.append(np.ones(gu.size, dtype=bool))
+    return levels
 
 
 class Search:
@@ -65,11 +85,13 @@ class Search:
         self.depth: list[int] = []
         self.data: list = []  # per node: None (not expanded) or (G, order, [ Hold ])
         self.ptr: list[int] = []
+        self.tier: list[int] = []  # the next tier of inputs to expand
         self.choice: list = []  # current successor per hold count (safety), or the winning input
         self.deps: list[list[int]] = []
         self.choosers: list[int] = []
         self.rank: list[int] = []
         self.initial: list[int] = []
+        self.levels = input_levels(self.flows.gu)
 
     # ---- labels ----------------------------------------------------------------------------
 
@@ -108,24 +130,47 @@ class Search:
         self.depth.append(depth)
         self.data.append(None)
         self.ptr.append(0)
+        self.tier.append(0)
         self.choice.append(None)
         self.deps.append([])
         self.choosers.append(0)
         return v
 
-    def expand(self, v: int, hold_first: bool = False) -> None:
+    def _tier(self, v: int) -> np.ndarray:
+        """The inputs of `v`'s next tier (and advance it): the input grid thinned to about
+        `TIER_SIZES` inputs, coarsest first (the first with the held input), each tier without
+        the inputs tried before; the last tier is the rest."""
+        t, b = self.tier[v], self.key[v][3]
+        self.tier[v] += 1
+        if t >= len(self.levels):
+            return np.zeros(0, np.int64)
+        mask = self.levels[t].copy()
+        if t:
+            mask &= ~self.levels[t - 1]
+        mask[b] = t == 0
+        return np.flatnonzero(mask)
+
+    def more_tiers(self, v: int) -> bool:
+        return self.tier[v] < len(self.levels)
+
+    def expand(self, v: int, everything: bool = False) -> None:
         """Integrate what the successors of `v` need and list its valid inputs, best first.
 
-        With `hold_first`, only the input held now is tried (a few cached single steps: under a
-        held input the states follow one orbit); the others are expanded if it fails.
+        Inputs come in tiers (`_tier`): the next tier is expanded when every input of the ones
+        before has failed (`more_tiers`), so a state loses only once all inputs have been tried.
+        With `everything`, all inputs at once.
         """
         n, xi, a, b, p = self.key[v]
         x_end, flows = self.end[v], self.flows
-        tried = None
-        if self.data[v] is not None:  # the held input failed: expand the others
-            tried = self.data[v][1]
-        us = np.array([b]) if hold_first else None
-        if us is None and 1 in self.holds:
+        n_u = flows.gu.size
+        if everything:
+            self.tier[v] = len(self.levels) + 1
+            us = np.arange(n_u)
+        else:
+            us = self._tier(v)
+        whole = us.size == n_u or (not self.more_tiers(v) and us.size > n_u // 2)
+        partial = self.more_tiers(v)
+        if whole and 1 in self.holds:
             flows.fetch([x_end])
         g = flows.step(x_end, b)  # G(s): first sample of the successors with N' >= 2
         # per hold count: the samples before the input takes over (none for N' = 1)
@@ -147,19 +192,19 @@ class Search:
                 self.data[v] = (g, np.zeros(0, np.int64), [], False)
                 return
             plans.append((n_next, cand, ys[-1], prefix_ok))
-        n_u = flows.gu.size
-        if us is None:
+        if whole:
             rows = flows.fetch([plan[2] for plan in plans])
-        else:  # one input: rows of -1 but at the input tried
-            rows = []
-            for plan in plans:
-                row = np.full(n_u, -1, dtype=np.int64)
-                row[us] = flows.pairs(np.full(us.size, plan[2]), us)
-                rows.append(row)
+        else:  # a tier: rows of -1 but at its inputs (or the cached rows), in one integration
+            rows = [flows.rows.get(plan[2]) if plan[2] >= 0 else None for plan in plans]
+            todo = [i for i, row in enumerate(rows) if row is None]
+            if todo:
+                starts = np.repeat([plans[i][2] for i in todo], us.size)
+                flat = flows.pairs(starts, np.tile(us, len(todo)))
+                for k, i in enumerate(todo):
+                    rows[i] = np.full(n_u, -1, dtype=np.int64)
+                    rows[i][us] = flat[k * us.size:(k + 1) * us.size]
         holds, valid = [], np.zeros(n_u, dtype=bool)
-        valid[np.arange(n_u) if us is None else us] = True
-        if tried is not None:
-            valid[tried] = False
+        valid[us] = True
         for (n_next, cand, _, prefix_ok), last in zip(plans, rows):
             good = np.zeros((n_u, cand.size), dtype=bool)
             for k in np.flatnonzero(prefix_ok):
@@ -169,18 +214,19 @@ class Search:
             holds.append((n_next, cand, first, last, good))
         order = np.flatnonzero(valid)
         if not order.size:
-            self.data[v] = (g, order, [], hold_first)
+            self.data[v] = (g, order, [], partial)
             return
         # one step further, still without choosing: a successor (first, b, u, N') continues with
         # G' = F(last, u), then F(G', u), ... under u until its own next input takes over, so
         # for every N'' >= 2 those samples must fit some p'' in Post(p') (else it is dead)
-        after = flows.pairs(np.concatenate([h[3][order] for h in holds]), np.tile(order, len(holds)))
-        afters = [after[i * order.size:(i + 1) * order.size] for i in range(len(holds))]
+        tiled = np.tile(order, len(holds))
+        steps = [flows.pairs(np.concatenate([h[3][order] for h in holds]), tiled)]
         longest = max((m for m in self.holds if m >= 2), default=1) - 1
+        while len(steps) < longest:  # all hold counts in one integration per step
+            steps.append(flows.pairs(steps[-1], tiled))
+        afters = [steps[0][i * order.size:(i + 1) * order.size] for i in range(len(holds))]
         for i, (n_next, cand, first, last, good) in enumerate(holds):
-            chain = [afters[i]]
-            while len(chain) < longest:
-                chain.append(flows.pairs(chain[-1], order))
+            chain = [c[i * order.size:(i + 1) * order.size] for c in steps]
             for k in np.flatnonzero(good[order].any(axis=0)):
                 if self.kind == "final" and self.final_path[cand[k]]:
                     continue  # the play may end won there: its future does not matter
@@ -203,7 +249,7 @@ class Search:
         sel = keep[order]
         order, afters = order[sel], [a[sel] for a in afters]
         if not order.size:
-            self.data[v] = (g, order, [], hold_first)
+            self.data[v] = (g, order, [], partial)
             return
         # best first: the successor tube's end and the sample after it near their labels (in
         # steps of theta_s / 2), the nearest input to the held one, successors already explored;
@@ -227,39 +273,83 @@ class Search:
         gu = flows.gu
         near = np.abs(gu.unflat(order) - gu.unflat(np.array([b]))).max(axis=1)
         bucket = np.floor(worst / (0.5 * self.theta_s))
-        if self.staying[p]:
-            bucket[near == 0] = -1
+        if self.staying[p] and order.size > 1:
+            # held forever from here on, which inputs keep the label, and by how much
+            steady, final = self._steady(int(self.paths.states[p, 0]), order, afters)
+            bucket = np.where(steady <= self.theta_s, 0, 1) + np.floor(worst / (0.5 * self.theta_s))
+            bucket[(near == 0) & (steady <= self.theta_s)] = -1
+            worst = final
         rank = np.lexsort((order, worst, -reuse, near, bucket))
         for h in kept:
             h.first, h.last, h.good, h.score = h.first[rank], h.last[rank], h.good[rank], h.score[rank]
-        self.data[v] = (g, order[rank], kept, hold_first)
+        self.data[v] = (g, order[rank], kept, partial)
+
+    def _steady(self, q: int, order: np.ndarray, afters: list[np.ndarray]) -> np.ndarray:
+        """Per input of `order`: the largest distance to the label of `q` of the orbits that holding
+        it forever gives after each hold count's successor (`inf` once one leaves the label), and
+        the largest at their last step (where the orbits settle: a held input whose equilibrium is
+        near the label's centre keeps it with the most margin).
+
+        Integrated for `STEADY_STEPS` steps, all inputs and hold counts together; inputs drop out
+        as soon as they leave. Only a ranking: `settle` decides.
+        """
+        worst = np.zeros(order.size)
+        cur = np.concatenate(afters)
+        us = np.tile(order, len(afters))
+        owner = np.tile(np.arange(order.size), len(afters))
+        label = self.automaton.labels[q]
+        for step in range(STEADY_STEPS + 1):
+            d = np.full(cur.size, np.inf)
+            ok = cur >= 0
+            if ok.any():
+                d[ok] = label.distance(self._coords(cur[ok]))
+            np.maximum.at(worst, owner, d)
+            live = worst[owner] <= self.theta_s
+            if step == STEADY_STEPS or not live.any():
+                final = np.full(order.size, np.inf)
+                final[owner[live]] = 0.0
+                np.maximum.at(final, owner[live], d[live])
+                break
+            cur, us, owner = cur[live], us[live], owner[live]
+            cur = self.flows.pairs(cur, us)
+        return worst, final
 
     def can_settle(self, v: int) -> bool:
-        """`v` stays in a self-looping spec state with `a = b`: holding `b` may win forever."""
-        _, _, a, b, p = self.key[v]
-        return a == b and bool(self.staying[p])
+        """`v` stays in a self-looping spec state: holding `b` may win forever."""
+        return bool(self.staying[self.key[v][4]])
 
-    def settle(self, vs: list[int], limit: int = 4000) -> list[bool]:
+    def settle(self, vs: list[int]) -> list[bool]:
         """Hold forever, where that wins, for the states `vs` (all `can_settle`).
 
-        Every later block runs under `b`, whatever the hold counts: its samples are the orbit
+        Every later block runs under `b`, whatever the hold counts (with `N' = 1` the chosen
+        input, `b` again, drives the step after `x_N`): its samples are the orbit
         `o_0 = x_N, o_1 = F(x_N, b), ...`, which ends in a cycle. When the whole orbit
         satisfies the label of the spec state `q`, holding `b` wins, and every state the play
         can reach, `(o_k, b, b, N', (q..q))`, is added as won with that input (no expansion).
-        The orbits of all `vs` are integrated together, one step for all at a time.
         """
-        k_all = len(vs)
-        b = np.array([self.key[v][3] for v in vs], dtype=np.int64)
-        q = np.array([self.paths.states[self.key[v][4], 0] for v in vs], dtype=np.int64)
-        orbits = [[self.end[v]] for v in vs]
-        seen = [{self.end[v]: 0} for v in vs]
-        result = [None] * k_all
-        cur = np.array([self.end[v] for v in vs], dtype=np.int64)
-        active = np.arange(k_all)
+        b = [self.key[v][3] for v in vs]
+        q = [int(self.paths.states[self.key[v][4], 0]) for v in vs]
+        out = []
+        for v, qv, found in zip(vs, q, self.orbits([self.end[v] for v in vs], b, q)):
+            if found is not None:
+                self._hold_forever(v, found[0], found[1], qv)
+            out.append(found is not None)
+        return out
+
+    def orbits(self, xs, us, qs, limit: int = 4000) -> list:
+        """Per start `x`, input `u` and spec state `q`: the orbit `x, F(x, u), ...` up to where it
+        closes, as `(orbit, cycle start)`, or None where a point leaves the label of `q` (or it
+        does not close within `limit` steps). All orbits step together, through the cache."""
+        u, q = np.asarray(us, np.int64), np.asarray(qs, np.int64)
+        orbits = [[int(x)] for x in xs]
+        seen = [{int(x): 0} for x in xs]
+        result = [None] * len(orbits)
+        cur = np.array(xs, dtype=np.int64)
+        active = np.arange(len(orbits))
         for _ in range(limit):
             if not active.size:
                 break
-            nxt = self.flows.pairs(cur[active], b[active])
+            nxt = self.flows.pairs(cur[active], u[active])
             ok = np.zeros(active.size, dtype=bool)
             for qq in np.unique(q[active]):
                 sel = q[active] == qq
@@ -270,21 +360,14 @@ class Search:
                 if not ok[i]:
                     result[k] = False
                 elif x in seen[k]:
-                    result[k] = seen[k][x]  # where the cycle starts
+                    result[k] = (orbits[k], seen[k][x])
                 else:
                     seen[k][x] = len(orbits[k])
                     orbits[k].append(x)
                     still.append(k)
             active = np.array(still, dtype=np.int64)
             cur[active] = [orbits[k][-1] for k in still]
-        out = []
-        for k, v in enumerate(vs):
-            if result[k] is None or result[k] is False:
-                out.append(False)
-                continue
-            self._hold_forever(v, orbits[k], int(result[k]), int(q[k]))
-            out.append(True)
-        return out
+        return [r if r else None for r in result]
 
     def _hold_forever(self, v: int, orbit: list[int], cycle_start: int, q: int) -> None:
         b, period = self.key[v][3], len(orbit) - cycle_start
