@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import functools
 import math
-import warnings
 from importlib import resources
 from pathlib import Path
 from typing import Optional, Union
@@ -19,10 +18,10 @@ from lark import Lark, Token, Tree
 from lark.exceptions import UnexpectedInput
 from lark.lark import PostLex
 
-from ..errors import SpecError
 from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
-from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+from .automaton import Automaton
 from .growth_block import compile_growth
+from .spec_block import SpecBlocks, counted
 from .diagnostics import KEYED_BLOCKS, TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 from .scope import Scope
@@ -130,8 +129,9 @@ def load_problem_file(path: Union[str, Path]) -> ProblemFile:
     return parse_problem(text, filename=str(path))
 
 
-class _Compiler(Reporter):
-    """Turns the parse tree into a `ProblemFile`, checking as it goes (errors: `Reporter`)."""
+class _Compiler(SpecBlocks, Reporter):
+    """Turns the parse tree into a `ProblemFile`, checking as it goes (errors: `Reporter`; the
+    spec blocks: `SpecBlocks`)."""
 
     # ------------------------------------------------------- expressions
     def expr(self, tree: Tree, scope: Scope, what: str) -> Expr:
@@ -160,7 +160,7 @@ class _Compiler(Reporter):
                                             or name in CONSTANTS) else "an unknown function"
                 self.fail(function, f"{name!r} is {what}; expected one of {', '.join(FUNCTIONS)}")
             if len(args) != FUNCTIONS[name]:
-                self.fail(function, f"{name} takes {_count(FUNCTIONS[name], 'argument')}, "
+                self.fail(function, f"{name} takes {counted(FUNCTIONS[name], 'argument')}, "
                                     f"got {len(args)}")
             node = Call(name, tuple(self.expr(arg, scope, what) for arg in args))
             return self.fold(node, tree, what) if all(isinstance(a, Num) for a in node.args) else node
@@ -523,121 +523,3 @@ class _Compiler(Reporter):
                                      f"{plant.state_names[i]} in [{lo:g}, {hi:g}]")
             values["x0"] = x0
         return SynthesizeDef(**values)
-
-    # ------------------------------------------------------------ specs
-    def coords(self, names: Tree, plant: PlantDef) -> tuple[str, ...]:
-        result: list[str] = []
-        for token in names.children:
-            name = str(token)
-            if name not in plant.state_names:
-                what = "an input" if name in plant.input_names else "not a state"
-                self.fail(token, f"label coordinate {name!r} is {what}; expected states of "
-                                 f"plant {plant.name} ({', '.join(plant.state_names)})")
-            if name in result:
-                self.fail(token, f"coordinate {name!r} is named twice")
-            result.append(name)
-        return tuple(result)
-
-    def point(self, tree: Tree, scope: Scope, coords: tuple[str, ...],
-              what: str) -> tuple[float, ...]:
-        """A point label over `coords`; `what` names it in messages (``trajectory t: point``)."""
-        if tree.data in ("closed_interval", "half_open_interval"):
-            self.fail(tree, "expected a point, got an interval")
-        point = self.numbers(tree, scope, what)
-        if len(point) != len(coords):
-            shape = ("a number" if len(coords) == 1
-                     else f"a point ({', '.join('abcdefghijklmnopqrstuvwxyz'[:len(coords)])})")
-            self.fail(tree, f"point has {_count(len(point), 'coordinate')}; expected {shape} "
-                            f"with {_count(len(coords), 'coordinate')} (over {', '.join(coords)})")
-        return point
-
-    def box(self, tree: Tree, scope: Scope, coords: tuple[str, ...],
-            what: str) -> tuple[tuple, tuple]:
-        """A box label over `coords` as (lo, hi); `what` names it in messages (``safe s``)."""
-        if len(tree.children) != len(coords):
-            self.fail(tree, f"box has {_count(len(tree.children), 'interval')}; expected "
-                            f"{len(coords)} (over {', '.join(coords)}), joined by 'x'")
-        lo, hi = [], []
-        for coord, interval in zip(coords, tree.children):
-            a, b, closed = self.interval(interval, scope, f"{what}: box on {coord}")
-            if not closed:
-                self.fail(interval, "labels are closed sets; expected ']' to end the interval")
-            lo.append(a)
-            hi.append(b)
-        return tuple(lo), tuple(hi)
-
-    def spec(self, item: Tree, params: dict[str, float], plant: PlantDef) -> Automaton:
-        name_token, names, *body = item.children
-        name = str(name_token)
-        coords = self.coords(names, plant)
-        scope = Scope(params, others=self.state_kinds)
-        try:
-            if item.data == "trajectory":
-                points = [self.point(p, scope, coords, f"trajectory {name}: point") for p in body]
-                return trajectory(coords, points, name=name)
-            if item.data == "safe":
-                return safe(coords, *self.box(body[0], scope, coords, f"safe {name}"), name=name)
-            if item.data == "reach":
-                target, *avoid = body
-                return reach(coords, *self.box(target, scope, coords, f"reach {name}: target"),
-                             avoid=[self.box(box, scope, coords, f"reach {name}: avoid")
-                                    for box in avoid], name=name)
-            return self.automaton(item, name, coords, body, scope)
-        except SpecError as error:  # the checks above should leave none; keep the location
-            self.fail(item, str(error))
-
-    def automaton(self, item: Tree, name: str, coords: tuple[str, ...], body: list[Tree],
-                  scope: Scope) -> Automaton:
-        labels: dict[str, object] = {}
-        tokens: dict[str, Token] = {}
-        init: list[str] = []
-        final: list[str] = []
-        accept: list[str] = []
-        edges: list[tuple[str, str]] = []
-        references: list[Token] = []
-        for statement in body:
-            kind = statement.data
-            if kind in ("point_state", "box_state"):
-                token, label = statement.children
-                if str(token) in labels:
-                    self.fail(token, f"a second state named {str(token)!r} (the first is on "
-                                     f"line {tokens[str(token)].line})")
-                what = f"automaton {name}: state {token}"
-                if kind == "point_state":
-                    labels[str(token)] = PointLabel(self.point(label, scope, coords, what))
-                else:
-                    labels[str(token)] = BoxLabel(*self.box(label, scope, coords, what))
-                tokens[str(token)] = token
-            elif kind in ("init", "final", "accept"):
-                group = statement.children[0].children
-                references.extend(group)
-                {"init": init, "final": final, "accept": accept}[kind].extend(map(str, group))
-            else:  # edge
-                source, targets = statement.children
-                references.append(source)
-                references.extend(targets.children)
-                edges.extend((str(source), str(t)) for t in targets.children)
-        if not labels:
-            self.fail(item, f"automaton {name} has no state; expected 'state NAME = POINT' "
-                            f"or 'state NAME in BOX'")
-        for token in references:
-            if str(token) not in labels:
-                self.fail(token, f"unknown state {str(token)!r} in automaton {name}; expected "
-                                 f"one of {', '.join(labels)}")
-        if not init:
-            self.fail(item, f"automaton {name} has no init line; expected 'init NAME, ...'")
-        if final and accept:
-            second = max((s for s in body if s.data in ("final", "accept")),
-                         key=lambda s: (s.meta.line, s.meta.column))
-            self.fail(second, f"automaton {name} has final and accept states; expected one "
-                              f"kind: final (reach) or accept (visit infinitely often)")
-        automaton = Automaton(name, coords, tuple(labels), tuple(labels.values()),
-                              frozenset(init), tuple(edges), frozenset(final), frozenset(accept))
-        for message in automaton.check():
-            warnings.warn(f"{self.filename}:{item.meta.line}:{item.meta.column}: {message}",
-                          SpecWarning, stacklevel=5)
-        return automaton
-
-
-def _count(n: int, word: str) -> str:
-    return f"{n} {word}{'' if n == 1 else 's'}"
