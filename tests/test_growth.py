@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 import ncsbdd as nb
-from ncsbdd.errors import ParameterError, ProblemFileError
+from ncsbdd.errors import ProblemFileError
 from ncsbdd.growth.abstraction import compute_growth_arrays, free_coordinates
 from ncsbdd.growth.controller import GrowthController
 from ncsbdd.spec.parser import parse_problem
@@ -180,9 +180,13 @@ def test_controller_save_load_and_refuse_another_problem(tmp_path):
         GrowthController.load(tmp_path / "c", tiny(a=-0.7))
 
 
-def test_bdd_backend_is_refused_before_any_work():
-    with pytest.raises(ParameterError, match="issue 13"):
-        nb.abstract(tiny(), backend="bdd")
+def test_bdd_backend_counts_the_explicit_model():
+    """The BDD backend of the growth-bound model (it was refused before issue 13; test_growth_bdd
+    compares its controllers): the same states and transitions as the explicit arrays."""
+    p = tiny()
+    bdd, explicit = nb.abstract(p, backend="bdd"), nb.abstract(p, backend="explicit")
+    assert (bdd.states, bdd.transitions) == (explicit.states, explicit.transitions)
+    assert bdd.transitions == compute_growth_arrays(p).counts()[1] > 0
 
 
 def test_accept_specs_are_refused_clearly():
