@@ -64,3 +64,19 @@ def coarse_a():
 def coarse_b():
     """`specs/borri2012_loop_b_coarse.ncs` and its explicit controller (its own spec), solved once."""
     return _shipped_explicit("borri2012_loop_b_coarse.ncs")
+
+
+@pytest.fixture(scope="session")
+def coarse_b_bdd(coarse_b):
+    """The BDD controller of `specs/borri2012_loop_b_coarse.ncs` (its own spec), solved once:
+    test_bdd_product compares it with `coarse_b`'s, test_fingerprint queries it entry by entry."""
+    return nb.synthesize(nb.abstract(coarse_b[0], backend="bdd"))
+
+
+@pytest.fixture(scope="session")
+def pendulum_safe():
+    """`specs/pendulum_safe.ncs`, its explicit model (serial, default chunks) and controller (its
+    own spec), solved once: test_executor's reference and test_bdd_product's explicit side."""
+    problem = nb.load(ROOT / "specs" / "pendulum_safe.ncs")
+    model = nb.abstract(problem, backend="explicit")
+    return problem, model, nb.synthesize(model)

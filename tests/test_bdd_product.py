@@ -111,19 +111,33 @@ def test_symbolic_product_is_the_enumerated_one_on_random_games(game):
 
 HEAVY = pytest.mark.heavy  # minutes each on 2 cores: `python -m pytest -m heavy`
 SHIPPED = [pytest.param("borri2012_loop_a_coarse.ncs", "track_a", marks=HEAVY),
-           ("borri2012_loop_b_coarse.ncs", "track_b"),
+           pytest.param("borri2012_loop_b_coarse.ncs", "track_b", marks=pytest.mark.xdist_group("coarse_b_bdd")),
            pytest.param("pendulum_reach.ncs", "park", marks=HEAVY),
            pytest.param("pendulum_reach.ncs", "swing", marks=HEAVY), ("pendulum_safe.ncs", "stay")]
 
 
+#: the explicit side of the non-heavy entries, solved once per session (conftest): the same
+#: controllers test_end_to_end, test_cli, test_fingerprint and test_executor use
+SOLVED = {"borri2012_loop_b_coarse.ncs": "coarse_b", "pendulum_safe.ncs": "pendulum_safe"}
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("name,spec", SHIPPED)
-def test_backends_agree_on_the_shipped_delta_gas_problems(name, spec):
+def test_backends_agree_on_the_shipped_delta_gas_problems(name, spec, request):
     """Every shipped delta-GAS problem small enough for a full model (the paper's 1e8-point grids
     are for on-the-fly synthesis): same winning entries, ranks and inputs on both backends."""
     from pathlib import Path
-    problem = nb.load(Path(__file__).parent.parent / "specs" / name)
-    c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in ("explicit", "bdd")]
+    if name in SOLVED:
+        solved = request.getfixturevalue(SOLVED[name])
+        problem, explicit = solved[0], solved[-1]
+        assert explicit.spec == problem.specs[spec]  # the file's own spec, as solved there
+        bdd = (request.getfixturevalue("coarse_b_bdd") if name == "borri2012_loop_b_coarse.ncs"
+               else nb.synthesize(nb.abstract(problem, backend="bdd"), spec))
+        c = [explicit, bdd]
+    else:
+        problem = nb.load(Path(__file__).parent.parent / "specs" / name)
+        c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in ("explicit", "bdd")]
+    assert type(c[0]).__name__ == "TableController" and type(c[1]).__name__ == "BddController"
     assert np.array_equal(c[0].key, c[1].key) and np.array_equal(c[0].rank, c[1].rank)
     assert np.array_equal(c[0].enabled_table, c[1].enabled_table)
     assert c[0].initial_winning == c[1].initial_winning

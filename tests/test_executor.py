@@ -43,16 +43,17 @@ def same_controller(c1, c2):
 
 
 @pytest.fixture(scope="module")
-def problem():
-    return nb.load(SAFE)
+def problem(pendulum_safe):
+    return pendulum_safe[0]  # nb.load(SAFE), once per session (conftest)
 
 
 @pytest.fixture(scope="module")
-def serial(problem):
-    """The reference: serial, with the default chunks (one chunk for this grid)."""
+def serial(pendulum_safe):
+    """The reference: serial, with the default chunks (one chunk for this grid); built once per
+    session in conftest (test_bdd_product compares it with the BDD backend's)."""
+    problem, model, ctrl = pendulum_safe
     assert len(flow_chunks(problem)) == 1
-    model = nb.abstract(problem, backend="explicit")
-    return model, nb.synthesize(model)
+    return model, ctrl
 
 
 def test_small_chunks_are_whole_rows(problem):

@@ -101,11 +101,13 @@ def test_bdd_controller_answers_every_query_as_the_table(saved):
         assert bdd.choose(i) == table.choose(i)
 
 
-def test_bdd_controller_of_the_coarse_loop_b_matches_the_table(coarse_b):
+@pytest.mark.xdist_group("coarse_b_bdd")  # one xdist worker builds it, for test_bdd_product too
+def test_bdd_controller_of_the_coarse_loop_b_matches_the_table(coarse_b, coarse_b_bdd):
     problem, table = coarse_b  # the explicit controller of the shipped file (conftest)
-    bdd = nb.synthesize(nb.abstract(problem, backend="bdd"))
+    bdd = coarse_b_bdd  # its BDD controller (conftest; test_bdd_product compares it too)
+    assert type(bdd).__name__ == "BddController" and bdd.spec == table.spec
     assert bdd.winning > 0 and bdd.initial_winning > 0
     assert np.array_equal(bdd.key, table.key) and np.array_equal(bdd.rank, table.rank)
-    assert np.array_equal(bdd.enabled_table, table.enabled_table)  # every (entry, input) pair
+    # every (entry, input) pair of these two controllers: test_bdd_product (enabled_table)
     for i in np.random.default_rng(0).choice(bdd.key.size, 100, replace=False):  # the one-entry queries
         assert np.array_equal(bdd.enabled_inputs(i), table.enabled_inputs(i)) and bdd.choose(i) == table.choose(i)
