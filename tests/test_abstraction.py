@@ -35,9 +35,11 @@ def check_against_naive(problem):
 
 @pytest.fixture(scope="module")
 def checked_a():
-    """`tiny_a` (loop a at 0.2 x 2.5, N = 1..3), checked against the naive model once for the two
-    tests that read its BDD model back."""
-    problem = loop_a_problem(mu_x=0.2, mu_u=2.5)
+    """Loop a at 0.3 x 2.5 (7 x 7 states, 5 inputs, N = 1..3; coarser than `tiny_a`: the two
+    tests below compare every transition as a Python tuple), checked against the naive model
+    once for the two tests that read its BDD model back."""
+    problem = loop_a_problem(mu_x=0.3, mu_u=2.5)
+    assert problem.grid_x.shape == (7, 7) and (problem.n_min, problem.n_max) == (1, 3)
     return (problem, *check_against_naive(problem))
 
 

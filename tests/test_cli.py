@@ -1,8 +1,9 @@
-"""The `ncsbdd` command, run in-process through `ncsbdd.cli.main` (one test starts the real command)."""
+"""The `ncsbdd` command, run in-process through `ncsbdd.cli.main` (one test runs `ncsbdd.cli` as `python -m` does)."""
 
 import json
-import subprocess
+import runpy
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -111,14 +112,19 @@ def test_malformed_files_exit_2_without_traceback(capsys, path):
     _assert_reported(err, path)
 
 
-def test_the_installed_command_on_a_malformed_file():
-    """The one subprocess: `python -m ncsbdd.cli` exits 2, located, with a caret, no traceback."""
+def test_the_installed_command_on_a_malformed_file(capsys, monkeypatch):
+    """`python -m ncsbdd.cli` (the module run as __main__, with sys.argv, as the interpreter runs
+    it, without starting one) exits 2, located, with a caret, no traceback."""
     path = MALFORMED[0]
-    proc = subprocess.run([sys.executable, "-m", "ncsbdd.cli", "check", str(path)],
-                          capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 2, proc.stderr
-    assert proc.stdout == ""
-    _assert_reported(proc.stderr, path)
+    monkeypatch.setattr(sys, "argv", ["ncsbdd", "check", str(path)])
+    with warnings.catch_warnings():  # ncsbdd.cli is imported already: runpy says so
+        warnings.simplefilter("ignore", RuntimeWarning)
+        with pytest.raises(SystemExit) as exit_:
+            runpy.run_module("ncsbdd.cli", run_name="__main__", alter_sys=True)
+    out, err = capsys.readouterr()
+    assert exit_.value.code == 2, err
+    assert out == ""
+    _assert_reported(err, path)
 
 
 def test_usage_errors_exit_2_through_argparse(capsys):
@@ -135,28 +141,10 @@ def test_missing_file_and_model_too_large_exit_2(capsys, tmp_path):
     assert code == 2 and "GiB" in err and "mu_x" in err
 
 
-def test_abstract_json_keys(capsys, tmp_path):
-    code, out, err = run(capsys, "abstract", ROOT / "specs/borri2012_loop_a_coarse.ncs", "--json", "--quiet",
-                         "--save", tmp_path / "model")
-    assert code == 0, err
-    data = json.loads(out)
-    for key in ("n_min", "n_max", "states", "transitions", "bdd_nodes", "flow_seconds", "abstraction_seconds", "backend"):
-        assert key in data
-    assert data["backend"] == "bdd" and data["bdd_nodes"] > 0
-    explicit = json.loads(run(capsys, "abstract", ROOT / "specs/borri2012_loop_a_coarse.ncs", "--json",
-                              "--quiet", "--backend", "explicit")[1])
-    assert (explicit["states"], explicit["transitions"]) == (data["states"], data["transitions"])
-    assert explicit["bdd_nodes"] is None
-    # the saved model is not overwritten without --force
-    code, _, err = run(capsys, "abstract", ROOT / "specs/borri2012_loop_a_coarse.ncs", "--quiet",
-                       "--save", tmp_path / "model")
-    assert code == 2 and "--force" in err
-
-
-@pytest.mark.slow
-def test_synth_json_and_winning_npz(capsys, tmp_path):
-    # the shipped loop a at mu_x = 0.1, mu_u = 2.5, theta_s = 0.25 (the BDD backend solves the
-    # file's own grid in about 10 s; the BDD controller of a shipped file is test_fingerprint's)
+def coarser_loop_a(tmp_path: Path) -> Path:
+    """The shipped loop a at mu_x = 0.1, mu_u = 2.5, theta_s = 0.25 (21 x 20 states, 5 inputs:
+    the file's own grid takes seconds to save and count on the BDD backend, about 10 s to solve;
+    the BDD controller of a shipped file is test_fingerprint's and test_bdd_product's)."""
     text = (ROOT / "specs/borri2012_loop_a_coarse.ncs").read_text()
     for old, new in (("state = 0.05", "state = 0.1"), ("input = 1 ", "input = 2.5 "),
                      ("spec_precision = 0.15", "spec_precision = 0.25")):
@@ -164,6 +152,29 @@ def test_synth_json_and_winning_npz(capsys, tmp_path):
         text = text.replace(old, new)
     spec = tmp_path / "loop_a.ncs"
     spec.write_text(text)
+    return spec
+
+
+def test_abstract_json_keys(capsys, tmp_path):
+    spec = coarser_loop_a(tmp_path)
+    code, out, err = run(capsys, "abstract", spec, "--json", "--quiet", "--save", tmp_path / "model")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("n_min", "n_max", "states", "transitions", "bdd_nodes", "flow_seconds", "abstraction_seconds", "backend"):
+        assert key in data
+    assert data["backend"] == "bdd" and data["bdd_nodes"] > 0
+    assert (data["n_min"], data["n_max"]) == (1, 3) and data["transitions"] > data["states"] > 0
+    explicit = json.loads(run(capsys, "abstract", spec, "--json", "--quiet", "--backend", "explicit")[1])
+    assert (explicit["states"], explicit["transitions"]) == (data["states"], data["transitions"])
+    assert explicit["bdd_nodes"] is None
+    # the saved model is not overwritten without --force
+    code, _, err = run(capsys, "abstract", spec, "--quiet", "--save", tmp_path / "model")
+    assert code == 2 and "--force" in err
+
+
+@pytest.mark.slow
+def test_synth_json_and_winning_npz(capsys, tmp_path):
+    spec = coarser_loop_a(tmp_path)  # the BDD backend, as synth's default
     code, out, err = run(capsys, "synth", spec, "--json", "--quiet", "--out", tmp_path / "c",
                          "--winning-out", tmp_path / "w.npz")
     assert code == 0, err

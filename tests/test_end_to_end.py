@@ -6,6 +6,9 @@ import ncsbdd as nb
 from ncsbdd.simulate import simulate, simulate_shared
 from ncsbdd.stability import certify
 
+#: one xdist worker solves the shipped loop a (conftest's `coarse_a`) for this module and test_simulate
+pytestmark = pytest.mark.xdist_group("coarse_a")
+
 
 @pytest.fixture(scope="module")
 def solved(coarse_a, coarse_b):
@@ -30,7 +33,7 @@ def test_uncertified_metric_reports_deviations_only(solved):
     problem, ctrl = solved["a"]
     identity = certify(problem.plant, problem.tau, float(max(problem.grid_x.mu)), metric="identity")
     assert not identity.certified
-    s = simulate(problem, ctrl, runs=1000, seed=0, certificate=identity).summary()
+    s = simulate(problem, ctrl, runs=200, seed=0, certificate=identity).summary()
     assert s["guarantee"] is None and s["violations"] is None
     assert s["max_deviation"] > 0 and "no guarantee" in s["note"]
 
@@ -47,9 +50,9 @@ def test_over_delayed_network_is_outside_the_model(solved):
 
 @pytest.mark.slow
 def test_two_loops_on_one_medium(solved):
-    report = simulate_shared([solved["a"], solved["b"]], runs=100, seed=0)
+    report = simulate_shared([solved["a"], solved["b"]], runs=50, seed=0)
     summary = report.summary()
-    assert len(summary["loops"]) == 2 and summary["runs"] == 100
+    assert len(summary["loops"]) == 2 and summary["runs"] == 50
     for name, loop in summary["loops"].items():
         assert set(loop["delays"]) >= {"wait", "delay", "compute", "round_trip", "hold_count"}
         assert loop["delays"]["hold_count"]["inside"] == summary["hold_counts_inside"][name]

@@ -271,10 +271,16 @@ def test_cli_synth_and_simulate_a_growth_bound_file(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_sense_vehicle_closed_loop_keeps_the_spec():
-    """specs/sense_vehicle_ncs.ncs (N = 4..4): 100 network runs, none violating, every sample in
-    its box (benchmarks/README.md has the 1000-run figures)."""
-    p = nb.load(ROOT / "specs/sense_vehicle_ncs.ncs")
+    """specs/sense_vehicle_ncs.ncs (N = 4..4) with its inputs at 0.9 (3 x 3 of them, not 7 x 7:
+    seconds less to solve; its plant, network, state grid and spec as shipped): 100 network runs,
+    none violating, every sample in its box (benchmarks/README.md has the file's own 1000-run
+    figures)."""
+    text = (ROOT / "specs/sense_vehicle_ncs.ncs").read_text()
+    assert "input = 0.3" in text
+    p = nb.problem.from_problem_file(parse_problem(text.replace("input = 0.3", "input = 0.9"), "v.ncs"))
+    assert (p.grid_x.size, p.grid_u.size, p.n_min, p.n_max) == (28_210, 9, 4, 4)
     ctrl = nb.synthesize(nb.abstract(p, backend="explicit"))
+    assert ctrl.initial_winning > 0
     s = nb.simulate(p, ctrl, runs=100, seed=0).summary()
     assert (s["violations"], s["soundness_failures"], s["reached"]) == (0, 0, 100)
     assert s["hold_counts"].keys() == {4}

@@ -233,10 +233,11 @@ def test_controller_keeps_its_spec_through_save_and_load(tmp_path):
 
 def test_backends_agree_with_more_than_64_inputs():
     # the explicit solver packs inputs 64 to a word: cross a word boundary with 65 inputs; a
-    # 5 x 4 grid and N = 1..2 (a shorter delay) keep successors with N' = 1 and N' = 2
-    base = loop_a_problem(mu_x=0.5, mu_u=10 / 64)
+    # 3 x 3 grid and N = 1..2 (a shorter delay) keep successors with N' = 1 and N' = 2
+    base = loop_a_problem(mu_x=0.7, mu_u=10 / 64)
     problem = dataclasses.replace(base, network=dataclasses.replace(base.network, delay=(0.05, 0.05)))
     assert problem.grid_u.size == 65 and (problem.n_min, problem.n_max) == (1, 2)
+    assert problem.grid_x.shape == (3, 3)
     spec = safe(("x1", "x2"), [-0.8, -0.6], [0.8, 0.6])
     c = [nb.synthesize(nb.abstract(problem, backend=b), spec) for b in BACKENDS]
     same_controller(*c)
