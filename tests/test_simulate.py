@@ -24,6 +24,9 @@ from ncsbdd.spec import reach
 from ncsbdd.stability import certify
 from ncsbdd.synthesis import synthesize
 
+#: one xdist worker solves the shipped loop a (conftest's `coarse_a`) for this module and test_end_to_end
+pytestmark = pytest.mark.xdist_group("coarse_a")
+
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 #: the spec precision of specs/borri2012_loop_a_coarse.ncs (its `spec_precision`)
 THETA_S_A = 0.15
