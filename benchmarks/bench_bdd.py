@@ -1,15 +1,20 @@
-"""Where BDDs win (issue 13): the growth-bound game of SCOTS's vehicle on both backends.
+"""Where BDDs win (issue 13): growth-bound games on both backends.
 
 Each case runs in a fresh process (its peak memory is its own, reported net of the import
-baseline, `ncsbdd` imported and nothing built). The baseline: SCOTS's own BDD engine on this
-machine, 52.9 s abstraction + 56.1 s synthesis, 88 MB. Run ``python -m benchmarks.bench_bdd``;
-the figures go to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.py``.
+baseline, `ncsbdd` imported and nothing built). SCOTS's vehicle: the baseline is SCOTS's own
+BDD engine on this machine, 52.9 s abstraction + 56.1 s synthesis, 88 MB; the BDD backend in
+four variable orders. `specs/double_integrator_1m.ncs` (1,002,001 cells): a box safety and a
+reach-avoid spec, each solved (game, fixed point and strategy) and synthesized end to end
+(`nb.synthesize`, the controller read back into its table), on both backends. Run
+``python -m benchmarks.bench_bdd`` (``--vehicle`` or ``--grid`` for one part); the figures go
+to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.py``.
 """
 
 from __future__ import annotations
 
 import json
 import resource
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -41,12 +46,48 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     game = (BddGrowthGame(arrays, problem, spec, problem.theta_s, order) if backend == "bdd"
             else GrowthGame(arrays, problem, spec, problem.theta_s))
     t2 = time.perf_counter()
-    win, _ = fixpoint.solve(game, game_kind(spec))
+    win, layers = fixpoint.solve(game, game_kind(spec))
     t3 = time.perf_counter()
+    game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words
+    t4 = time.perf_counter()
     size = game.dense(win).size if backend == "bdd" else int(win.bits.sum())
     return {"backend": backend, "order": order, "arrays_s": t1 - t0, "relations_s": t2 - t1,
-            "fixed_point_s": t3 - t2, "total_s": t3 - t0, "winning_entries": size,
-            "net_peak_mb": _peak_mb() - base, "import_peak_mb": base}
+            "fixed_point_s": t3 - t2, "strategy_s": t4 - t3, "total_s": t4 - t0, "winning_entries": size,
+            "iterations": len(layers), "net_peak_mb": _peak_mb() - base, "import_peak_mb": base}
+
+
+GRID = "specs/double_integrator_1m.ncs"
+
+
+def grid_case(spec: str, backend: str, stage: str) -> dict:
+    """`specs/double_integrator_1m.ncs`, spec `spec` on `backend`: `stage` "solve" (the model's
+    arrays, the game, its fixed point and strategy) or "synthesize" (`nb.synthesize`, the
+    controller's table included)."""
+    import ncsbdd as nb
+    from ncsbdd.growth.bdd import BddGrowthGame
+    from ncsbdd.growth.game import GrowthGame
+    from ncsbdd.synthesis import fixpoint
+    from ncsbdd.synthesis.product import game_kind
+
+    base = _peak_mb()
+    problem = nb.load(ROOT / GRID)
+    t0 = time.perf_counter()
+    model = nb.abstract(problem, backend=backend)
+    t1 = time.perf_counter()
+    if stage == "synthesize":
+        ctrl = nb.synthesize(model, spec)
+        winning, iterations = ctrl.winning, ctrl.info["iterations"]
+    else:
+        automaton = problem.specs[spec]
+        game = (BddGrowthGame if backend == "bdd" else GrowthGame)(model.arrays, problem, automaton, problem.theta_s)
+        win, layers = fixpoint.solve(game, game_kind(automaton))
+        (game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words)
+        winning, iterations = None, len(layers)
+    t2 = time.perf_counter()
+    return {"spec": spec, "backend": backend, "stage": stage, "cells": problem.grid_x.size,
+            "inputs": problem.grid_u.size, "arrays_s": t1 - t0, "seconds": t2 - t1, "total_s": t2 - t0,
+            "winning": winning, "iterations": iterations, "net_peak_mb": _peak_mb() - base,
+            "import_peak_mb": base}
 
 
 def isolated(fn, *args) -> dict:
@@ -54,21 +95,47 @@ def isolated(fn, *args) -> dict:
         return pool.submit(fn, *args).result()
 
 
-def main(argv=None) -> list:
+def vehicle() -> list:
     rows = [isolated(vehicle_case, "explicit")] + [isolated(vehicle_case, "bdd", o)
-                                                   for o in ("interleaved", "inputs_first", "blocked")]
+                                                   for o in ("factored", "interleaved", "inputs_first", "blocked")]
     assert len({r["winning_entries"] for r in rows}) == 1
     print("SCOTS vehicle, growth-bound game (baseline: SCOTS's BDD engine, 52.9 s + 56.1 s, 88 MB)")
-    print(f"{'backend':>10} {'order':>13} {'arrays s':>9} {'build s':>8} {'fixpt s':>8} {'total s':>8} "
-          f"{'net MB':>7} {'SCOTS/this':>10}")
+    print(f"{'backend':>10} {'order':>13} {'arrays s':>9} {'build s':>8} {'fixpt s':>8} {'strat s':>8} "
+          f"{'total s':>8} {'net MB':>7} {'SCOTS/this':>10}")
     for r in rows:
         print(f"{r['backend']:>10} {r['order'] if r['backend'] == 'bdd' else '-':>13} {r['arrays_s']:>9.2f} "
-              f"{r['relations_s']:>8.2f} {r['fixed_point_s']:>8.2f} {r['total_s']:>8.2f} {r['net_peak_mb']:>7.0f} "
-              f"{(SCOTS_BDD['abstraction_s'] + SCOTS_BDD['synthesis_s']) / r['total_s']:>10.1f}")
-    out = ROOT / "benchmarks" / "results"
-    out.mkdir(exist_ok=True)
-    (out / "bdd.json").write_text(json.dumps({"baseline": SCOTS_BDD, "vehicle": rows}, indent=1))
+              f"{r['relations_s']:>8.2f} {r['fixed_point_s']:>8.2f} {r['strategy_s']:>8.2f} {r['total_s']:>8.2f} "
+              f"{r['net_peak_mb']:>7.0f} {(SCOTS_BDD['abstraction_s'] + SCOTS_BDD['synthesis_s']) / r['total_s']:>10.1f}")
     return rows
+
+
+def grid() -> list:
+    rows = [isolated(grid_case, spec, backend, stage) for spec in ("stay", "park")
+            for stage in ("solve", "synthesize") for backend in ("explicit", "bdd")]
+    print(f"{GRID}: 1,002,001 cells, 5 inputs, ideal network (memory net of the import baseline)")
+    print(f"{'spec':>5} {'stage':>10} {'backend':>9} {'arrays s':>9} {'solve s':>8} {'net MB':>7} "
+          f"{'bdd/explicit MB':>15} {'winning':>9}")
+    for r in rows:
+        other = next(o for o in rows if o["spec"] == r["spec"] and o["stage"] == r["stage"] and o["backend"] == "explicit")
+        print(f"{r['spec']:>5} {r['stage']:>10} {r['backend']:>9} {r['arrays_s']:>9.2f} {r['seconds']:>8.2f} "
+              f"{r['net_peak_mb']:>7.0f} {r['net_peak_mb'] / other['net_peak_mb']:>15.2f} "
+              f"{r['winning'] if r['winning'] is not None else '-':>9}")
+    return rows
+
+
+def main(argv=None) -> dict:
+    argv = sys.argv[1:] if argv is None else argv
+    parts = {"vehicle": vehicle, "grid": grid}
+    chosen = [p for p in parts if f"--{p}" in argv] or list(parts)
+    out_dir = ROOT / "benchmarks" / "results"
+    out_dir.mkdir(exist_ok=True)
+    path = out_dir / "bdd.json"
+    results = json.loads(path.read_text()) if path.exists() else {}
+    results["baseline"] = SCOTS_BDD
+    for p in chosen:
+        results[p] = parts[p]()
+    path.write_text(json.dumps(results, indent=1))
+    return results
 
 
 if __name__ == "__main__":

@@ -138,17 +138,38 @@ class BddGrowthGame:
     # ---- relations from the arrays, in bulk ----------------------------------------------------
 
     def _sel(self, mask: np.ndarray, input_vec) -> BDD:
-        """`(x_read, input)` with `mask[r, v]` (shape (n_r, n_u)), over the read coordinates."""
-        r, v = np.nonzero(mask)
+        """`(x_read, input)` with `mask[r, v]` (shape (n_r, n_u)), over the read coordinates;
+        `input_vec` None: `mask[r]` (shape (n_r,)), over the read coordinates only."""
         reads = [x for x, rd in zip(self.x, self.read) if rd]
+        if input_vec is None:
+            return self.mgr.from_tuples(reads, self.r_k[np.flatnonzero(mask)]) if reads else \
+                (self.mgr.true if mask.any() else self.mgr.false)
+        r, v = np.nonzero(mask)
         return self.mgr.from_tuples([*reads, input_vec], np.hstack([self.r_k[r], v[:, None]]))
 
     def _per_axis(self, cond: np.ndarray, d: int, input_vec) -> BDD:
-        """`cond[r, v, k]` over `(x_read, input, x_d)` for a free coordinate `d` (k along its axis)."""
-        r, v, k = np.nonzero(cond)
-        reads = [x for x, rd in zip(self.x, self.read) if rd]
-        return self.mgr.from_tuples([*reads, input_vec, self.x[d]],
-                                    np.hstack([self.r_k[r], v[:, None], k[:, None]]))
+        """`cond[r, v, k]` over `(x_read, input, x_d)` for a free coordinate `d` (k along its
+        axis); `input_vec` None: `cond[r, k]`, over `(x_read, x_d)`.
+
+        A box's label test along a free axis holds on an interval of `k` (the centre moves with
+        `k`, the radius does not): the relation is built as `OR_{(f, l)} Sel_{f,l} and
+        f <= x_d <= l` over the few distinct intervals, not from one row per `(r, v, k)`."""
+        mgr = self.mgr
+        hit = cond.any(axis=-1)
+        size = cond.shape[-1]
+        first = np.argmax(cond, axis=-1)
+        last = size - 1 - np.argmax(cond[..., ::-1], axis=-1)
+        if not np.array_equal(cond.sum(axis=-1), np.where(hit, last - first + 1, 0)):  # not intervals
+            reads = [x for x, rd in zip(self.x, self.read) if rd]
+            idx = np.nonzero(cond)
+            cols = [self.r_k[idx[0]]] + [i[:, None] for i in idx[1:]]
+            vecs = [*reads] + ([] if input_vec is None else [input_vec]) + [self.x[d]]
+            return mgr.from_tuples(vecs, np.hstack(cols))
+        out = mgr.false
+        pairs = np.unique(np.stack([first[hit], last[hit]], axis=1), axis=0)
+        for f, l in pairs.tolist():
+            out |= self._sel(hit & (first == f) & (last == l), input_vec) & mgr.range(self.x[d], f, l)
+        return out
 
     def _offset(self, d: int, lo: int, hi: int) -> BDD:
         """`lo <= x'_d - x_d <= hi` on the axis of dimension `d`, both in the grid."""
@@ -220,6 +241,10 @@ class BddGrowthGame:
             u = mgr.true
             for j, d in enumerate(self.cols):
                 c, r = centre_radius(d)
+                if i == 1:  # the cell itself: no input reads it
+                    ok = np.broadcast_to(test(c, r, j), (n_r, 1, c.shape[2]))[:, 0]
+                    u &= self._sel(ok[:, 0], None) if self.read[d] else self._per_axis(ok, d, None)
+                    continue
                 ok = np.broadcast_to(test(c, r, j), (n_r, n_u, c.shape[2]))
                 u &= self._sel(ok[:, :, 0], in_vec) if self.read[d] else self._per_axis(ok, d, in_vec)
             return u
@@ -227,9 +252,7 @@ class BddGrowthGame:
         u = conditions(lambda c, r, j: (c - r >= lo[j] - TOLERANCE) & (c + r <= hi[j] + TOLERANCE))
         for a_lo, a_hi in avoid:
             u &= ~conditions(lambda c, r, j: (c - r <= a_hi[j] + TOLERANCE) & (c + r >= a_lo[j] - TOLERANCE))
-        if i == 1:  # the cell itself: no input reads it (the rows above list every input)
-            u = mgr.exist([in_vec], u)
-        else:
+        if i >= 2:
             u &= self.inside_box(i - 1)
         u &= self.state_ok if self.b is not None else self.domain
         self.matched[key] = u
@@ -367,20 +390,23 @@ class BddGrowthGame:
             below |= layer
         return controller
 
-    def entry_pairs(self, controller: BDD) -> np.ndarray:
-        """Rows `(entry index, u)` of a set of pairs, the entry index as `dense` gives it."""
-        a = self.arrays
-        rows = self.mgr.to_tuples(controller, self.entry_vectors + [self.u])
-        xi = a.grid_x.flat(rows[:, 1:1 + a.grid_x.dim] + a.grid_x.k_lo)
-        s = xi if a.ideal else xi * a.n_u + rows[:, -2]
-        return np.stack([rows[:, 0] * a.n_states + s, rows[:, -1]], axis=1)
+    def entries_of_input(self, controller: BDD, v: int) -> np.ndarray:
+        """Entry indices (as `dense`) of the pairs `(entry, v)` of a set of pairs, one input
+        at a time (the rows of one input, not of all, are in memory at once)."""
+        mgr = self.mgr
+        return self.dense(mgr.and_exists(controller, mgr.equal_const(self.u, v), [self.u]))
 
     # ---- reading back ------------------------------------------------------------------------
 
     def dense(self, u: BDD) -> np.ndarray:
-        """Entry indices `q * n_s + s` (the explicit game's) of a set of entries, sorted."""
-        a = self.arrays
-        rows = self.mgr.to_tuples(u, self.entry_vectors)
-        xi = a.grid_x.flat(rows[:, 1:1 + a.grid_x.dim] + a.grid_x.k_lo)
-        s = xi if a.ideal else xi * a.n_u + rows[:, -1]
-        return np.sort(rows[:, 0] * a.n_states + s)
+        """Entry indices `q * n_s + s` (the explicit game's) of a set of entries, sorted; read
+        one spec state at a time (the rows of one, not of all, are in memory at once)."""
+        a, mgr = self.arrays, self.mgr
+        out = []
+        for q in range(self.n_q + 1):
+            part = mgr.and_exists(u, mgr.equal_const(self.q, q), [self.q])
+            rows = mgr.to_tuples(part, self.entry_vectors[1:])
+            xi = a.grid_x.flat(rows[:, :a.grid_x.dim] + a.grid_x.k_lo)
+            s = xi if a.ideal else xi * a.n_u + rows[:, -1]
+            out.append(q * a.n_states + s)
+        return np.sort(np.concatenate(out))

@@ -12,7 +12,7 @@ from ..memory import guard
 from ..synthesis import fixpoint
 from ..synthesis.product import game_kind
 from .controller import GrowthController, growth_fingerprint
-from .game import GrowthGame, _pack
+from .game import GrowthGame
 
 __all__ = ["synthesize_growth"]
 
@@ -122,10 +122,9 @@ def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: 
     order_ = np.argsort(idx, kind="stable")
     idx, first = np.unique(idx[order_], return_index=True)  # the layers are disjoint; keep the lowest rank
     rank = rank[order_][first]
-    pairs = game.entry_pairs(controller)
-    enabled = np.zeros((idx.size, arrays.n_u), dtype=bool)
-    enabled[np.searchsorted(idx, pairs[:, 0]), pairs[:, 1]] = True
-    words = _pack(enabled, (arrays.n_u + 63) // 64)
+    words = np.zeros((idx.size, (arrays.n_u + 63) // 64), dtype=np.uint64)
+    for v in range(arrays.n_u):  # per input: the entries that enable it
+        words[np.searchsorted(idx, game.entries_of_input(controller, v)), v // 64] |= np.uint64(1) << np.uint64(v % 64)
     path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
     mgr = game.mgr
     for n in arrays.n_range:
