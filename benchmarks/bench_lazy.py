@@ -1,5 +1,7 @@
-"""On-the-fly synthesis: the coarse loops against the full fixed point (same run), and the
-paper's Sec. 7 at its own grids with their verdicts, beside the paper's 2,039 s.
+"""On-the-fly synthesis: the coarse loops against the full fixed point (same run), the
+paper's Sec. 7 at its own grids with their verdicts, and the shipped full-precision files at
+their spec precision and at half of it (the winners validated on 1000 simulated network
+realizations), beside the paper's 2,039 s.
 
 `python -m benchmarks.bench_lazy [--quick]`; also part of `python -m benchmarks`.
 Mirrors `tests/test_lazy.py`. Each case runs in a fresh process (its own peak memory).
@@ -50,6 +52,28 @@ def paper_case(path: str, x0: list[float], theta_s: float, a0, limit: float) -> 
             "over_paper": i["seconds"] / PAPER_SECONDS}
 
 
+def full_case(path: str, half: bool, runs: int) -> dict:
+    """A shipped full-precision file on the fly (its x0, a0 and theta_s), or at theta_s / 2; the
+    winning controller validated on `runs` simulated network realizations."""
+    import ncsbdd as nb
+
+    problem = nb.load(path)
+    theta = problem.spec_precision / (2 if half else 1)
+    ctrl = nb.synthesize(dataclasses.replace(problem, spec_precision=theta), lazy=True)
+    i = ctrl.info
+    row = {"file": path, "x0": list(problem.x0), "a0": list(problem.initial_input), "theta_s": theta,
+           "verdict": i["verdict"], "explored_states": i["explored_states"], "depth": i["depth"],
+           "seconds": i["seconds"], "peak_mib": i["peak_memory_mb"], "flows": i["flows"], "time_limit": None,
+           "over_paper": i["seconds"] / PAPER_SECONDS}
+    if i["verdict"] == "winning" and runs:
+        t0 = time.perf_counter()
+        report = nb.simulate(problem, ctrl, runs=runs, seed=0).summary()
+        row["simulated"] = {k: report[k] for k in ("runs", "violations", "max_deviation", "guarantee",
+                                                   "max_tube_deviation", "runs_with_n1_blocks")}
+        row["simulated"]["seconds"] = time.perf_counter() - t0
+    return row
+
+
 def isolated(fn, *args) -> dict:
     with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
         return pool.submit(fn, *args).result()
@@ -62,7 +86,10 @@ def run(quick: bool = False) -> dict:
     loop_a, loop_b = "specs/borri2012_loop_a.ncs", "specs/borri2012_loop_b.ncs"
     paper = [isolated(paper_case, loop_a, [0.5, -0.4726], th, None, limit) for th in (2e-4, 0.04, 0.08, 0.16)]
     paper += [isolated(paper_case, loop_b, [0.5, 0.5], th, [0.8724], limit) for th in (0.1, 0.2)]
-    return {"coarse": coarse, "paper": paper}
+    runs = 100 if quick else 1000
+    full = [isolated(full_case, f"specs/borri2012_loop_{x}_full.ncs", half, runs)
+            for x in ("a", "b") for half in (False, True)]
+    return {"coarse": coarse, "paper": paper, "full": full}
 
 
 def table(result: dict) -> None:
@@ -76,6 +103,14 @@ def table(result: dict) -> None:
     for r in result["paper"]:
         print(f"{r['file']:>28} {r['theta_s']:>8g} {r['verdict']:>8} {r['explored_states']:>9,} {r['depth']:>6} "
               f"{r['seconds']:>7.1f} {r['peak_mib']:>6.0f} {r['over_paper']:>8.4f}")
+    print("\nthe shipped full-precision files (their x0, a0, theta_s; and theta_s / 2), winners simulated")
+    print(f"{'file':>33} {'theta_s':>8} {'verdict':>8} {'explored':>9} {'depth':>6} {'s':>7} {'MiB':>6} "
+          f"{'s/paper':>8} {'runs':>5} {'viol.':>5}")
+    for r in result.get("full", []):
+        sim = r.get("simulated", {})
+        print(f"{r['file']:>33} {r['theta_s']:>8g} {r['verdict']:>8} {r['explored_states']:>9,} {r['depth']:>6} "
+              f"{r['seconds']:>7.1f} {r['peak_mib']:>6.0f} {r['over_paper']:>8.4f} {sim.get('runs', ''):>5} "
+              f"{sim.get('violations', ''):>5}")
 
 
 def main(argv=None) -> int:

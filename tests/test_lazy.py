@@ -12,9 +12,10 @@ from test_synthesis import small_games
 SHIPPED = ["specs/borri2012_loop_b_coarse.ncs", "specs/pendulum_safe.ncs", "specs/pendulum_reach.ncs"]
 
 
-def agree(problem, spec, theta, x0_indices):
+def agree(problem, spec, theta, x0_indices, full=None):
     """Lazy and full synthesis agree at every x0; every played input keeps the full game won."""
-    full = nb.synthesize(nb.abstract(problem, backend="explicit"), spec, spec_precision=theta)
+    if full is None:
+        full = nb.synthesize(nb.abstract(problem, backend="explicit"), spec, spec_precision=theta)
     won = set(map(tuple, full.initial_points().tolist()))
     gx = problem.grid_x
     for idx in x0_indices:
@@ -42,7 +43,7 @@ def test_shipped_coarse_files_agree_with_the_full_synthesis(path):
     full = nb.synthesize(nb.abstract(problem, backend="explicit"))
     winners = problem.grid_x.flat(full.initial_points())
     picks = np.concatenate([rng.permutation(winners)[:3], rng.choice(problem.grid_x.size, 4, replace=False)])
-    agree(problem, None, None, picks)
+    agree(problem, None, None, picks, full)
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -101,3 +102,40 @@ def test_cli_lazy_json(tmp_path, capsys):
     assert {"seconds", "peak_memory_mb", "depth"} <= set(data)
     assert main(["synth", "specs/borri2012_loop_b_coarse.ncs", "--lazy", "--out", str(tmp_path / "d"),
                  "--quiet"]) == 2  # no x0 in the file, none given
+
+
+def test_paper_loop_b_full_precision_wins_at_its_theta_and_loses_at_half():
+    import dataclasses
+    from ncsbdd.synthesis.lazy.start import best_initial_input, forced_samples
+    problem = nb.load("specs/borri2012_loop_b_full.ncs")
+    spec = problem.specs["track_b"]
+    # the shipped a0 is the derived one: its three forced samples come within 0.093 of Q_b's
+    # next three points, and no input of the grid comes nearer (checked on a stride of inputs)
+    a0, margin = best_initial_input(problem, spec, problem.x0)
+    assert a0 == pytest.approx(problem.initial_input) and margin == pytest.approx(0.093, abs=1e-3)
+    gu, gx = problem.grid_u, problem.grid_x
+    some = np.arange(0, gu.size, 97)
+    pts = gx.points(gx.unflat(forced_samples(problem, problem.x0, some).ravel())).reshape(some.size, 3, 2)
+    targets = np.array([[0.4, 0.3], [0.3, 0.2], [0.2, 0.1]])
+    assert np.abs(pts - targets).max(axis=(1, 2)).min() >= margin - 1e-9
+    theta = problem.spec_precision
+    won = nb.synthesize(problem, lazy=True)
+    assert won.info["verdict"] == "winning"
+    half = nb.synthesize(dataclasses.replace(problem, spec_precision=theta / 2), lazy=True)
+    assert half.info["verdict"] == "losing"
+    report = nb.simulate(problem, won, runs=40, seed=1)
+    assert report.violations == 0 and report.summary()["max_deviation"] <= report.guarantee
+
+
+@pytest.mark.heavy
+def test_paper_loop_a_full_precision_wins_at_its_theta_and_loses_at_half():
+    # about a minute: python -m pytest -m heavy tests/test_lazy.py
+    import dataclasses
+    problem = nb.load("specs/borri2012_loop_a_full.ncs")
+    theta = problem.spec_precision
+    won = nb.synthesize(problem, lazy=True)
+    assert won.info["verdict"] == "winning"
+    half = nb.synthesize(dataclasses.replace(problem, spec_precision=theta / 2), lazy=True)
+    assert half.info["verdict"] == "losing"
+    report = nb.simulate(problem, won, runs=40, seed=1)
+    assert report.violations == 0 and report.summary()["max_deviation"] <= report.guarantee

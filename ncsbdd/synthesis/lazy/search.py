@@ -18,6 +18,9 @@ REUSE_LOOKUPS = 64
 OPEN, LOST, WON = 0, 1, 2
 #: steps of the hold-forever orbits that rank the inputs of a self-looping spec state
 STEADY_STEPS = 12
+#: samples after a successor's tube scored against the spec states after its path (the first
+#: ones are forced under the input chosen; the rest predict holding it)
+LOOKAHEAD = 3
 #: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
 TIER_SIZES = (128, 2048)
 SMALL_STEADY = 8
@@ -92,6 +95,7 @@ class Search:
         self.rank: list[int] = []
         self.initial: list[int] = []
         self.levels = input_levels(self.flows.gu)
+        self._aheads: dict[tuple[int, int], np.ndarray] = {}
 
     # ---- labels ----------------------------------------------------------------------------
 
@@ -224,6 +228,7 @@ class Search:
         longest = max((m for m in self.holds if m >= 2), default=1) - 1
         while len(steps) < longest:  # all hold counts in one integration per step
             steps.append(flows.pairs(steps[-1], tiled))
+        n_order = order.size
         afters = [steps[0][i * order.size:(i + 1) * order.size] for i in range(len(holds))]
         for i, (n_next, cand, first, last, good) in enumerate(holds):
             chain = [c[i * order.size:(i + 1) * order.size] for c in steps]
@@ -248,6 +253,9 @@ class Search:
         keep[order] = np.all([h[4][order].any(axis=1) for h in holds], axis=0)
         sel = keep[order]
         order, afters = order[sel], [a[sel] for a in afters]
+        while len(steps) < LOOKAHEAD:  # open loop: still holding u
+            steps.append(flows.pairs(steps[-1], tiled))
+        aheads = [[c[i * n_order:(i + 1) * n_order][sel] for c in steps[:LOOKAHEAD]] for i in range(len(holds))]
         if not order.size:
             self.data[v] = (g, order, [], partial)
             return
@@ -259,12 +267,13 @@ class Search:
         reuse = np.zeros(order.size)
         kept = []
         for i, (n_next, cand, first, last, good) in enumerate(holds):
-            lst, aft = last[order], afters[i]
+            lst = last[order]
             score = np.full((order.size, cand.size), np.inf)
             for k in range(cand.size):
                 q_end = int(self.paths.states[cand[k], n_next - 1])
-                d = np.maximum(self._distance(np.array([q_end]), lst),
-                               self._distance(self.next_states[q_end], aft))
+                d = self._distance(np.array([q_end]), lst)
+                for j, x in enumerate(aheads[i], start=1):
+                    d = np.maximum(d, self._distance(self._ahead(q_end, j), x))
                 score[:, k] = np.where(good[order, k], d, np.inf)
             worst = np.maximum(worst, score.min(axis=1))
             if order.size <= REUSE_LOOKUPS:  # a dict lookup per input: only where inputs are few
@@ -383,6 +392,16 @@ class Search:
                 w = self.node((m, at(k), b, b, stay[m]), at(k + m - 1), self.depth[v] + 1)
                 if self.data[w] is None and self.status[w] == OPEN:
                     self.data[w] = (at(k + m), np.array([b]), [], False)
+
+    def _ahead(self, q: int, j: int) -> np.ndarray:
+        """The spec states `j` edges after `q`."""
+        key = (q, j)
+        if key not in self._aheads:
+            now = {q}
+            for _ in range(j):
+                now = {int(t) for r in now for t in self.next_states[r]}
+            self._aheads[key] = np.array(sorted(now), dtype=np.int64)
+        return self._aheads[key]
 
     def _fits_all(self, qs: np.ndarray, ys: np.ndarray) -> bool:
         return bool(all(self._fits(int(q), np.array([y]))[0] for q, y in zip(qs, ys)))
