@@ -19,8 +19,10 @@ OPEN, LOST, WON = 0, 1, 2
 #: steps of the hold-forever orbits that rank the inputs of a self-looping spec state
 STEADY_STEPS = 12
 #: samples after a successor's tube scored against the spec states after its path (the first
-#: ones are forced under the input chosen; the rest predict holding it)
-LOOKAHEAD = 3
+#: N_max - 1 are forced under the input chosen; the rest predict holding it). Measured on the
+#: paper's loop a at theta_s = 0.2 (bench_lazy): 2 samples 71 s, 3: 44 s, 4: 43 s, 5: 14 s,
+#: 6: undecided at 100 s (a prediction that far ahead misranks the inputs)
+LOOKAHEAD = 5
 #: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
 TIER_SIZES = (128, 2048)
 SMALL_STEADY = 8
@@ -259,10 +261,10 @@ class Search:
         if not order.size:
             self.data[v] = (g, order, [], partial)
             return
-        # best first: the successor tube's end and the sample after it near their labels (in
-        # steps of theta_s / 2), the nearest input to the held one, successors already explored;
-        # on a path that stays in one self-looping spec state, the held input first if it is
-        # valid (the states then repeat, and the cycle closes)
+        # best first: the successor tube's end and the LOOKAHEAD samples after it near their
+        # labels (in steps of theta_s / 2), the nearest input to the held one, successors already
+        # explored; on a path that stays in one self-looping spec state, the inputs whose
+        # hold-forever orbits keep the label first, the held one before all (the cycle closes)
         worst = np.zeros(order.size)
         reuse = np.zeros(order.size)
         kept = []
