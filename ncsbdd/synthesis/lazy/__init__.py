@@ -1,11 +1,15 @@
 """On-the-fly synthesis: the game of DESIGN.md Sec. 6 decided from given initial states only.
 
 Nothing is abstracted up front. A product state `v = ((xi, a, b, N), p)` is generated when a
-strategy first needs it; expanding it integrates the flows its successors need, for all inputs
-at once (the rows `F(x, .)` are cached), and lists the inputs `u` for which every hold count
-`N'` has a spec path `p'` in `Post(p)` whose successor tube lies in X and in the labels,
-best first (by the distance of the successor tube's last sample, and of the sample after it,
-to their labels). The quantifiers are those of CPre: `exists u. forall N'. exists p'`.
+strategy first needs it; expanding it integrates the flows its successors need, for a tier of
+inputs at once (about 128 spread over U, then 2048, then the rest, each tier only once those
+before have failed: a state loses only when every input has), and lists the inputs `u` for
+which every hold count `N'` has a spec path `p'` in `Post(p)` whose successor tube lies in X
+and in the labels, best first (by the distance of the successor tube's last sample, and of
+the `LOOKAHEAD` samples after it under `u`, to their labels). The quantifiers are those of
+CPre: `exists u. forall N'. exists p'`. A state on a self-looping spec path (the end of a
+trajectory, a safe box) first tries to hold its `b` forever: the orbit of `F(., b)` closes in
+a cycle, and when it keeps the label every state it passes through is won at once.
 
 - Safety and tracking (greatest fixed point), in the manner of the local algorithms for
   games (Liu and Smolka 1998; OTFUR, Cassez et al. 2005): a new state is assumed winning, so a
