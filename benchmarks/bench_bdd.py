@@ -40,7 +40,7 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     base = _peak_mb()
     problem = nb.load(ROOT / "specs/scots_vehicle.ncs")
     spec = problem.specs["park"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     arrays = compute_growth_arrays(problem)
     t1 = time.perf_counter()
     game = (BddGrowthGame(arrays, problem, spec, problem.theta_s, order) if backend == "bdd"
@@ -49,10 +49,11 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     win, layers = fixpoint.solve(game, game_kind(spec))
     t3 = time.perf_counter()
     game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words
-    t4 = time.perf_counter()
+    t4, c4 = time.perf_counter(), time.process_time()
     size = game.dense(win).size if backend == "bdd" else int(win.bits.sum())
     return {"backend": backend, "order": order, "arrays_s": t1 - t0, "relations_s": t2 - t1,
-            "fixed_point_s": t3 - t2, "strategy_s": t4 - t3, "total_s": t4 - t0, "winning_entries": size,
+            "fixed_point_s": t3 - t2, "strategy_s": t4 - t3, "total_s": t4 - t0, "cpu_s": c4 - c0,
+            "winning_entries": size,
             "iterations": len(layers), "net_peak_mb": _peak_mb() - base, "import_peak_mb": base}
 
 
@@ -71,7 +72,7 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
 
     base = _peak_mb()
     problem = nb.load(ROOT / GRID)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     model = nb.abstract(problem, backend=backend)
     t1 = time.perf_counter()
     if stage == "synthesize":
@@ -83,9 +84,10 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
         win, layers = fixpoint.solve(game, game_kind(automaton))
         (game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words)
         winning, iterations = None, len(layers)
-    t2 = time.perf_counter()
+    t2, c2 = time.perf_counter(), time.process_time()
     return {"spec": spec, "backend": backend, "stage": stage, "cells": problem.grid_x.size,
             "inputs": problem.grid_u.size, "arrays_s": t1 - t0, "seconds": t2 - t1, "total_s": t2 - t0,
+            "cpu_s": c2 - c0,
             "winning": winning, "iterations": iterations, "net_peak_mb": _peak_mb() - base,
             "import_peak_mb": base}
 
@@ -101,11 +103,11 @@ def vehicle() -> list:
     assert len({r["winning_entries"] for r in rows}) == 1
     print("SCOTS vehicle, growth-bound game (baseline: SCOTS's BDD engine, 52.9 s + 56.1 s, 88 MB)")
     print(f"{'backend':>10} {'order':>13} {'arrays s':>9} {'build s':>8} {'fixpt s':>8} {'strat s':>8} "
-          f"{'total s':>8} {'net MB':>7} {'SCOTS/this':>10}")
+          f"{'total s':>8} {'CPU s':>6} {'net MB':>7} {'SCOTS/this':>10}")
     for r in rows:
         print(f"{r['backend']:>10} {r['order'] if r['backend'] == 'bdd' else '-':>13} {r['arrays_s']:>9.2f} "
               f"{r['relations_s']:>8.2f} {r['fixed_point_s']:>8.2f} {r['strategy_s']:>8.2f} {r['total_s']:>8.2f} "
-              f"{r['net_peak_mb']:>7.0f} {(SCOTS_BDD['abstraction_s'] + SCOTS_BDD['synthesis_s']) / r['total_s']:>10.1f}")
+              f"{r['cpu_s']:>6.2f} {r['net_peak_mb']:>7.0f} {(SCOTS_BDD['abstraction_s'] + SCOTS_BDD['synthesis_s']) / r['total_s']:>10.1f}")
     return rows
 
 
@@ -114,11 +116,11 @@ def grid() -> list:
             for stage in ("solve", "synthesize") for backend in ("explicit", "bdd")]
     print(f"{GRID}: 1,002,001 cells, 5 inputs, ideal network (memory net of the import baseline)")
     print(f"{'spec':>5} {'stage':>10} {'backend':>9} {'arrays s':>9} {'solve s':>8} {'net MB':>7} "
-          f"{'bdd/explicit MB':>15} {'winning':>9}")
+          f"{'CPU s':>6} {'bdd/explicit MB':>15} {'winning':>9}")
     for r in rows:
         other = next(o for o in rows if o["spec"] == r["spec"] and o["stage"] == r["stage"] and o["backend"] == "explicit")
         print(f"{r['spec']:>5} {r['stage']:>10} {r['backend']:>9} {r['arrays_s']:>9.2f} {r['seconds']:>8.2f} "
-              f"{r['net_peak_mb']:>7.0f} {r['net_peak_mb'] / other['net_peak_mb']:>15.2f} "
+              f"{r['net_peak_mb']:>7.0f} {r['cpu_s']:>6.2f} {r['net_peak_mb'] / other['net_peak_mb']:>15.2f} "
               f"{r['winning'] if r['winning'] is not None else '-':>9}")
     return rows
 

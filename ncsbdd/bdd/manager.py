@@ -153,6 +153,32 @@ class Manager(Predicates):
         levels = self._bdd.var_levels
         return sorted(levels, key=levels.__getitem__)
 
+    def limit_memory(self, cache_entries: int | None = None, loose_up_to: int | None = None) -> None:
+        """Bound CUDD's computed table and its eager node table growth (no-op on autoref).
+
+        Parameters
+        ----------
+        cache_entries : int, optional
+            The most entries (32 bytes each) the computed table may grow to; CUDD doubles it
+            while its hit rate is high, without bound by default.
+        loose_up_to : int, optional
+            Below this many unique-table slots CUDD grows the table rather than collect dead
+            nodes (default about 6.7 million); smaller collects sooner, holding fewer.
+        """
+        opts = {"max_cache_hard": cache_entries, "loose_up_to": loose_up_to}
+        opts = {k: int(v) for k, v in opts.items() if v is not None}
+        if self._backend == "cudd" and opts:
+            self._bdd.configure(**opts)
+
+    def statistics(self) -> dict:
+        """CUDD's counters (`n_nodes`, `peak_nodes`, `mem` in bytes, `cache_size`, ...); on
+        autoref only `n_nodes`."""
+        if self._backend != "cudd":
+            return {"n_nodes": len(self._bdd)}
+        with warnings.catch_warnings():  # dd warns about an unrelated key's unit
+            warnings.simplefilter("ignore")
+            return dict(self._bdd.statistics())
+
     def reorder(self) -> None:
         """Sift the variable order once (can take long on large BDDs; measure before use)."""
         self._bdd.reorder(None)
@@ -167,11 +193,7 @@ class Manager(Predicates):
 
     def total_nodes(self) -> int:
         """Return the number of live nodes in the manager."""
-        if self._backend == "cudd":
-            with warnings.catch_warnings():  # dd warns about an unrelated key's unit
-                warnings.simplefilter("ignore")
-                return int(self._bdd.statistics()["n_nodes"])
-        return len(self._bdd)
+        return int(self.statistics()["n_nodes"])
 
     # ---- declaring ---------------------------------------------------------------------------
 

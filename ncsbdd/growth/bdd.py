@@ -47,6 +47,9 @@ __all__ = ["BddGrowthGame", "ORDERS"]
 #: order, inputs and spec states below; "inputs_first": as "interleaved" with the inputs on
 #: top; "blocked": all x above all x'
 ORDERS = ("factored", "interleaved", "inputs_first", "blocked")
+#: CUDD's computed table at most 2**18 entries (8 MB); garbage collected once the unique table
+#: holds 50,000 slots (`Manager.limit_memory`)
+CACHE_ENTRIES, LOOSE_UP_TO = 1 << 18, 50_000
 
 
 class BddGrowthGame:
@@ -64,8 +67,11 @@ class BddGrowthGame:
 
     Notes
     -----
-    In a reach game `cpre` keeps, for the entries that join the attractor, their enabled inputs
-    at that same `Z` (`strategy` reads them), so the controller costs no second pass.
+    In an attractor `cpre(Z)` contains `Z`, so only the entries outside `Z` are computed
+    (`_grows`, `_joining`). In a reach game `cpre` keeps, for the entries that join, their
+    enabled inputs at that same `Z`, all layers' in one union (`strategy` reads it), so the
+    controller costs no second pass and no BDD per layer. The manager's computed table is
+    bounded and dead nodes are collected early (`CACHE_ENTRIES`, `LOOSE_UP_TO`).
     """
 
     def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "factored"):
@@ -82,6 +88,9 @@ class BddGrowthGame:
         self.n_q = len(automaton.states)
         self.paths = spec_paths(automaton, arrays.n_range)
         self.mgr = mgr = Manager()
+        # a bounded computed table and a prompt garbage collection: on SCOTS's vehicle the
+        # same speed, 153 -> 38 MB (benchmarks/README.md)
+        mgr.limit_memory(cache_entries=CACHE_ENTRIES, loose_up_to=LOOSE_UP_TO)
         self._declare(order)
         a = arrays
         gx = a.grid_x
@@ -105,8 +114,10 @@ class BddGrowthGame:
         self.w, self.f, self.matched = {}, {}, {}
         self._build_paths()
         self._record = bool(automaton.final)  # a reach game: keep the joining entries' inputs
-        self._parts: dict = {}  # int(z) -> (z, entries that joined at z, their enabled pairs)
+        # the record of one attractor run: its layers and the union of their enabled pairs
+        self._chain: dict | None = None
         self._last = None  # (z, goods) of the last `cpre`
+        self._grown = None  # (z, cpre(z)) of the last `cpre`: `_grows` reads it
         self._valid_in = {n: self.valid_u & inside for n, inside in self.inside.items()}
 
     # ---- variables ---------------------------------------------------------------------------
@@ -354,23 +365,74 @@ class BddGrowthGame:
         goods = self._last[1] if self._last is not None and self._last[0] == z else self._goods(z)
         return self._enabled_from(goods)
 
+    def _grows(self, z: BDD) -> bool:
+        """Whether `z <= cpre(z)` is known: `z` empty, or `z` between the last `z_0` and its
+        `cpre(z_0)` (then `cpre(z) >= cpre(z_0) >= z`, `cpre` being monotone): every iterate of
+        an attractor."""
+        if z == self.mgr.false:
+            return True
+        if self._grown is None:
+            return False
+        (z0, out0), false = self._grown, self.mgr.false
+        return (z0 & ~z) == false and (z & ~out0) == false
+
+    def _joining(self, z: BDD, goods: dict) -> tuple[BDD, BDD | None]:
+        """`(cpre(z) and not z, their enabled pairs)` within `close`: the entries
+        `exists u. enabled(z)` adds, every product restricted to the entries not in `z` (on
+        SCOTS's vehicle 1.3x faster than the whole `cpre`); the pairs only in a reach game."""
+        mgr = self.mgr
+        fresh = self._close & ~z
+        if len(self.w) != 1:
+            pairs = self._enabled_from(goods, fresh)
+            return mgr.exist([self.u], pairs), (pairs if self._record else None)
+        (n, w), = self.w.items()
+        joined = self.f[n] & fresh
+        pairs = joined & self.valid_u if self._record else None
+        for last, wl in w.items():
+            wl = wl & fresh
+            care = self._valid_in[n] & mgr.exist([self.q], wl)  # (x, b) that may join, u valid
+            if pairs is None:
+                joined |= wl & mgr.and_exists(care, ~goods[n, last], [self.u])
+                continue
+            ok = care & ~goods[n, last]  # (x, b, u); q, the lowest vector, joins after
+            joined |= wl & mgr.exist([self.u], ok)
+            pairs |= wl & ok
+        return joined, pairs
+
     def cpre(self, z: BDD) -> BDD:
-        """`exists u. enabled(z)`; with one hold count without forming `enabled(z)`."""
+        """`exists u. enabled(z)`; with one hold count without forming `enabled(z)`, and as
+        `z or (cpre(z) and not z)` where `z <= cpre(z)` is known (`_grows`)."""
         mgr = self.mgr
         goods = self._goods(z)
         self._last = (z, goods)
-        if len(self.w) == 1:
-            (n, w), = self.w.items()
-            out = self.f[n]
-            for last, wl in w.items():  # exists u. valid and In and not bad
-                out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, last], [self.u])
+        if self._grows(z):
+            joined, pairs = self._joining(z, goods)
+            out = z | joined
         else:
-            out = mgr.exist([self.u], self._enabled_from(goods))
-        if self._record:
+            if len(self.w) == 1:
+                (n, w), = self.w.items()
+                out = self.f[n]
+                for last, wl in w.items():  # exists u. valid and In and not bad
+                    out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, last], [self.u])
+            else:
+                out = mgr.exist([self.u], self._enabled_from(goods))
             joined = self._close & out & ~z
-            if joined != mgr.false:
-                self._parts[int(z)] = (z, joined, self._enabled_from(goods, joined))
+            pairs = self._enabled_from(goods, joined) if self._record else None
+        if self._record:
+            self._keep(z, joined, pairs)
+        self._grown = (z, out)
         return out
+
+    def _keep(self, z: BDD, joined: BDD, pairs: BDD) -> None:
+        """Record the entries that join at `z` and their enabled pairs at `z` (the strategy's
+        layer) into one union; a `z` that does not continue the record starts a new one."""
+        mgr, chain = self.mgr, self._chain
+        if chain is None or chain["top"] != z:
+            chain = self._chain = {"start": z, "layers": [], "pairs": mgr.false, "top": z}
+        if joined != mgr.false:
+            chain["layers"].append(joined)
+            chain["pairs"] |= pairs
+            chain["top"] = z | joined
 
     def strategy(self, layers: list) -> BDD:
         """The maximal controller as pairs `(q, x, b, u)`, as `fixpoint.strategy` defines it
@@ -380,13 +442,13 @@ class BddGrowthGame:
         for layer in layers:
             win |= layer
         controller = layers[0] & self.enabled(win) if layers[0] != mgr.false else mgr.false
+        chain = self._chain
+        if chain is not None and chain["start"] == layers[0] and len(chain["layers"]) == len(layers) - 1 \
+                and all(a == b for a, b in zip(chain["layers"], layers[1:])):
+            return controller | chain["pairs"]
         below = layers[0]
         for layer in layers[1:]:
-            kept = self._parts.get(int(below))
-            if kept is not None and kept[0] == below and kept[1] == layer:
-                controller |= kept[2]
-            else:
-                controller |= layer & self.enabled(below)
+            controller |= layer & self.enabled(below)
             below |= layer
         return controller
 
@@ -410,3 +472,4 @@ class BddGrowthGame:
             s = xi if a.ideal else xi * a.n_u + rows[:, -1]
             out.append(q * a.n_states + s)
         return np.sort(np.concatenate(out))
+
