@@ -54,6 +54,9 @@ def free_coordinates(plant) -> np.ndarray:
 class GrowthArrays:
     """Boxes of the growth-bound model, factored over the read coordinates.
 
+    The per-cell arrays (`r_index`, `k_cells`) are made on first use and cached: the BDD
+    game never reads them, so a model solved on BDDs holds nothing per cell.
+
     Attributes
     ----------
     grid_x, grid_u : Grid
@@ -64,8 +67,6 @@ class GrowthArrays:
         Boxes stepped from each cell: `B_2..B_{steps + 1}` (`n_max`; 1 when ideal).
     free : ndarray (n,) bool
         Coordinates the flow translates.
-    r_index : ndarray (n_x,) int32
-        Read-grid point of each cell.
     delta : ndarray (n_r, n_u, steps, n)
         Centre of `B_{j+2}` minus the grid point (nan where the flow is not finite).
     radius : ndarray (n_u, steps + 1, n)
@@ -81,7 +82,6 @@ class GrowthArrays:
     ideal: bool
     steps: int
     free: np.ndarray
-    r_index: np.ndarray
     delta: np.ndarray
     radius: np.ndarray
     lo_off: np.ndarray
@@ -105,6 +105,14 @@ class GrowthArrays:
     @property
     def n_range(self) -> range:
         return range(self.n_min, self.n_max + 1)
+
+    @property
+    def r_index(self) -> np.ndarray:
+        """Read-grid point (n_x,) int32 of each cell, cached (`read_index`)."""
+        r = self.__dict__.get("_r_index")
+        if r is None:
+            r = self.__dict__["_r_index"] = read_index(self.grid_x, self.free)
+        return r
 
     @property
     def k_cells(self) -> np.ndarray:
@@ -170,8 +178,8 @@ def estimate_bytes(problem, steps: int, n_r: int) -> int:
     return n_r * n_u * steps * n * (8 + 4 + 4) + min(n_r * n_u, CHUNK_PAIRS) * n * 8 * 16
 
 
-def _read_grid(problem, free: np.ndarray):
-    """Points of the grid of the read coordinates (free ones at 0), and each cell's row in it."""
+def _read_grid(problem, free: np.ndarray) -> np.ndarray:
+    """Points of the grid of the read coordinates (free ones at 0), in C order."""
     gx = problem.grid_x
     shape = np.array(gx.shape)
     read = ~free
@@ -180,9 +188,21 @@ def _read_grid(problem, free: np.ndarray):
     k_sub = np.stack(np.unravel_index(idx, sub), axis=-1) if read.any() else np.zeros((1, 0), np.int64)
     points = np.zeros((idx.size, gx.dim))
     points[:, read] = (k_sub + gx.k_lo[read]) * gx.mu[read]
-    k_all = gx.unflat(np.arange(gx.size)) - gx.k_lo
-    r_index = np.ravel_multi_index(tuple(k_all[:, read].T), sub) if read.any() else np.zeros(gx.size, np.int64)
-    return points, r_index.astype(np.int32)
+    return points
+
+
+def read_index(grid_x: Grid, free: np.ndarray) -> np.ndarray:
+    """Each cell's row (n_x,) int32 in the read grid of `_read_grid`: a sum of per-axis terms
+    broadcast over the grid's shape (no (n_x, n) array on the way)."""
+    shape = tuple(int(s) for s in grid_x.shape)
+    read = [d for d in range(len(shape)) if not free[d]]
+    stride, r = 1, np.zeros((1,) * len(shape), dtype=np.int32)
+    for d in reversed(read):  # C order over the read coordinates
+        axis = [1] * len(shape)
+        axis[d] = shape[d]
+        r = r + (np.arange(shape[d], dtype=np.int32) * stride).reshape(axis)
+        stride *= shape[d]
+    return np.broadcast_to(r, shape).ravel()
 
 
 def box_table(problem, points: np.ndarray, v: np.ndarray, steps: int, L: np.ndarray | None = None,
@@ -222,7 +242,7 @@ def growth_parameters(problem, points: np.ndarray | None = None) -> tuple[np.nda
     """`L(u)` (n_u, n, n) and the flow error bound (n_u, n) at every input grid point, as the
     model uses them (the error sampled on the read grid's points)."""
     if points is None:
-        points = _read_grid(problem, free_coordinates(problem.plant))[0]
+        points = _read_grid(problem, free_coordinates(problem.plant))
     u_pts = problem.grid_u.points(problem.grid_u.all_k())
     return growth_matrix(problem.plant, u_pts), _flow_errors(problem, points, u_pts)
 
@@ -242,7 +262,7 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     ideal = bool(getattr(problem.network, "ideal", False))
     steps = 1 if ideal else problem.n_max
     free = free_coordinates(plant)
-    points, r_index = _read_grid(problem, free)
+    points = _read_grid(problem, free)
     n_r, n_u = points.shape[0], gu.size
     guard(estimate_bytes(problem, steps, n_r), f"the growth-bound model of {problem.name} ({n_r:,} "
           f"read-grid points x {n_u:,} inputs x {steps} steps)", "coarsen mu_x or mu_u, or shrink X")
@@ -272,5 +292,5 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     if not np.all(np.isfinite(radius)):
         raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
     return GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,
-                        steps, free, r_index, delta, radius, lo_off, hi_off, flow_seconds,
+                        steps, free, delta, radius, lo_off, hi_off, flow_seconds,
                         time.perf_counter() - t0)
