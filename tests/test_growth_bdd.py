@@ -121,3 +121,45 @@ def test_scots_vehicle_on_bdds_is_the_explicit_game():
     """SCOTS v0.2's vehicle (91,035 cells, 49 inputs): the same 48,158 winning cells."""
     p = nb.load(ROOT / "specs/scots_vehicle.ncs")
     assert same_game(p, p.specs["park"]) >= 48_158
+
+
+def test_bdd_controller_answers_as_the_table_one():
+    """`BddGrowthController` (answered from the BDDs, no table) against the explicit table on the
+    coarse SENSE vehicle (N = 4, a held input per state) and the 10^6-cell grid's reach-avoid
+    at 101 x 101 (ranks to 41): membership, enabled inputs, choice, rank, matched paths and
+    the next entry of sampled entries; then the table it builds, array for array."""
+    from ncsbdd.growth.bdd_controller import BddGrowthController
+
+    cases = [(coarse(*SHIPPED["sense_vehicle_ncs"]), None),
+             (coarse("double_integrator_1m.ncs", ("state = 0.002", "state = 0.02")), "park")]
+    rng = np.random.default_rng(0)
+    for p, spec in cases:
+        table = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+        bdd = nb.synthesize(nb.abstract(p, backend="bdd"), spec)
+        assert isinstance(bdd, BddGrowthController) and "_table" not in bdd.__dict__
+        assert (bdd.winning, bdd.initial_winning) == (table.winning, table.initial_winning) != (0, 0)
+        assert np.array_equal(bdd.initial_points(), table.initial_points())
+        keys = np.concatenate([rng.choice(table.entries, 150), rng.integers(0, (table.n_q + 1) * table.n_s, 50)])
+        step = p.grid_x.shape[-1]
+        for key in keys.tolist():
+            q, s = divmod(key, table.n_s)
+            i, j = table.entry(q, s), bdd.entry(q, s)
+            assert (i < 0) == (j < 0)
+            if i < 0:
+                continue
+            assert j == key and bdd._rank(j) == table.rank[i]
+            assert np.array_equal(bdd.enabled_inputs(j), table.enabled_inputs(i))
+            held = int(rng.integers(p.grid_u.size))
+            u = table.choose(i, held)
+            assert bdd.choose(j, held) == u
+            xi = s if table.ideal else s // p.grid_u.size
+            for n in range(table.n_min, table.n_max + 1):
+                assert bdd._path_bits(j, n) == table._path_bits(i, n)
+                for nxt in (xi, xi + 1, xi - 1, xi + step, xi - step, -1):
+                    e_t, path_t, done_t = table.advance(i, u, n, nxt if nxt < p.grid_x.size else -1)
+                    e_b, path_b, done_b = bdd.advance(j, u, n, nxt if nxt < p.grid_x.size else -1)
+                    assert (path_b, done_b) == (path_t, done_t)
+                    assert e_b == (table.entries[e_t] if e_t >= 0 else -1)
+        assert "_table" not in bdd.__dict__  # all answered without the table
+        for key in ("entries", "rank", "words", "path_bits"):
+            assert np.array_equal(getattr(bdd, key), getattr(table, key)), key

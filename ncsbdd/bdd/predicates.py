@@ -50,6 +50,26 @@ class Predicates:
         w = vec.width
         return self._bdd.cube({b: bool((value >> (w - 1 - k)) & 1) for k, b in enumerate(vec.bits)})
 
+    def cofactor(self, u: BDD, values) -> BDD:
+        """Return `u` with vectors fixed to constants (their bits replaced by the code's).
+
+        Parameters
+        ----------
+        u : BDD
+        values : mapping of BitVector (or name) to int
+            Codes as in `equal_const`.  With every vector `u` reads fixed, the result is
+            ``true`` or ``false``: a membership test.
+        """
+        bits = {}
+        for vec, value in values.items():
+            (vec,) = self._vecs("Manager.cofactor", "values", vec)
+            value = _as_int("Manager.cofactor", "values", value)
+            w = vec.width
+            if not 0 <= value < 1 << w:
+                raise ParameterError("Manager.cofactor", "values", f"{value} does not fit in the {w} bits of {vec.name!r}")
+            bits.update((b, bool((value >> (w - 1 - k)) & 1)) for k, b in enumerate(vec.bits))
+        return self._bdd.let(bits, u) if bits else u
+
     def _le(self, vec: BitVector, c: int) -> BDD:
         # v <= c, built from the LSB up: one node per bit when the bits are in MSB-first order.
         w = vec.width

@@ -159,10 +159,10 @@ class GrowthController:
         `(next entry, path index, reached)`; the entry is -1 when none is winning."""
         if not self.n_min <= n <= self.n_max:
             return -1, -1, False
-        q, s = divmod(int(self.entries[i]), self.n_s)
+        q, s = divmod(self._key(i), self.n_s)
         info = self.paths[n]
         starts = info["starts"][q]
-        bits = int(self.path_bits[i, n - self.n_min])
+        bits = self._path_bits(i, n)
         matched = [p for j, p in enumerate(starts) if bits >> j & 1]
         done = [p for p in matched if info["final"][p]]
         if done:  # the one that visits a final state first
@@ -173,9 +173,21 @@ class GrowthController:
         best = (-1, -1)
         for p in matched:
             e = self.entry(int(info["states"][p, -1]), s_next)
-            if e >= 0 and (best[0] < 0 or self.rank[e] < self.rank[best[0]]):
+            if e >= 0 and (best[0] < 0 or self._rank(e) < self._rank(best[0])):
                 best = (e, int(p))
         return best[0], best[1], False
+
+    def _key(self, i: int) -> int:
+        """`q * n_s + s` of winning entry `i`."""
+        return int(self.entries[i])
+
+    def _rank(self, i: int) -> int:
+        """The attractor rank of winning entry `i`."""
+        return int(self.rank[i])
+
+    def _path_bits(self, i: int, n: int) -> int:
+        """Bit `j`: path `paths[n]["starts"][q][j]` is matched at winning entry `i`."""
+        return int(self.path_bits[i, n - self.n_min])
 
     def initial_entry(self, xi: int) -> int:
         """The winning entry `(q_init, (x0, a0))` of cell `xi`, or -1."""

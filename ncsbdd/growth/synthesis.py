@@ -1,5 +1,6 @@
 """Synthesis on the growth-bound model: the game of `game.py` (explicit) or `bdd.py` (BDDs)
-through `synthesis/fixpoint.py`; both give the same `GrowthController` (a table)."""
+through `synthesis/fixpoint.py`: a `GrowthController` (a table) or a `BddGrowthController`
+(answered from the BDDs; its table, built on demand, is the explicit one's)."""
 
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
 
     Returns
     -------
-    GrowthController
+    GrowthController or BddGrowthController
         `info` holds `winning`, `initial_winning` (the winning domain), `synthesis_seconds`,
         `iterations`, `backend` (and for BDDs `bdd_nodes`: the controller's BDD before export).
     """
@@ -51,22 +52,22 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
     entries = (len(automaton.states) + 1) * arrays.n_states
     backend = getattr(model, "backend", "explicit")
     t0 = time.perf_counter()
-    if backend == "bdd":
-        # the sets are BDDs; only the export tables (winning entries) are arrays
-        guard(entries * (16 + 8 * ((arrays.n_u + 63) // 64)), f"the growth-bound controller of {problem.name} "
-              f"({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
-        idx, rank, words, path_bits, iterations, nodes = _solve_bdd(model, automaton, theta_s, kind, quiet,
-                                                                    order or "factored")
+    meta = dict(grid_x=problem.grid_x, grid_u=problem.grid_u, ideal=arrays.ideal, n_min=arrays.n_min,
+                n_max=arrays.n_max, kind=kind, spec=automaton, theta_s=theta_s, a0=problem.a0,
+                fingerprint=growth_fingerprint(problem))
+    if backend == "bdd":  # the sets stay BDDs: no array per entry until the table is asked for
+        from .bdd_controller import BddGrowthController
+
+        game, win, layers, pairs, iterations = _solve_bdd(model, automaton, theta_s, kind, quiet, order or "factored")
+        ctrl = BddGrowthController(game, win, layers, pairs, **meta)
+        nodes = game.mgr.node_count(pairs)
     else:
         guard(entries * 48 + arrays.n_states * 8 * (arrays.n_max + 1) * 2, "the growth-bound game of "
               f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
         idx, rank, words, path_bits, iterations = _solve_explicit(model, automaton, theta_s, kind, quiet)
+        ctrl = GrowthController(**meta, entries=idx, rank=rank, words=words, path_bits=path_bits)
         nodes = None
     seconds = time.perf_counter() - t0
-    ctrl = GrowthController(grid_x=problem.grid_x, grid_u=problem.grid_u, ideal=arrays.ideal,
-                            n_min=arrays.n_min, n_max=arrays.n_max, kind=kind, spec=automaton,
-                            theta_s=theta_s, a0=problem.a0, fingerprint=growth_fingerprint(problem),
-                            entries=idx, rank=rank, words=words, path_bits=path_bits)
     ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
                       "product_states": int(entries), "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning, "abstraction": "growth_bound",
@@ -97,14 +98,12 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool):
 
 
 def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):
-    """The same on BDDs (`bdd.BddGrowthGame`), read back into the controller's tables: the
-    layers give the entries and their rank, the strategy's pairs the input words, the
-    matched-path BDDs the path bits."""
+    """`(game, win, layers, pairs, iterations)` on BDDs (`bdd.BddGrowthGame`): the winning
+    set, its layers and the controller's pairs `(q, x, b, u)`."""
     from ..progress import progress
     from .bdd import BddGrowthGame
 
-    arrays = model.arrays
-    game = BddGrowthGame(arrays, model.problem, automaton, theta_s, order)
+    game = BddGrowthGame(model.arrays, model.problem, automaton, theta_s, order)
     bar = progress(desc=f"fixed point ({kind}, growth bound, bdd)", quiet=quiet, unit="iter")
     count = [0]
 
@@ -114,24 +113,4 @@ def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: 
 
     win, layers = fixpoint.solve(game, kind, step)
     bar.close()
-    controller = game.strategy(layers)
-    per_layer = [game.dense(layer) for layer in layers]
-    idx = np.concatenate(per_layer) if per_layer else np.zeros(0, np.int64)
-    rank = np.concatenate([np.full(e.size, k, dtype=np.int64) for k, e in enumerate(per_layer)]) \
-        if per_layer else np.zeros(0, np.int64)
-    order_ = np.argsort(idx, kind="stable")
-    idx, first = np.unique(idx[order_], return_index=True)  # the layers are disjoint; keep the lowest rank
-    rank = rank[order_][first]
-    words = np.zeros((idx.size, (arrays.n_u + 63) // 64), dtype=np.uint64)
-    for v in range(arrays.n_u):  # per input: the entries that enable it
-        words[np.searchsorted(idx, game.entries_of_input(controller, v)), v // 64] |= np.uint64(1) << np.uint64(v % 64)
-    path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
-    mgr = game.mgr
-    for n in arrays.n_range:
-        info = game.paths[n]
-        for qq in range(game.n_q + 1):
-            at_q = win & mgr.equal_const(game.q, qq)
-            for j, p in enumerate(info["starts"][qq]):
-                hit = game.dense(at_q & game.path_bdd(n, int(p)))
-                path_bits[np.searchsorted(idx, hit), n - arrays.n_min] |= np.uint64(1) << np.uint64(j)
-    return idx, rank, words, path_bits, count[0], mgr.node_count(controller)
+    return game, win, layers, game.strategy(layers), count[0]
