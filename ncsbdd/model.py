@@ -350,7 +350,7 @@ class BddModel(SymbolicModel):
         self.end, self.step = roots.get("end"), roots.get("step")
 
 
-def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
+def abstract(problem: Problem, backend: str | None = None, order: str = "interleaved",
              reordering: bool = False, quiet: bool = True, workers: int | None = None,
              scheduler: str | None = None, dask_local: int | None = None,
              abstraction: str | None = None) -> SymbolicModel:
@@ -359,7 +359,9 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
     Parameters
     ----------
     problem : Problem
-    backend : {"bdd", "explicit"}
+    backend : {"bdd", "explicit"}, optional
+        Default "explicit" for a growth-bound model (faster there, benchmarks/README.md),
+        "bdd" otherwise (as ``ncsbdd abstract`` and ``ncsbdd synth``).
     order : {"interleaved", "blocked"}
         BDD variable order (see `ORDERS`).
     reordering : bool
@@ -372,7 +374,7 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
         them; default serial). The model is the same whichever (see `compute_arrays`).
     abstraction : {"delta_gas", "growth_bound"}, optional
         Default the plant's: `"growth_bound"` builds DESIGN.md Sec. 4b's model
-        (`ncsbdd.growth.GrowthModel`, explicit backend only).
+        (`ncsbdd.growth.GrowthModel`, on either backend).
 
     Raises
     ------
@@ -383,7 +385,8 @@ def abstract(problem: Problem, backend: str = "bdd", order: str = "interleaved",
     """
     if (abstraction or problem.plant.abstraction) == "growth_bound":  # DESIGN.md Sec. 4b
         from .growth.model import abstract_growth
-        return abstract_growth(problem, backend, quiet)
+        return abstract_growth(problem, "explicit" if backend is None else backend, quiet)
+    backend = "bdd" if backend is None else backend
     if backend not in BACKENDS:
         raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
     if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node

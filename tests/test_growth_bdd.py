@@ -163,3 +163,13 @@ def test_bdd_controller_answers_as_the_table_one():
         assert "_table" not in bdd.__dict__  # all answered without the table
         for key in ("entries", "rank", "words", "path_bits"):
             assert np.array_equal(getattr(bdd, key), getattr(table, key)), key
+
+
+def test_abstract_defaults_to_explicit_for_growth_bound_plants_and_bdd_otherwise(tiny_b):
+    """`nb.abstract(problem)` with no backend: the CLI's default (explicit for a growth-bound
+    plant, where it is faster; BDDs for the concise model); a backend given is kept."""
+    p = tiny(-0.5, None)
+    assert nb.abstract(p).backend == "explicit"
+    assert nb.abstract(p, backend="bdd").backend == "bdd"
+    assert nb.abstract(tiny_b).backend == "bdd"
+    assert nb.abstract(tiny_b, backend="explicit").backend == "explicit"
