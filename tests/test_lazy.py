@@ -104,8 +104,18 @@ def test_cli_lazy_json(tmp_path, capsys):
                  "--quiet"]) == 2  # no x0 in the file, none given
 
 
-def test_paper_loop_b_full_precision_wins_at_its_theta_and_loses_at_half():
+def wins_and_loses_at_half(problem):
+    """The file's theta_s wins from its x0 (40 simulated runs, no violation); theta_s / 2 loses."""
     import dataclasses
+    won = nb.synthesize(problem, lazy=True)
+    assert won.info["verdict"] == "winning"
+    half = nb.synthesize(dataclasses.replace(problem, spec_precision=problem.spec_precision / 2), lazy=True)
+    assert half.info["verdict"] == "losing"
+    report = nb.simulate(problem, won, runs=40, seed=1)
+    assert report.violations == 0 and report.summary()["max_deviation"] <= report.guarantee
+
+
+def test_paper_loop_b_full_precision_wins_at_its_theta_and_loses_at_half():
     from ncsbdd.synthesis.lazy.start import best_initial_input, forced_samples
     problem = nb.load("specs/borri2012_loop_b_full.ncs")
     spec = problem.specs["track_b"]
@@ -118,24 +128,10 @@ def test_paper_loop_b_full_precision_wins_at_its_theta_and_loses_at_half():
     pts = gx.points(gx.unflat(forced_samples(problem, problem.x0, some).ravel())).reshape(some.size, 3, 2)
     targets = np.array([[0.4, 0.3], [0.3, 0.2], [0.2, 0.1]])
     assert np.abs(pts - targets).max(axis=(1, 2)).min() >= margin - 1e-9
-    theta = problem.spec_precision
-    won = nb.synthesize(problem, lazy=True)
-    assert won.info["verdict"] == "winning"
-    half = nb.synthesize(dataclasses.replace(problem, spec_precision=theta / 2), lazy=True)
-    assert half.info["verdict"] == "losing"
-    report = nb.simulate(problem, won, runs=40, seed=1)
-    assert report.violations == 0 and report.summary()["max_deviation"] <= report.guarantee
+    wins_and_loses_at_half(problem)
 
 
 @pytest.mark.heavy
 def test_paper_loop_a_full_precision_wins_at_its_theta_and_loses_at_half():
-    # about a minute: python -m pytest -m heavy tests/test_lazy.py
-    import dataclasses
-    problem = nb.load("specs/borri2012_loop_a_full.ncs")
-    theta = problem.spec_precision
-    won = nb.synthesize(problem, lazy=True)
-    assert won.info["verdict"] == "winning"
-    half = nb.synthesize(dataclasses.replace(problem, spec_precision=theta / 2), lazy=True)
-    assert half.info["verdict"] == "losing"
-    report = nb.simulate(problem, won, runs=40, seed=1)
-    assert report.violations == 0 and report.summary()["max_deviation"] <= report.guarantee
+    # about half a minute: python -m pytest -m heavy tests/test_lazy.py
+    wins_and_loses_at_half(nb.load("specs/borri2012_loop_a_full.ncs"))
