@@ -5,7 +5,8 @@ baseline, `ncsbdd` imported and nothing built). SCOTS's vehicle: the baseline is
 BDD engine on this machine, 52.9 s abstraction + 56.1 s synthesis, 88 MB; the BDD backend in
 four variable orders. `specs/double_integrator_1m.ncs` (1,002,001 cells): a box safety and a
 reach-avoid spec, each solved (game, fixed point and strategy) and synthesized end to end
-(`nb.synthesize`, the controller read back into its table), on both backends. Run
+(`nb.synthesize`; on BDDs the controller answers from the BDDs) and exported (its table
+saved), on both backends. Run
 ``python -m benchmarks.bench_bdd`` (``--vehicle`` or ``--grid`` for one part); the figures go
 to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.py``.
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 import json
 import resource
 import sys
+import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
@@ -62,8 +64,8 @@ GRID = "specs/double_integrator_1m.ncs"
 
 def grid_case(spec: str, backend: str, stage: str) -> dict:
     """`specs/double_integrator_1m.ncs`, spec `spec` on `backend`: `stage` "solve" (the model's
-    arrays, the game, its fixed point and strategy) or "synthesize" (`nb.synthesize`, the
-    controller's table included)."""
+    arrays, the game, its fixed point and strategy), "synthesize" (`nb.synthesize`: on BDDs
+    a controller answered from the BDDs, no table) or "export" (that, then `save`: the table)."""
     import ncsbdd as nb
     from ncsbdd.growth.bdd import BddGrowthGame
     from ncsbdd.growth.game import GrowthGame
@@ -75,9 +77,12 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     t0, c0 = time.perf_counter(), time.process_time()
     model = nb.abstract(problem, backend=backend)
     t1 = time.perf_counter()
-    if stage == "synthesize":
+    if stage in ("synthesize", "export"):
         ctrl = nb.synthesize(model, spec)
         winning, iterations = ctrl.winning, ctrl.info["iterations"]
+        if stage == "export":  # the controller's table, saved
+            with tempfile.TemporaryDirectory() as tmp:
+                ctrl.save(tmp)
     else:
         automaton = problem.specs[spec]
         game = (BddGrowthGame if backend == "bdd" else GrowthGame)(model.arrays, problem, automaton, problem.theta_s)
@@ -113,7 +118,7 @@ def vehicle() -> list:
 
 def grid() -> list:
     rows = [isolated(grid_case, spec, backend, stage) for spec in ("stay", "park")
-            for stage in ("solve", "synthesize") for backend in ("explicit", "bdd")]
+            for stage in ("solve", "synthesize", "export") for backend in ("explicit", "bdd")]
     print(f"{GRID}: 1,002,001 cells, 5 inputs, ideal network (memory net of the import baseline)")
     print(f"{'spec':>5} {'stage':>10} {'backend':>9} {'arrays s':>9} {'solve s':>8} {'net MB':>7} "
           f"{'CPU s':>6} {'bdd/explicit MB':>15} {'winning':>9}")

@@ -40,8 +40,9 @@ import numpy as np
 from ..errors import ParameterError
 from . import dump
 from .count import _count
-from .rows import _decode, _encode, _expand, _int_matrix, _reduce, _unique_rows
+from .rows import _decode, _decode_flat, _encode, _expand, _int_matrix, _reduce, _unique_rows
 from .predicates import Predicates
+from .stats import Statistics
 from .vector import BitVector
 
 __all__ = ["BDD", "Manager"]
@@ -82,7 +83,7 @@ def _import_backend(backend: str | None) -> tuple[str, Any]:
 # The manager
 
 
-class Manager(Predicates):
+class Manager(Predicates, Statistics):
     """A BDD manager whose variables are the bits of declared `BitVector` s.
 
     Parameters
@@ -153,32 +154,6 @@ class Manager(Predicates):
         levels = self._bdd.var_levels
         return sorted(levels, key=levels.__getitem__)
 
-    def limit_memory(self, cache_entries: int | None = None, loose_up_to: int | None = None) -> None:
-        """Bound CUDD's computed table and its eager node table growth (no-op on autoref).
-
-        Parameters
-        ----------
-        cache_entries : int, optional
-            The most entries (32 bytes each) the computed table may grow to; CUDD doubles it
-            while its hit rate is high, without bound by default.
-        loose_up_to : int, optional
-            Below this many unique-table slots CUDD grows the table rather than collect dead
-            nodes (default about 6.7 million); smaller collects sooner, holding fewer.
-        """
-        opts = {"max_cache_hard": cache_entries, "loose_up_to": loose_up_to}
-        opts = {k: int(v) for k, v in opts.items() if v is not None}
-        if self._backend == "cudd" and opts:
-            self._bdd.configure(**opts)
-
-    def statistics(self) -> dict:
-        """CUDD's counters (`n_nodes`, `peak_nodes`, `mem` in bytes, `cache_size`, ...); on
-        autoref only `n_nodes`."""
-        if self._backend != "cudd":
-            return {"n_nodes": len(self._bdd)}
-        with warnings.catch_warnings():  # dd warns about an unrelated key's unit
-            warnings.simplefilter("ignore")
-            return dict(self._bdd.statistics())
-
     def reorder(self) -> None:
         """Sift the variable order once (can take long on large BDDs; measure before use)."""
         self._bdd.reorder(None)
@@ -186,14 +161,6 @@ class Manager(Predicates):
     def support(self, u: BDD) -> set[str]:
         """Return the names of the bits `u` depends on."""
         return set(self._bdd.support(u))
-
-    def node_count(self, u: BDD) -> int:
-        """Return the number of nodes of `u` (its DAG size, constant node included)."""
-        return int(u.dag_size)
-
-    def total_nodes(self) -> int:
-        """Return the number of live nodes in the manager."""
-        return int(self.statistics()["n_nodes"])
 
     # ---- declaring ---------------------------------------------------------------------------
 
@@ -521,6 +488,19 @@ class Manager(Predicates):
         rank, _ = self._ranks(level, layout)
         words = _expand(rank, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg, n)
         return _decode(words, vecs, layout)
+
+    def to_indices(self, u: BDD, vectors: Sequence[BitVector]) -> np.ndarray:
+        """The satisfying assignments of `u` over `vectors` as flat indices, sorted: as
+        `to_tuples`, each row read as a mixed-radix number (first vector most significant,
+        radices the vectors' sizes; codes must be valid), without the (M, k) rows."""
+        vecs = self._vecs("Manager.to_indices", "vectors", vectors)
+        self._check_support("Manager.to_indices", u, vecs)
+        if u == self.false:
+            return np.zeros(0, dtype=np.int64)
+        layout, n = self._layout(vecs)
+        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
+        rank, _ = self._ranks(level, layout)
+        return _decode_flat(_expand(rank, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg, n), vecs, layout)
 
     def count(self, u: BDD, vectors: Sequence[BitVector]) -> int:
         """Return the exact number of assignments to the bits of `vectors` that satisfy `u`.

@@ -196,3 +196,19 @@ def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     if k:
         out = out[np.lexsort(out.T[::-1])]
     return out
+
+
+def _decode_flat(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
+    """Bit strings in level order to mixed-radix indices (the first vector most significant,
+    radices the vectors' sizes), sorted; one value column in memory at a time."""
+    one = np.uint64(1)
+    flat = np.zeros(words.shape[0], dtype=np.int64)
+    for j, v in enumerate(vecs):
+        col = np.zeros(words.shape[0], dtype=np.int64)
+        for r, (jj, b, _) in enumerate(layout):
+            if jj == j:
+                col |= ((words[:, r // 64] >> np.uint64(63 - r % 64)) & one).astype(np.int64) << (v.width - 1 - b)
+        flat *= v.size
+        flat += col
+    flat.sort()
+    return flat

@@ -462,14 +462,9 @@ class BddGrowthGame:
 
     def dense(self, u: BDD) -> np.ndarray:
         """Entry indices `q * n_s + s` (the explicit game's) of a set of entries, sorted; read
-        one spec state at a time (the rows of one, not of all, are in memory at once)."""
-        a, mgr = self.arrays, self.mgr
-        out = []
-        for q in range(self.n_q + 1):
-            part = mgr.and_exists(u, mgr.equal_const(self.q, q), [self.q])
-            rows = mgr.to_tuples(part, self.entry_vectors[1:])
-            xi = a.grid_x.flat(rows[:, :a.grid_x.dim] + a.grid_x.k_lo)
-            s = xi if a.ideal else xi * a.n_u + rows[:, -1]
-            out.append(q * a.n_states + s)
-        return np.sort(np.concatenate(out))
-
+        one spec state at a time (`s`: the mixed-radix index of `(x, b)`, as the grid's flat
+        index times `n_u` plus `b`)."""
+        mgr, n_s = self.mgr, self.arrays.n_states
+        out = [mgr.to_indices(mgr.and_exists(u, mgr.equal_const(self.q, q), [self.q]), self.entry_vectors[1:])
+               + q * n_s for q in range(self.n_q + 1)]
+        return np.concatenate(out)

@@ -17,21 +17,26 @@ import numpy as np
 from ..memory import guard
 from .controller import GrowthController
 
-__all__ = ["BddGrowthController", "read_table"]
+__all__ = ["BddGrowthController", "read_table", "rank_bits"]
 
 
-def read_table(game, win, layers: list, pairs) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def rank_bits(mgr, layers: list) -> list:
+    """`R_j`: the union of the (disjoint) layers whose rank has bit `j` (`ceil(log2)` BDDs)."""
+    return [_union(mgr, [lay for k, lay in enumerate(layers) if k >> j & 1])
+            for j in range(max(1, (len(layers) - 1).bit_length()))]
+
+
+def read_table(game, win, layers: list, pairs, bits: list | None = None):
     """`(entries, rank, words, path_bits)` of `GrowthController` from the BDD game's sets.
 
-    The layers give the entries and their rank, the pairs the input words (one input at a
-    time), the matched-path BDDs the path bits.
+    The winning set gives the entries, the rank bits (`rank_bits`, or `bits`) their rank, the
+    pairs the input words (one input at a time), the matched-path BDDs the path bits.
     """
     arrays, mgr = game.arrays, game.mgr
     idx = game.dense(win)
-    rank = np.full(idx.size, -1, dtype=np.int64)
-    for k, layer in enumerate(layers):  # the layers are disjoint; keep the lowest rank
-        at = np.searchsorted(idx, game.dense(layer))
-        rank[at[rank[at] < 0]] = k
+    rank = np.zeros(idx.size, dtype=np.int64)
+    for j, r in enumerate(rank_bits(mgr, layers) if bits is None else bits):
+        rank[np.searchsorted(idx, game.dense(win & r))] |= 1 << j
     words = np.zeros((idx.size, (arrays.n_u + 63) // 64), dtype=np.uint64)
     for v in range(arrays.n_u):  # per input: the entries that enable it
         at = np.searchsorted(idx, game.entries_of_input(pairs, v))
@@ -88,7 +93,7 @@ class BddGrowthController(GrowthController):
             size = g.mgr.count(self.win, g.entry_vectors)
             guard(size * (8 * 3 + 8 * (self.grid_u.size + 63) // 64 + 8 * (self.n_max - self.n_min + 1)),
                   f"the growth-bound controller's table ({size:,} entries)", "coarsen mu_x or mu_u, or shrink X")
-            t = self.__dict__["_table"] = read_table(g, self.win, self.layers, self.pairs)
+            t = self.__dict__["_table"] = read_table(g, self.win, self.layers, self.pairs, self._rank_bits())
         return t
 
     entries = property(lambda self: self.table()[0], doc="Winning entries `q * n_s + s`, sorted (the table).")
@@ -152,13 +157,14 @@ class BddGrowthController(GrowthController):
     def _key(self, i: int) -> int:
         return int(i)
 
-    def _rank(self, i: int) -> int:
-        """The rank from its bits: `R_j` the union of the layers whose rank has bit `j`."""
+    def _rank_bits(self) -> list:
         if self._bits_of_rank is None:
-            mgr, n = self.game.mgr, len(self.layers)
-            self._bits_of_rank = [_union(mgr, [lay for k, lay in enumerate(self.layers) if k >> j & 1])
-                                  for j in range(max(1, (n - 1).bit_length()))]
-        return sum(1 << j for j, r in enumerate(self._bits_of_rank) if self._holds(r, i))
+            self._bits_of_rank = rank_bits(self.game.mgr, self.layers)
+        return self._bits_of_rank
+
+    def _rank(self, i: int) -> int:
+        """The rank from its bits (`rank_bits`)."""
+        return sum(1 << j for j, r in enumerate(self._rank_bits()) if self._holds(r, i))
 
     def _path_bits(self, i: int, n: int) -> int:
         q = int(i) // self.n_s
