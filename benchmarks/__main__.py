@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from multiprocessing import get_context
 from pathlib import Path
 
 from . import bench_growth, bench_lazy, bench_parallel
-from .cases import abstraction_case, synthesis_case
+from .cases import abstraction_case, controller_build, controller_use, synthesis_case
 
 RESULTS = Path(__file__).resolve().parent / "results"
 
@@ -63,6 +64,26 @@ def main(argv=None) -> int:
               f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
               f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
     (RESULTS / "synthesis.json").write_text(json.dumps(synthesis, indent=1))
+
+    print("\ncontrollers of the coarse loop b, saved and loaded in a fresh process: the BDD one answering")
+    print("from its BDD against the explicit backend's table (baseline); peak net of loading the problem")
+    print(f"{'inputs':>6} {'entries':>8} {'table MiB':>9} {'bdd MiB':>8} {'bdd/table':>9} {'nodes':>8} "
+          f"{'table us/q':>10} {'bdd us/q':>9} {'export MiB':>10}")
+    controllers = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for mu_u in ((0.5, 0.25) if not args.quick else (0.5,)):
+            use = {}
+            for backend in ("explicit", "bdd"):
+                where = isolated(controller_build, loop_b, 0.05, mu_u, backend, f"{tmp}/{backend}{mu_u}")
+                use[backend] = isolated(controller_use, loop_b, 0.05, mu_u, where)
+            t, b = use["explicit"], use["bdd"]
+            assert t["answers"] == b["answers"]  # the same inputs at the same entries
+            ratio = b["peak_mib"] / max(t["peak_mib"], 1e-9)
+            controllers.append({"table": t, "bdd": b, "bdd_over_table": ratio})
+            print(f"{t['inputs']:>6} {t['entries']:>8,} {t['peak_mib']:>9.1f} {b['peak_mib']:>8.1f} {ratio:>9.2f} "
+                  f"{b['bdd_nodes'] or 0:>8,} {t['seconds_per_query'] * 1e6:>10.0f} "
+                  f"{b['seconds_per_query'] * 1e6:>9.0f} {b['peak_after_export_mib']:>10.1f}")
+    (RESULTS / "controllers.json").write_text(json.dumps(controllers, indent=1))
 
     print()  # the flow pass on a process pool and on Dask (baseline: serial, same run)
     parallel = isolated(bench_parallel.run, args.quick)

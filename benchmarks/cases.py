@@ -57,3 +57,36 @@ def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str, name: str 
             "controller_bdd_nodes": ctrl.bdd_nodes, "peak_mib": _rss_mib() - base_rss}
 
 
+
+
+def controller_build(spec: str, mu_x: float, mu_u: float, backend: str, directory: str) -> str:
+    """Synthesize the file's spec on one backend and save the controller to `directory`."""
+    import ncsbdd as nb
+
+    problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
+    nb.synthesize(nb.abstract(problem, backend=backend)).save(directory)
+    return directory
+
+
+def controller_use(spec: str, mu_x: float, mu_u: float, directory: str) -> dict:
+    """Load a saved controller and answer `enabled_inputs` for 200 entries: peak memory net of
+    the process after `import ncsbdd` and loading the problem; a BDD controller then exports its
+    table (`enabled_table`), measured again."""
+    import ncsbdd as nb
+    import numpy as np
+    from ncsbdd.controller import Controller
+
+    problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
+    base_rss = _rss_mib()
+    ctrl = Controller.load(directory, problem)
+    entries = np.random.default_rng(0).permutation(ctrl.key.size)[:200]
+    t0 = time.perf_counter()
+    answers = [ctrl.enabled_inputs(int(i)).tolist() for i in entries]
+    query = (time.perf_counter() - t0) / entries.size
+    out = {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "representation": type(ctrl).__name__,
+           "entries": int(ctrl.key.size), "inputs": problem.grid_u.size, "peak_mib": _rss_mib() - base_rss,
+           "seconds_per_query": query, "answers": answers, "bdd_nodes": ctrl.bdd_nodes}
+    if type(ctrl).__name__ == "BddController":
+        out["table_bytes"] = int(ctrl.enabled_table.nbytes)
+        out["peak_after_export_mib"] = _rss_mib() - base_rss
+    return out

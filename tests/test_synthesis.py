@@ -269,3 +269,15 @@ def test_safety_winning_sets_match_the_naive_construction(make):
         got = {(tuple(x), tuple(ua), tuple(ub), int(k))
                for x, ua, ub, k in zip(gx.unflat(xi), gu.unflat(a), gu.unflat(b), n)}
         assert got == expected, backend
+
+
+def test_explicit_game_too_big_for_memory_is_refused_before_the_fixed_point(monkeypatch):
+    # the coarse loop b at mu_u 0.05 has 57 M product states x 201 inputs: the game and its
+    # table need about 32 GiB. Here a small problem against a machine with 1 KiB free.
+    from ncsbdd import memory
+    model = nb.abstract(loop_b_problem(mu_x=0.25, mu_u=2.5), backend="explicit")
+    spec = trajectory(("z1", "z2"), [(0.5, 0.5), (0.25, 0.25)])
+    monkeypatch.setattr(memory, "available_bytes", lambda: 1 << 10)
+    monkeypatch.setattr("ncsbdd.synthesis.product.guard", lambda *args: None)  # past the product's
+    with pytest.raises(nb.ModelTooLargeError, match="explicit game and its controller's table"):
+        nb.synthesize(model, spec, spec_precision=0.25)

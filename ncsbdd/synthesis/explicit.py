@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..entries import find_sorted
+from ..memory import guard
 from .product import Product
 
 __all__ = ["ExplicitGame", "Mask"]
@@ -102,6 +103,11 @@ class ExplicitGame:
     def build(cls, product: Product) -> "ExplicitGame":
         arr, paths = product.arrays, product.paths
         n_u, n_p, m = arr.n_u, paths.size, product.size
+        # before the fixed point rather than after it: the controller's table (a bool per entry
+        # and input) and the game's pairs and bit sets, about 400 bytes per entry (measured: 5.0 GB
+        # for the 14.4 M entries of the coarse loop b at mu_x 0.05, mu_u 0.1)
+        guard(m * (n_u + 400), f"the explicit game and its controller's table ({m:,} product states x "
+              f"{n_u:,} inputs)", "coarsen mu_x or mu_u, or synthesize with --backend bdd")
         holds2 = [n for n in arr.holds if n >= 2]
         xi_next = product.xi_next
         class_keys, entry_class = np.unique((product.xi * n_u + product.a) * n_p + product.p,
@@ -190,9 +196,9 @@ class ExplicitGame:
 
     def enabled(self, z: Mask) -> Mask:
         """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`."""
-        u = np.arange(self.n_u)
-        bits = self._input_bits(z.bits)[:, u // 64] >> (u % 64).astype(np.uint64)
-        return Mask((bits & np.uint64(1)).astype(bool))
+        words = self._input_bits(z.bits).astype("<u8")  # bit u of word u // 64, little-endian bytes
+        bits = np.unpackbits(words.view(np.uint8), axis=1, bitorder="little")
+        return Mask(np.ascontiguousarray(bits[:, :self.n_u]).view(bool))
 
     def cpre(self, z: Mask) -> Mask:
         """The robust controllable predecessor of the entry set `z`."""
