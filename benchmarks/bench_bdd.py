@@ -1,14 +1,14 @@
 """Where BDDs win (issue 13): growth-bound games on both backends.
 
 Each case runs in a fresh process (its peak memory is its own, reported net of the import
-baseline, `ncsbdd` imported and nothing built). SCOTS's vehicle: the baseline is SCOTS's own
-BDD engine on this machine, 52.9 s abstraction + 56.1 s synthesis, 88 MB; the BDD backend in
-four variable orders. `specs/double_integrator_1m.ncs` (1,002,001 cells): a box safety and a
-reach-avoid spec, each solved (game, fixed point and strategy) and synthesized end to end
-(`nb.synthesize`; on BDDs the controller answers from the BDDs) and exported (its table
-saved), on both backends. Run
-``python -m benchmarks.bench_bdd`` (``--vehicle`` or ``--grid`` for one part); the figures go
-to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.py``.
+baseline, `ncsbdd` imported and nothing built); wall and CPU seconds. SCOTS's vehicle: the
+baseline is SCOTS's own BDD engine on this machine, 52.9 s abstraction + 56.1 s synthesis,
+88 MB; the BDD backend in the factored variable order (``--orders``: all four, minutes more).
+`specs/double_integrator_1m.ncs` (1,002,001 cells): a box safety and a reach-avoid spec,
+each solved (game, fixed point and strategy), synthesized end to end (`nb.synthesize`; on
+BDDs the controller answers from the BDDs) and exported (its table saved), on both backends.
+Run ``python -m benchmarks.bench_bdd`` (``--vehicle`` or ``--grid`` for one part); the
+figures go to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.py``.
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 SCOTS_BDD = {"abstraction_s": 52.9, "synthesis_s": 56.1, "mb": 88}
+ORDERS = ("factored", "interleaved", "inputs_first", "blocked")  # growth/bdd.py's
 
 
 def _peak_mb() -> float:
@@ -102,9 +103,10 @@ def isolated(fn, *args) -> dict:
         return pool.submit(fn, *args).result()
 
 
-def vehicle() -> list:
-    rows = [isolated(vehicle_case, "explicit")] + [isolated(vehicle_case, "bdd", o)
-                                                   for o in ("factored", "interleaved", "inputs_first", "blocked")]
+def vehicle(orders: bool = False) -> list:
+    """The explicit backend and the BDD one in the factored order (`orders`: all four)."""
+    rows = [isolated(vehicle_case, "explicit")] + [isolated(vehicle_case, "bdd", o) for o in
+                                                   (ORDERS if orders else ("factored",))]
     assert len({r["winning_entries"] for r in rows}) == 1
     print("SCOTS vehicle, growth-bound game (baseline: SCOTS's BDD engine, 52.9 s + 56.1 s, 88 MB)")
     print(f"{'backend':>10} {'order':>13} {'arrays s':>9} {'build s':>8} {'fixpt s':>8} {'strat s':>8} "
@@ -132,7 +134,7 @@ def grid() -> list:
 
 def main(argv=None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
-    parts = {"vehicle": vehicle, "grid": grid}
+    parts = {"vehicle": lambda: vehicle("--orders" in argv), "grid": grid}
     chosen = [p for p in parts if f"--{p}" in argv] or list(parts)
     out_dir = ROOT / "benchmarks" / "results"
     out_dir.mkdir(exist_ok=True)
