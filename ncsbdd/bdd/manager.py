@@ -285,7 +285,11 @@ class Manager(Predicates, Statistics):
         mapping : mapping of BitVector to BitVector
             ``{vec_from: vec_to}``; each pair must have the same width.
         """
-        owner = "Manager.rename"
+        d = self._bit_pairs("Manager.rename", mapping)
+        return self._bdd.let(d, u) if d else u
+
+    def _bit_pairs(self, owner: str, mapping: Mapping[BitVector, BitVector]) -> dict[str, str]:
+        """`{bit of a: bit of b}` for each pair of equally wide vectors of `mapping`."""
         d: dict[str, str] = {}
         for a, b in dict(mapping).items():
             (a,) = self._vecs(owner, "mapping", a)
@@ -293,7 +297,7 @@ class Manager(Predicates, Statistics):
             if a.width != b.width:
                 raise ParameterError(owner, "mapping", f"{a.name!r} has {a.width} bits, {b.name!r} {b.width}")
             d.update((x, y) for x, y in zip(a.bits, b.bits) if x != y)
-        return self._bdd.let(d, u) if d else u
+        return d
 
     def swap(self, u: BDD, mapping: Mapping[BitVector, BitVector]) -> BDD:
         """Exchange vectors with vectors (``{a: b}``: `a`'s bits and `b`'s trade places).
@@ -301,14 +305,7 @@ class Manager(Predicates, Statistics):
         The same as `rename` when `u` does not depend on the targets (a set over `x` moved to
         `x'`), and several times faster in CUDD (a permutation, not a vector composition).
         """
-        owner = "Manager.swap"
-        d: dict[str, str] = {}
-        for a, b in dict(mapping).items():
-            (a,) = self._vecs(owner, "mapping", a)
-            (b,) = self._vecs(owner, "mapping", b)
-            if a.width != b.width:
-                raise ParameterError(owner, "mapping", f"{a.name!r} has {a.width} bits, {b.name!r} {b.width}")
-            d.update((x, y) for x, y in zip(a.bits, b.bits) if x != y)
+        d = self._bit_pairs("Manager.swap", mapping)
         if not d:
             return u
         if self._backend == "cudd":
