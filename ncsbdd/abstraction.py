@@ -385,7 +385,7 @@ def compute_arrays(problem: Problem, quiet: bool = True, workers: int | None = N
     local = check_options(workers, scheduler, dask_local)
     guard(estimate_bytes(problem, local), f"the concise model of {problem.name} "
           f"({problem.grid_x.size:,} grid points x {problem.grid_u.size:,} inputs^2 x N up to {problem.n_max})",
-          "coarsen mu_x or mu_u, or shrink the state domain")
+          "coarsen mu_x or mu_u, shrink the state domain, or decide it on the fly from x0 (ncsbdd synth --lazy)")
     with from_options(workers, scheduler, dask_local) as executor:
         t0 = time.perf_counter()
         step = flow_table(problem, quiet, executor)

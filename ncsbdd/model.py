@@ -392,6 +392,6 @@ def abstract(problem: Problem, backend: str | None = None, order: str = "interle
     if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node
         rows = problem.grid_x.size * problem.grid_u.size ** 2 * problem.n_max
         guard(estimate_bytes(problem) + 16 * rows, f"the BDD model of {problem.name}",
-              "coarsen mu_x or mu_u, or shrink the state domain")
+              "coarsen mu_x or mu_u, shrink the state domain, or decide it on the fly from x0 (ncsbdd synth --lazy)")
     arrays = compute_arrays(problem, quiet=quiet, workers=workers, scheduler=scheduler, dask_local=dask_local)
     return SymbolicModel(problem, arrays, backend, order, reordering)
