@@ -93,6 +93,38 @@ def _is_chain(automaton) -> bool:
     return len(seen) == len(automaton.states) and q == seen[-1]
 
 
+def initial_point(problem: Problem, x0, winning: np.ndarray, wins, rng, jitter: bool,
+                  what: str) -> tuple[np.ndarray, int]:
+    """A real initial state and its grid index, for either closed loop.
+
+    The given `x0` (its grid point must satisfy `wins`; else the nearest of `winning` is named),
+    or a grid point drawn from `winning`: the point itself, or with `jitter` a real state drawn
+    uniformly in its quantization cell `[k - 1/2, k + 1/2) mu` (within X).
+    """
+    gx = problem.grid_x
+    if x0 is not None:
+        x0 = np.asarray(x0, dtype=float).reshape(-1)
+        if x0.size != gx.dim:
+            raise ParameterError("simulate", "x0", f"expected {gx.dim} values, got {x0.size}")
+        idx = int(gx.locate(x0[None, :])[0])
+        if idx < 0 or not wins(idx):
+            pts = gx.points(gx.unflat(winning))
+            near = pts[np.argmin(np.abs(pts - x0).max(axis=1))]
+            raise ParameterError("simulate", "x0",
+                                 f"{x0.tolist()} (grid point {gx.points(gx.quantize(x0[None, :]))[0].tolist()}) "
+                                 f"is not {what} of the controller ({winning.size} are; the nearest is "
+                                 f"{near.tolist()})")
+        return x0, idx
+    idx = int(winning[rng.integers(winning.size)])
+    point = gx.points(gx.unflat(np.array([idx])))[0]
+    if not jitter:
+        return point, idx
+    half, box = 0.5 * gx.mu, problem.plant.states
+    x = rng.uniform(np.maximum(point - half, box.lo), np.minimum(point + half, box.hi))
+    # keep the draw off the cell's upper edge
+    return np.where(x >= point + half, np.nextafter(point + half, -np.inf), x), idx
+
+
 class _Loop:
     """Everything one loop's runs need: problem, controller, spec, link, bounds, caches."""
 
@@ -180,31 +212,8 @@ class _Loop:
 
     def initial_state(self, x0, rng: np.random.Generator | None, jitter: bool) -> tuple[np.ndarray, int]:
         """A real `x0` and its grid index: the given one, or a random winning one."""
-        gx = self.problem.grid_x
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float).reshape(-1)
-            if x0.size != gx.dim:
-                raise ParameterError("simulate", "x0", f"expected {gx.dim} values, got {x0.size}")
-            idx = int(gx.locate(x0[None, :])[0])
-            if idx < 0 or self.initial_entry(idx) < 0:
-                pts = gx.points(self.ctrl.initial_points())
-                near = pts[np.argmin(np.abs(pts - x0).max(axis=1))]
-                raise ParameterError("simulate", "x0",
-                                     f"{x0.tolist()} (grid point {gx.points(gx.quantize(x0[None, :]))[0].tolist()}) "
-                                     f"is not a winning initial state of the controller "
-                                     f"({self.initial_xi.size} are; the nearest is {near.tolist()})")
-            return x0, idx
-        idx = int(self.initial_xi[rng.integers(self.initial_xi.size)])
-        point = gx.points(gx.unflat(np.array([idx])))[0]
-        if not jitter:
-            return point, idx
-        half = 0.5 * gx.mu
-        box = self.problem.plant.states
-        lo, hi = np.maximum(point - half, box.lo), np.minimum(point + half, box.hi)
-        x = rng.uniform(lo, hi)
-        # the cell is [k - 1/2, k + 1/2) mu: keep the draw off its upper edge
-        x = np.where(x >= point + half, np.nextafter(point + half, -np.inf), x)
-        return x, idx
+        return initial_point(self.problem, x0, self.initial_xi, lambda i: self.initial_entry(i) >= 0,
+                             rng, jitter, "a winning initial state")
 
 
 # --------------------------------------------------------------------------------------------

@@ -45,7 +45,7 @@ from ..growth.abstraction import box_table, growth_parameters
 from ..network import Network
 from ..problem import Problem
 from ..progress import progress
-from .closed_loop import DEFAULT_HORIZON, _integrate
+from .closed_loop import DEFAULT_HORIZON, _integrate, initial_point
 from .network import Draws, Link
 
 __all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL", "FEEDBACK_ENDS"]
@@ -317,26 +317,8 @@ class _Setup:
 
     def initial_state(self, x0, rng, jitter: bool) -> np.ndarray:
         """A real `x0`: the given one (checked), or one drawn in a random winning cell."""
-        gx = self.problem.grid_x
-        if x0 is not None:
-            x0 = np.asarray(x0, dtype=float).reshape(-1)
-            if x0.size != gx.dim:
-                raise ParameterError("simulate", "x0", f"expected {gx.dim} values, got {x0.size}")
-            idx = int(gx.locate(x0[None, :])[0])
-            if idx < 0 or self.ctrl.initial_entry(idx) < 0:
-                pts = gx.points(gx.unflat(self.initial_cells))
-                near = pts[np.argmin(np.abs(pts - x0).max(axis=1))]
-                raise ParameterError("simulate", "x0", f"{x0.tolist()} is not in a winning initial cell of the "
-                                     f"controller ({self.initial_cells.size} are; the nearest is {near.tolist()})")
-            return x0
-        idx = int(self.initial_cells[rng.integers(self.initial_cells.size)])
-        point = gx.points(gx.unflat(np.array([idx])))[0]
-        if not jitter:
-            return point
-        half, box = 0.5 * gx.mu, self.problem.plant.states
-        x = rng.uniform(np.maximum(point - half, box.lo), np.minimum(point + half, box.hi))
-        # the cell is [k - 1/2, k + 1/2) mu: keep the draw off its upper edge
-        return np.where(x >= point + half, np.nextafter(point + half, -np.inf), x)
+        return initial_point(self.problem, x0, self.initial_cells, lambda i: self.ctrl.initial_entry(i) >= 0,
+                             rng, jitter, "in a winning initial cell")[0]
 
 
 # --------------------------------------------------------------------------------------------
