@@ -21,7 +21,7 @@ import numpy as np
 from .executor import Executor, check_options, from_options
 from .grid import Grid
 from .memory import guard
-from .network import HoldRange
+from .network import HeldCounts, HoldRange
 from .problem import Problem
 from .progress import progress
 
@@ -34,7 +34,7 @@ CHUNK_PAIRS = 1 << 18
 
 
 @dataclass
-class ConciseArrays:
+class ConciseArrays(HeldCounts):
     """The concise model in factored form, over flat grid indices (-1: outside X).
 
     Every state's tube and successor are one gather away from three kinds of table, each of
@@ -72,14 +72,6 @@ class ConciseArrays:
     @property
     def n_u(self) -> int:
         return self.grid_u.size
-
-    @property
-    def n_min(self) -> int:
-        return self.holds.lo
-
-    @property
-    def n_max(self) -> int:
-        return self.holds.hi
 
     @property
     def n_range(self) -> HoldRange:

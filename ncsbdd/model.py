@@ -20,7 +20,7 @@ from .bdd import BitVector, Manager
 from .errors import NcsbddError, ParameterError
 from .fingerprint import check_fingerprint, fingerprint
 from .memory import guard
-from .network import HoldRange
+from .network import HeldCounts, HoldRange
 from .problem import Problem
 
 __all__ = ["Counted", "SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
@@ -100,7 +100,7 @@ class Counted:
         return self.counts()[1]
 
 
-class SymbolicModel(Counted):
+class SymbolicModel(Counted, HeldCounts):
     """The concise symbolic model of a problem, on one backend.
 
     `SymbolicModel(problem, arrays, backend)` makes the backend's class (`ExplicitModel` or
@@ -142,14 +142,6 @@ class SymbolicModel(Counted):
     def holds(self) -> HoldRange:
         """The hold counts `[N_min..N_max]` of the model."""
         return self.arrays.holds
-
-    @property
-    def n_min(self) -> int:
-        return self.holds.lo
-
-    @property
-    def n_max(self) -> int:
-        return self.holds.hi
 
     @property
     def bdd_nodes(self) -> int | None:

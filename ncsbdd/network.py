@@ -9,7 +9,7 @@ import numpy as np
 
 from .errors import ParameterError, require_finite
 
-__all__ = ["HoldRange", "Network", "Timing", "timing", "hold_count"]
+__all__ = ["HoldRange", "HeldCounts", "Network", "Timing", "timing", "hold_count"]
 
 #: a quotient Delta/tau within this of an integer counts as that integer
 RATIO_TOL = 1e-9
@@ -125,6 +125,18 @@ class HoldRange:
 
     def __str__(self) -> str:
         return f"{self.lo}..{self.hi}"
+
+
+class HeldCounts:
+    """`n_min` and `n_max`, read from the `holds` (a `HoldRange`) of the class that mixes it in."""
+
+    @property
+    def n_min(self) -> int:
+        return self.holds.lo
+
+    @property
+    def n_max(self) -> int:
+        return self.holds.hi
 
 
 @dataclass(frozen=True)

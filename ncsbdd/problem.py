@@ -10,14 +10,14 @@ import numpy as np
 
 from .errors import ParameterError, require_finite
 from .grid import Box, Grid
-from .network import HoldRange, Network, Timing, timing
+from .network import HeldCounts, HoldRange, Network, Timing, timing
 from .plant import Plant
 
 __all__ = ["Problem", "load", "from_problem_file"]
 
 
 @dataclass(frozen=True)
-class Problem:
+class Problem(HeldCounts):
     """One networked control loop and what to synthesize for it.
 
     Immutable: the grids and the timing are computed once from the fields, so a field may
@@ -100,14 +100,6 @@ class Problem:
     def holds(self) -> HoldRange:
         """The hold counts `[N_min..N_max]` of the network."""
         return self.timing.holds
-
-    @property
-    def n_min(self) -> int:
-        return self.holds.lo
-
-    @property
-    def n_max(self) -> int:
-        return self.holds.hi
 
     @property
     def concise_states(self) -> int:
