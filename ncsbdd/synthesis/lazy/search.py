@@ -25,7 +25,6 @@ STEADY_STEPS = 12
 LOOKAHEAD = 5
 #: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
 TIER_SIZES = (128, 2048)
-SMALL_STEADY = 8
 
 
 @dataclass
@@ -231,7 +230,6 @@ class Search:
         while len(steps) < longest:  # all hold counts in one integration per step
             steps.append(flows.pairs(steps[-1], tiled))
         n_order = order.size
-        afters = [steps[0][i * order.size:(i + 1) * order.size] for i in range(len(holds))]
         for i, (n_next, cand, first, last, good) in enumerate(holds):
             chain = [c[i * order.size:(i + 1) * order.size] for c in steps]
             for k in np.flatnonzero(good[order].any(axis=0)):
@@ -254,13 +252,18 @@ class Search:
         keep = np.zeros(flows.gu.size, dtype=bool)
         keep[order] = np.all([h[4][order].any(axis=1) for h in holds], axis=0)
         sel = keep[order]
-        order, afters = order[sel], [a[sel] for a in afters]
-        while len(steps) < LOOKAHEAD:  # open loop: still holding u
-            steps.append(flows.pairs(steps[-1], tiled))
-        aheads = [[c[i * n_order:(i + 1) * n_order][sel] for c in steps[:LOOKAHEAD]] for i in range(len(holds))]
+        order = order[sel]
         if not order.size:
             self.data[v] = (g, order, [], partial)
             return
+        # per hold count, the samples after the successor tube under u, for the inputs kept:
+        # the forced ones above, then open loop (still holding u) up to LOOKAHEAD
+        aheads = [[c[i * n_order:(i + 1) * n_order][sel] for c in steps[:LOOKAHEAD]] for i in range(len(holds))]
+        tiled = np.tile(order, len(holds))
+        while len(aheads[0]) < LOOKAHEAD:
+            nxt = flows.pairs(np.concatenate([a[-1] for a in aheads]), tiled)
+            for i, a in enumerate(aheads):
+                a.append(nxt[i * order.size:(i + 1) * order.size])
         # best first: the successor tube's end and the LOOKAHEAD samples after it near their
         # labels (in steps of theta_s / 2), the nearest input to the held one, successors already
         # explored; on a path that stays in one self-looping spec state, the inputs whose
@@ -286,7 +289,7 @@ class Search:
         bucket = np.floor(worst / (0.5 * self.theta_s))
         if self.staying[p] and order.size > 1:
             # held forever from here on, which inputs keep the label, and by how much
-            steady, final = self._steady(int(self.paths.states[p, 0]), order, afters)
+            steady, final = self._steady(int(self.paths.states[p, 0]), order, [a[0] for a in aheads])
             bucket = np.where(steady <= self.theta_s, 0, 1) + np.floor(worst / (0.5 * self.theta_s))
             bucket[(near == 0) & (steady <= self.theta_s)] = -1
             worst = final
@@ -295,7 +298,7 @@ class Search:
             h.first, h.last, h.good, h.score = h.first[rank], h.last[rank], h.good[rank], h.score[rank]
         self.data[v] = (g, order[rank], kept, partial)
 
-    def _steady(self, q: int, order: np.ndarray, afters: list[np.ndarray]) -> np.ndarray:
+    def _steady(self, q: int, order: np.ndarray, afters: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         """Per input of `order`: the largest distance to the label of `q` of the orbits that holding
         it forever gives after each hold count's successor (`inf` once one leaves the label), and
         the largest at their last step (where the orbits settle: a held input whose equilibrium is
