@@ -29,24 +29,26 @@ def safety(search: Search, bar, stop) -> None:
         release(v)
         losses.append(v)
 
+    def live_successors(v: int, j: int, holds) -> list[int] | None:
+        """Per hold count, the first candidate successor of `v` under its `j`-th input that is not
+        lost (generated in that order, no further), or None when some hold count has none."""
+        picks = []
+        for h in holds:
+            nodes = (search.node(key, end, search.depth[v] + 1) for key, end in search.candidates(v, j, h))
+            pick = next((w for w in nodes if search.status[w] != LOST), None)
+            if pick is None:
+                return None
+            picks.append(pick)
+        return picks
+
     def choose(v: int) -> bool:
         """Pick the first input (from the current one on) with a live successor per hold count;
         when a tier of inputs is used up, expand the next."""
         while True:
             _, order, holds, partial = search.data[v]
             while search.ptr[v] < order.size:
-                j, picks = search.ptr[v], []
-                for h in holds:
-                    pick = None
-                    for key, end in search.candidates(v, j, h):
-                        w = search.node(key, end, search.depth[v] + 1)
-                        if search.status[w] != LOST:
-                            pick = w
-                            break
-                    if pick is None:
-                        break
-                    picks.append(pick)
-                else:
+                picks = live_successors(v, search.ptr[v], holds)
+                if picks is not None:
                     search.choice[v] = picks
                     for w in picks:
                         search.deps[w].append(v)
