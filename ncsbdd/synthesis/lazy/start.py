@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...errors import ParameterError
+from .flows import Flows
 
 __all__ = ["forced_samples", "best_initial_input"]
 
@@ -28,18 +29,14 @@ def forced_samples(problem, x0, inputs=None) -> np.ndarray:
     ndarray (K, N_max - 1) of int
         Flat grid indices of the samples per candidate input, -1 once outside X.
     """
-    gx, gu = problem.grid_x, problem.grid_u
-    us = np.arange(gu.size) if inputs is None else np.asarray(inputs, np.int64)
-    x = np.full(us.size, gx.locate(np.atleast_2d(np.asarray(x0, float)))[0], dtype=np.int64)
+    flows = Flows(problem)
+    us = np.arange(flows.gu.size) if inputs is None else np.asarray(inputs, np.int64)
+    x = np.full(us.size, flows.gx.locate(np.atleast_2d(np.asarray(x0, float)))[0], dtype=np.int64)
     if x[0] < 0:
         raise ParameterError("synthesize", "x0", f"{list(x0)} quantizes outside X")
-    points = gu.points(gu.unflat(us))
     out = np.full((us.size, max(problem.n_max - 1, 0)), -1, dtype=np.int64)
     for i in range(out.shape[1]):
-        ok = x >= 0
-        if ok.any():
-            x[ok] = gx.locate(problem.plant.flow(problem.tau, gx.points(gx.unflat(x[ok])), points[ok]))
-        out[:, i] = x
+        x = out[:, i] = flows.pairs(x, us)
     return out
 
 
