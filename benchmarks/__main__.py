@@ -6,28 +6,18 @@ Each case runs in a fresh process so that its peak memory (`ru_maxrss`, CUDD's i
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
-from pathlib import Path
 
 from . import bench_growth, bench_lazy, bench_parallel
-from .cases import abstraction_case, controller_build, controller_use, synthesis_case
-
-RESULTS = Path(__file__).resolve().parent / "results"
+from .cases import RESULTS, abstraction_case, controller_build, controller_use, isolated, save_results, synthesis_case
 
 
-def isolated(fn, *args) -> dict:
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     parser.add_argument("--quick", action="store_true", help="smaller grids (about a minute)")
     args = parser.parse_args(argv)
-    RESULTS.mkdir(exist_ok=True)
     loop_a, loop_b = "specs/borri2012_loop_a_coarse.ncs", "specs/borri2012_loop_b_coarse.ncs"
     grids = [(0.05, 1.0), (0.025, 0.5), (0.01, 0.5)] if not args.quick else [(0.1, 1.0), (0.05, 1.0), (0.025, 1.0)]
 
@@ -41,7 +31,7 @@ def main(argv=None) -> int:
         print(f"{'x'.join(map(str, r['grid'])):>12} {r['inputs']:>6} {r['flow_seconds']:>8.3f} "
               f"{r['arrays_over_flow']:>11.2f} {r['bdd_build_over_flow']:>9.2f} {r['bdd_interleaved_nodes']:>11,} "
               f"{r['bdd_blocked_nodes']:>11,} {r['peak_mib']:>9.0f}")
-    (RESULTS / "abstraction.json").write_text(json.dumps(abstraction, indent=1))
+    save_results("abstraction", abstraction)
 
     print("\nsynthesis, BDD against explicit (baseline: the explicit backend, same run)")
     print(f"{'spec':>8} {'grid':>10} {'inputs':>6} {'explicit s':>10} {'bdd s':>8} {'bdd/expl':>8} "
@@ -63,7 +53,7 @@ def main(argv=None) -> int:
         print(f"{label:>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
               f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
               f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
-    (RESULTS / "synthesis.json").write_text(json.dumps(synthesis, indent=1))
+    save_results("synthesis", synthesis)
 
     print("\ncontrollers of the coarse loop b, saved and loaded in a fresh process: the BDD one answering")
     print("from its BDD against the explicit backend's table (baseline); peak net of loading the problem")
@@ -83,20 +73,20 @@ def main(argv=None) -> int:
             print(f"{t['inputs']:>6} {t['entries']:>8,} {t['peak_mib']:>9.1f} {b['peak_mib']:>8.1f} {ratio:>9.2f} "
                   f"{b['bdd_nodes'] or 0:>8,} {t['seconds_per_query'] * 1e6:>10.0f} "
                   f"{b['seconds_per_query'] * 1e6:>9.0f} {b['peak_after_export_mib']:>10.1f}")
-    (RESULTS / "controllers.json").write_text(json.dumps(controllers, indent=1))
+    save_results("controllers", controllers)
 
     print()  # the flow pass on a process pool and on Dask (baseline: serial, same run)
     parallel = isolated(bench_parallel.run, args.quick)
     bench_parallel.table(parallel)
-    (RESULTS / "parallel.json").write_text(json.dumps(parallel, indent=1))
+    save_results("parallel", parallel)
 
     print()  # SCOTS's and SENSE's examples on the growth-bound model (baseline: the tool's figures)
     growth = bench_growth.run(args.quick)
-    (RESULTS / "growth.json").write_text(json.dumps(growth, indent=1))
+    save_results("growth", growth)
     print()  # on-the-fly synthesis: coarse loops (baseline: full synthesis), the paper's grids
     lazy = bench_lazy.run(args.quick)
     bench_lazy.table(lazy)
-    (RESULTS / "lazy.json").write_text(json.dumps(lazy, indent=1))
+    save_results("lazy", lazy)
     print()  # the growth-bound game of SCOTS's vehicle on BDDs (baseline: SCOTS's BDD engine)
     __import__("benchmarks.bench_bdd").bench_bdd.main()  # writes results/bdd.json
     print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json, lazy.json")

@@ -18,9 +18,9 @@ import resource
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
+
+from .cases import RESULTS, isolated, save_results
 
 ROOT = Path(__file__).resolve().parent.parent
 SCOTS_BDD = {"abstraction_s": 52.9, "synthesis_s": 56.1, "mb": 88}
@@ -98,10 +98,6 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
             "import_peak_mb": base}
 
 
-def isolated(fn, *args) -> dict:
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
-
 
 def vehicle(orders: bool = False) -> list:
     """The explicit backend and the BDD one in the factored order (`orders`: all four)."""
@@ -136,14 +132,12 @@ def main(argv=None) -> dict:
     argv = sys.argv[1:] if argv is None else argv
     parts = {"vehicle": lambda: vehicle("--orders" in argv), "grid": grid}
     chosen = [p for p in parts if f"--{p}" in argv] or list(parts)
-    out_dir = ROOT / "benchmarks" / "results"
-    out_dir.mkdir(exist_ok=True)
-    path = out_dir / "bdd.json"
+    path = RESULTS / "bdd.json"
     results = json.loads(path.read_text()) if path.exists() else {}
     results["baseline"] = SCOTS_BDD
     for p in chosen:
         results[p] = parts[p]()
-    path.write_text(json.dumps(results, indent=1))
+    save_results("bdd", results)
     return results
 
 

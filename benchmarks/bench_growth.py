@@ -13,10 +13,11 @@ part of ``python -m benchmarks``; the figures go to ``benchmarks/results/growth.
 from __future__ import annotations
 
 import argparse
-import json
 import resource
 import time
 from pathlib import Path
+
+from .cases import isolated, save_results
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the other tool's figures on this machine (issue 12): seconds of abstraction + synthesis,
@@ -56,7 +57,6 @@ def growth_case(spec: str, runs: int = 0) -> dict:
 
 def run(quick: bool = False, runs: int | None = None) -> list[dict]:
     """Every case in a fresh process, its table printed; the rows (for `growth.json`)."""
-    from .__main__ import isolated
 
     cases = CASES[:2] if quick else CASES
     runs = (100 if quick else 1000) if runs is None else runs
@@ -95,10 +95,7 @@ def main(argv=None) -> int:
                         "default 1000, quick 100)")
     args = parser.parse_args(argv)
     rows = run(args.quick, args.runs)
-    out = ROOT / "benchmarks" / "results" / "growth.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1))
-    print(f"wrote {out}")
+    print(f"wrote {save_results('growth', rows)}")
     return 0
 
 

@@ -11,11 +11,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import time
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
-from pathlib import Path
+
+from .cases import isolated, save_results
 
 #: the paper's own figure for its loops (Matlab, integrated model construction and synthesis)
 PAPER_SECONDS = 2039.0
@@ -74,10 +72,6 @@ def full_case(path: str, half: bool, runs: int) -> dict:
     return row
 
 
-def isolated(fn, *args) -> dict:
-    with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
-        return pool.submit(fn, *args).result()
-
 
 def run(quick: bool = False) -> dict:
     coarse = [isolated(coarse_case, "specs/borri2012_loop_a_coarse.ncs", [0.5, 0.0]),
@@ -119,9 +113,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     result = run(args.quick)
     table(result)
-    out = Path(__file__).resolve().parent / "results"
-    out.mkdir(exist_ok=True)
-    (out / "lazy.json").write_text(json.dumps(result, indent=1))
+    save_results("lazy", result)
     return 0
 
 

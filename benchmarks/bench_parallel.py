@@ -22,12 +22,13 @@ written to ``benchmarks/results/parallel.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import resource
 import time
 from pathlib import Path
+
+from .cases import save_results
 
 import numpy as np
 
@@ -149,10 +150,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     rows = run(args.quick)
     table(rows)
-    out = Path(__file__).parent / "results" / "parallel.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1))
-    print(f"wrote {out}")
+    print(f"wrote {save_results('parallel', rows)}")
 
 
 if __name__ == "__main__":

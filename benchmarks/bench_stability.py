@@ -9,10 +9,11 @@ the figures are printed as a table and written to ``benchmarks/results/stability
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from pathlib import Path
+
+from .cases import save_results
 
 import ncsbdd as nb
 from ncsbdd.stability import certify, decrease_rate
@@ -62,10 +63,7 @@ def main(argv: list[str] | None = None) -> None:
         eps = "-" if r["epsilon_min"] is None else f"{r['epsilon_min']:.4g}"
         print(f"{r['loop']:4} {r['metric']:7} {r['lambda_sound']:13.6g} {r['lambda_sampled']:15.6g} "
               f"{str(r['certified']):>5} {eps:>9} {r['boxes']:6d} {r['seconds']:8.3f} {r['ratio']:10.1f}")
-    out = Path(__file__).parent / "results" / "stability.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(rows, indent=1))
-    print(f"wrote {out}")
+    print(f"wrote {save_results('stability', rows)}")
 
 
 if __name__ == "__main__":
