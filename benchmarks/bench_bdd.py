@@ -14,21 +14,16 @@ figures go to ``benchmarks/results/bdd.json``. Mirrors ``tests/test_growth_bdd.p
 from __future__ import annotations
 
 import json
-import resource
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-from .cases import RESULTS, isolated, save_results
+from .cases import RESULTS, rss_mib, isolated, save_results
 
 ROOT = Path(__file__).resolve().parent.parent
 SCOTS_BDD = {"abstraction_s": 52.9, "synthesis_s": 56.1, "mb": 88}
 ORDERS = ("factored", "interleaved", "inputs_first", "blocked")  # growth/bdd.py's
-
-
-def _peak_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def vehicle_case(backend: str, order: str = "interleaved") -> dict:
@@ -40,7 +35,7 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     from ncsbdd.synthesis import fixpoint
     from ncsbdd.synthesis.product import game_kind
 
-    base = _peak_mb()
+    base = rss_mib()
     problem = nb.load(ROOT / "specs/scots_vehicle.ncs")
     spec = problem.specs["park"]
     t0, c0 = time.perf_counter(), time.process_time()
@@ -57,7 +52,7 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     return {"backend": backend, "order": order, "arrays_s": t1 - t0, "relations_s": t2 - t1,
             "fixed_point_s": t3 - t2, "strategy_s": t4 - t3, "total_s": t4 - t0, "cpu_s": c4 - c0,
             "winning_entries": size,
-            "iterations": len(layers), "net_peak_mb": _peak_mb() - base, "import_peak_mb": base}
+            "iterations": len(layers), "net_peak_mb": rss_mib() - base, "import_peak_mb": base}
 
 
 GRID = "specs/double_integrator_1m.ncs"
@@ -73,7 +68,7 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     from ncsbdd.synthesis import fixpoint
     from ncsbdd.synthesis.product import game_kind
 
-    base = _peak_mb()
+    base = rss_mib()
     problem = nb.load(ROOT / GRID)
     t0, c0 = time.perf_counter(), time.process_time()
     model = nb.abstract(problem, backend=backend)
@@ -94,7 +89,7 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     return {"spec": spec, "backend": backend, "stage": stage, "cells": problem.grid_x.size,
             "inputs": problem.grid_u.size, "arrays_s": t1 - t0, "seconds": t2 - t1, "total_s": t2 - t0,
             "cpu_s": c2 - c0,
-            "winning": winning, "iterations": iterations, "net_peak_mb": _peak_mb() - base,
+            "winning": winning, "iterations": iterations, "net_peak_mb": rss_mib() - base,
             "import_peak_mb": base}
 
 

@@ -28,7 +28,7 @@ import resource
 import time
 from pathlib import Path
 
-from .cases import save_results
+from .cases import best_of, save_results
 
 import numpy as np
 
@@ -37,14 +37,6 @@ SPEC = "specs/borri2012_loop_a_coarse.ncs"
 #: (mu_x, mu_u): 419 x 400 grid points x 21 inputs = 3,519,600 pairs (quick: 209 x 200 x 21 = 877,800)
 GRID, QUICK_GRID = (0.005, 0.5), (0.01, 0.5)
 
-
-def _best(fn, repeat: int) -> tuple[float, object]:
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def _cpu() -> float:
@@ -95,7 +87,7 @@ def run(quick: bool = False) -> list[dict]:
         for _ in range(repeat):  # rounds: every executor once, so that a busy moment hits a round's rows alike
             for kind, k, ex in executors:
                 c = _cpu()
-                secs, tables[kind, k] = _best(lambda: flow_table(problem, executor=ex), 1)
+                secs, tables[kind, k] = best_of(lambda: flow_table(problem, executor=ex), 1)
                 rounds[kind, k].append(secs)
                 cpu[kind, k] = min(cpu[kind, k], _cpu() - c)
     finally:
@@ -118,8 +110,8 @@ def run(quick: bool = False) -> list[dict]:
     del tables
 
     # the whole array abstraction: flow pass on the pool, then the tube gathers in this process
-    secs_serial, a = _best(lambda: nb.compute_arrays(problem), min(repeat, 3))
-    secs_pool, b = _best(lambda: nb.compute_arrays(problem, workers=cores), min(repeat, 3))
+    secs_serial, a = best_of(lambda: nb.compute_arrays(problem), min(repeat, 3))
+    secs_pool, b = best_of(lambda: nb.compute_arrays(problem, workers=cores), min(repeat, 3))
     same = bool(np.array_equal(a.step, b.step) and np.array_equal(a.step2, b.step2)
                 and all(np.array_equal(p, q) for p, q in zip(a.prefix, b.prefix)))
     for kind, k, secs in (("serial", 1, secs_serial), ("processes", cores, secs_pool)):

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 from pathlib import Path
 
-from .cases import save_results
+from .cases import best_of, save_results
 
 import ncsbdd as nb
 from ncsbdd.stability import certify, decrease_rate
@@ -22,14 +21,6 @@ ROOT = Path(__file__).resolve().parent.parent
 #: the paper's precisions (Sec. 7): epsilon_a = pi/20, epsilon_b = 0.2
 CASES = (("a", "specs/borri2012_loop_a.ncs", math.pi / 20), ("b", "specs/borri2012_loop_b.ncs", 0.2))
 
-
-def _timed(fn, repeat: int):
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t)
-    return best, out
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -41,9 +32,9 @@ def run(quick: bool = False) -> list[dict]:
     rows = []
     for name, spec, eps in CASES:
         problem = nb.load(ROOT / spec)
-        base_s, _ = _timed(lambda: decrease_rate(problem.plant, max_boxes=1), repeat)
+        base_s, _ = best_of(lambda: decrease_rate(problem.plant, max_boxes=1), repeat)
         for mode in ("identity", None):  # tau and mu_x from the problem
-            secs, c = _timed(lambda: certify(problem, epsilon=eps, metric=mode), repeat)
+            secs, c = best_of(lambda: certify(problem, epsilon=eps, metric=mode), repeat)
             rows.append({"loop": name, "metric": "I/2" if mode else "search",
                          "lambda_sound": c.lambda_sound, "lambda_sampled": c.lambda_sampled,
                          "certified": c.certified, "epsilon_min": c.epsilon_min,

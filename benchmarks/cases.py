@@ -27,8 +27,19 @@ def save_results(name: str, data) -> Path:
     return path
 
 
-def _rss_mib() -> float:
+def rss_mib() -> float:
+    """This process's peak RSS so far, MiB."""
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def best_of(fn, repeat: int) -> tuple[float, object]:
+    """The least wall seconds of `repeat` calls of `fn`, and the last call's result."""
+    best, out = float("inf"), None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - t)
+    return best, out
 
 
 def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
@@ -37,12 +48,12 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
     from ncsbdd.abstraction import flow_table
 
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
-    base_rss = _rss_mib()
+    base_rss = rss_mib()
     t0 = time.perf_counter()
     flow_table(problem)
     flow = time.perf_counter() - t0
     arrays = nb.compute_arrays(problem)
-    arrays_rss = _rss_mib()
+    arrays_rss = rss_mib()
     out = {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "grid": list(problem.grid_x.shape),
            "inputs": problem.grid_u.size, "flow_seconds": flow, "arrays_seconds": arrays.seconds,
            "arrays_over_flow": arrays.seconds / flow, "arrays_peak_mib": arrays_rss - base_rss}
@@ -54,7 +65,7 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
         out["states"], out["transitions"] = model.states, model.transitions
         out[f"bdd_{order}_count_seconds"] = model.count_seconds
     out["bdd_build_over_flow"] = out["bdd_interleaved_seconds"] / flow
-    out["peak_mib"] = _rss_mib() - base_rss
+    out["peak_mib"] = rss_mib() - base_rss
     return out
 
 
@@ -63,7 +74,7 @@ def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str, name: str 
     import ncsbdd as nb
 
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
-    base_rss = _rss_mib()
+    base_rss = rss_mib()
     model = nb.abstract(problem, backend=backend)
     t0 = time.perf_counter()
     ctrl = nb.synthesize(model, name)
@@ -72,7 +83,7 @@ def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str, name: str 
             "abstraction_seconds": model.abstraction_seconds,
             "synthesis_seconds": time.perf_counter() - t0, "winning": ctrl.winning,
             "initial_winning": ctrl.initial_winning, "iterations": ctrl.info["iterations"],
-            "controller_bdd_nodes": ctrl.bdd_nodes, "peak_mib": _rss_mib() - base_rss}
+            "controller_bdd_nodes": ctrl.bdd_nodes, "peak_mib": rss_mib() - base_rss}
 
 
 
@@ -95,16 +106,16 @@ def controller_use(spec: str, mu_x: float, mu_u: float, directory: str) -> dict:
     from ncsbdd.controller import Controller
 
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
-    base_rss = _rss_mib()
+    base_rss = rss_mib()
     ctrl = Controller.load(directory, problem)
     entries = np.random.default_rng(0).permutation(ctrl.key.size)[:200]
     t0 = time.perf_counter()
     answers = [ctrl.enabled_inputs(int(i)).tolist() for i in entries]
     query = (time.perf_counter() - t0) / entries.size
     out = {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "representation": type(ctrl).__name__,
-           "entries": int(ctrl.key.size), "inputs": problem.grid_u.size, "peak_mib": _rss_mib() - base_rss,
+           "entries": int(ctrl.key.size), "inputs": problem.grid_u.size, "peak_mib": rss_mib() - base_rss,
            "seconds_per_query": query, "answers": answers, "bdd_nodes": ctrl.bdd_nodes}
     if type(ctrl).__name__ == "BddController":
         out["table_bytes"] = int(ctrl.enabled_table.nbytes)
-        out["peak_after_export_mib"] = _rss_mib() - base_rss
+        out["peak_after_export_mib"] = rss_mib() - base_rss
     return out
