@@ -8,8 +8,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import settings
 
 import ncsbdd as nb
+
+# The same examples on every run (a suite's time and verdict should not depend on the draw); for
+# fresh random examples: `python -m pytest --hypothesis-profile=explore`.
+settings.register_profile("ci", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("ci")
 
 
 def pendulum(x, u):

@@ -38,6 +38,8 @@ class Mask:
         return a, b
 
     def __and__(self, other: "Mask") -> "Mask":
+        if isinstance(other, _Enabled):
+            return other & self
         return Mask(np.logical_and(*self._align(self.bits, other.bits)))
 
     def __or__(self, other: "Mask") -> "Mask":
@@ -50,6 +52,13 @@ class Mask:
         return isinstance(other, Mask) and np.array_equal(self.bits, other.bits)
 
     __hash__ = None
+
+
+def _ranges(lo: np.ndarray, count: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The indices `lo[k] .. lo[k] + count[k] - 1` of every `k`, concatenated, and where each
+    range starts in them."""
+    first = np.cumsum(count) - count
+    return np.repeat(lo - first, count) + np.arange(int(count.sum())), first
 
 
 def _pack(hits: np.ndarray, words: int) -> np.ndarray:
@@ -98,6 +107,8 @@ class ExplicitGame:
     n_classes: int
     n_u: int
     n_hold2: int
+    _slot_order: tuple | None = None
+    _full_pos: np.ndarray | None = None
 
     @classmethod
     def build(cls, product: Product) -> "ExplicitGame":
@@ -162,44 +173,95 @@ class ExplicitGame:
     def accept(self) -> Mask:
         return Mask(self.product.accept.copy())
 
-    def _input_bits(self, z: np.ndarray) -> np.ndarray:
-        """`(M, W)` uint64: bit `u` set when input `u` keeps every successor inside `z`.
+    def _slots(self):
+        """Where each entry's value goes in the class table `(class, u // 64)`, sorted once:
+        `(order, first, slot of each group)`."""
+        if self._slot_order is None:
+            b = self.product.b
+            slot = self.entry_class * ((self.n_u + 63) // 64) + b // 64
+            order = np.argsort(slot, kind="stable")
+            first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]]) if order.size else order
+            self._slot_order = (order, first, slot[order][first], (b[order] % 64).astype(np.uint64))
+        return self._slot_order
+
+    def _input_bits(self, z: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """`(M, W)` uint64: bit `u` set when input `u` keeps every successor inside `z`; with
+        `rows` (sorted entries), for those entries only (`(len(rows), W)`).
 
         `forall N': exists p' in Post(p), |p'| = N': z(successor)` on bit sets of inputs (64 to
         a word): one word per pair instead of `n_u` values.
         """
         m, words = self.product.size, (self.n_u + 63) // 64
-        out = np.zeros((m, words), dtype=np.uint64)
-        if not self.full.size:
+        if rows is None:
+            out, at = np.zeros((m, words), dtype=np.uint64), np.arange(self.full.size)
+        else:
+            if self._full_pos is None:
+                self._full_pos = np.full(m, -1, dtype=np.int64)
+                self._full_pos[self.full] = np.arange(self.full.size)
+            out = np.zeros((rows.size, words), dtype=np.uint64)
+            pos = self._full_pos[rows]
+            at = pos[pos >= 0]
+        if not at.size:
             return out
-        acc = np.full((self.full.size, words), np.iinfo(np.uint64).max, dtype=np.uint64)
+        acc = np.full((at.size, words), np.iinfo(np.uint64).max, dtype=np.uint64)
+        whole = at.size == self.full.size
         if self.n_hold2:
-            b = self.product.b
+            order, first, group_slot, shift = self._slots()
             table = np.zeros((self.n_classes + 1) * words, dtype=np.uint64)  # last row: no entry
-            slot = self.entry_class * words + b // 64
-            order = np.argsort(slot, kind="stable")
-            vals = z[order].astype(np.uint64) << (b[order] % 64).astype(np.uint64)
             if order.size:
-                first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]])
-                table[slot[order][first]] = np.bitwise_or.reduceat(vals, first)
+                table[group_slot] = np.bitwise_or.reduceat(z[order].astype(np.uint64) << shift, first)
             table = table.reshape(self.n_classes + 1, words)
-            hit = table[self.pair_class]
-            if self.starts.size < hit.shape[0]:  # some hold count has several paths p'
-                hit = np.bitwise_or.reduceat(hit, self.starts, axis=0)
-            acc &= np.bitwise_and.reduce(hit.reshape(self.full.size, self.n_hold2, words), axis=1)
+            groups = (at[:, None] * self.n_hold2 + np.arange(self.n_hold2)).ravel()
+            bounds = np.r_[self.starts, self.pair_class.size]
+            if whole:
+                pairs, starts = self.pair_class, self.starts
+            else:
+                idx, starts = _ranges(bounds[groups], bounds[groups + 1] - bounds[groups])
+                pairs = self.pair_class[idx]
+            hit = table[pairs]
+            if starts.size < hit.shape[0]:  # some hold count has several paths p'
+                hit = np.bitwise_or.reduceat(hit, starts, axis=0)
+            acc &= np.bitwise_and.reduce(hit.reshape(at.size, self.n_hold2, words), axis=1)
         if self.one_starts.size:
-            hit = np.append(z, False)[self.one_entry]
-            hit = np.logical_or.reduceat(hit, self.one_starts, axis=0)
+            bounds = np.r_[self.one_starts, self.one_entry.shape[0]]
+            if whole:
+                one, starts = self.one_entry, self.one_starts
+            else:
+                idx, starts = _ranges(bounds[at], bounds[at + 1] - bounds[at])
+                one = self.one_entry[idx]
+            hit = np.logical_or.reduceat(np.append(z, False)[one], starts, axis=0)
             acc &= _pack(hit, words)
-        out[self.full] = acc
+        if rows is None:
+            out[self.full] = acc
+        else:
+            out[pos >= 0] = acc
         return out
 
-    def enabled(self, z: Mask) -> Mask:
-        """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`."""
-        words = self._input_bits(z.bits).astype("<u8")  # bit u of word u // 64, little-endian bytes
-        bits = np.unpackbits(words.view(np.uint8), axis=1, bitorder="little")
-        return Mask(np.ascontiguousarray(bits[:, :self.n_u]).view(bool))
+    def enabled(self, z: Mask) -> "_Enabled":
+        """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`; evaluated
+        when restricted to a set of entries (`entries & enabled(z)`), at those entries only."""
+        return _Enabled(self, z.bits)
 
     def cpre(self, z: Mask) -> Mask:
         """The robust controllable predecessor of the entry set `z`."""
         return Mask((self._input_bits(z.bits) != 0).any(axis=1))
+
+
+class _Enabled:
+    """`enabled(z)` not yet evaluated: `entries & it` evaluates it at those entries only (the
+    strategy asks for one attractor layer at a time)."""
+
+    __slots__ = ("game", "z")
+
+    def __init__(self, game: ExplicitGame, z: np.ndarray):
+        self.game, self.z = game, z
+
+    def __and__(self, entries: Mask) -> Mask:
+        rows = np.flatnonzero(entries.bits)
+        words = self.game._input_bits(self.z, rows).astype("<u8")  # bit u of word u // 64
+        bits = np.unpackbits(words.view(np.uint8), axis=1, bitorder="little")[:, :self.game.n_u]
+        out = np.zeros((entries.bits.size, self.game.n_u), dtype=bool)
+        out[rows] = bits.view(bool)
+        return Mask(out)
+
+    __rand__ = __and__

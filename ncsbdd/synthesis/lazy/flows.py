@@ -1,5 +1,9 @@
-"""`F(x, u) = [phi(tau, x, u)]` on flat grid indices, on demand: whole rows over the inputs
-(cached, LRU) and single steps (cached: the orbits under a held input are shared)."""
+"""`F(x, u) = [phi(tau, x, u)]` on flat grid indices, on demand, each pair integrated once.
+
+Where the grid has up to `DENSE_PAIRS` pairs `(x, u)`, every flow is kept in one int32 array
+(the search revisits the same pairs from many states: on a 25-point grid with 5 inputs it asked
+for 59,691 flows of 125 pairs). On larger grids, whole rows over the inputs are cached (LRU) and
+single steps too (the orbits under a held input are shared)."""
 
 from __future__ import annotations
 
@@ -13,6 +17,9 @@ __all__ = ["Flows"]
 ROW_CACHE_BYTES = 256 << 20
 #: batches of at most this many pairs are looked up in (and added to) the single-step cache
 SMALL = 8
+#: grids with at most this many pairs `(x, u)` keep every flow (4 bytes a pair: 64 MiB)
+DENSE_PAIRS = 1 << 24
+_UNKNOWN = -2
 
 
 class Flows:
@@ -24,6 +31,8 @@ class Flows:
         self.rows: OrderedDict[int, np.ndarray] = OrderedDict()
         self.max_rows = max(256, ROW_CACHE_BYTES // (8 * self.gu.size))
         self.single: dict[tuple[int, int], int] = {}  # single steps (orbits under a held input)
+        n_pairs = self.gx.size * self.gu.size
+        self.memo = np.full(n_pairs, _UNKNOWN, dtype=np.int32) if n_pairs <= DENSE_PAIRS else None
         self.count = 0  # flows integrated
 
     def point(self, x) -> np.ndarray:
@@ -32,9 +41,24 @@ class Flows:
     def pairs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """`F(x_k, u_k)` for index arrays (x = -1 gives -1); a few pairs go through a cache."""
         x, u = np.asarray(x, np.int64), np.asarray(u, np.int64)
+        if self.memo is not None:
+            return self._dense(x, u)
         if x.size <= SMALL:
             return self._few(x, u)
         return self._integrate(x, u)
+
+    def _dense(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        out = np.full(x.shape, -1, dtype=np.int64)
+        ok = x >= 0
+        flat = x[ok] * self.gu.size + u[ok]
+        got = self.memo[flat]
+        miss = got == _UNKNOWN
+        if miss.any():
+            need = np.unique(flat[miss])
+            self.memo[need] = self._integrate(need // self.gu.size, need % self.gu.size)
+            got = self.memo[flat]
+        out[ok] = got
+        return out
 
     def _few(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.full(x.shape, -1, dtype=np.int64)
@@ -72,6 +96,9 @@ class Flows:
     def fetch(self, xs) -> list[np.ndarray]:
         """The rows of several grid points, the missing ones integrated in one call."""
         n_u = self.gu.size
+        if self.memo is not None:
+            flat = self._dense(np.repeat(np.asarray(xs, np.int64), n_u), np.tile(np.arange(n_u), len(xs)))
+            return list(flat.reshape(len(xs), n_u))
         missing = sorted({int(x) for x in xs if x >= 0 and int(x) not in self.rows})
         if missing:
             flat = self._integrate(np.repeat(missing, n_u), np.tile(np.arange(n_u), len(missing)))
@@ -89,4 +116,4 @@ class Flows:
         return out
 
     def step(self, x: int, u: int) -> int:
-        return int(self._few(np.array([x]), np.array([u]))[0])
+        return int(self.pairs(np.array([x]), np.array([u]))[0])

@@ -25,6 +25,8 @@ STEADY_STEPS = 12
 LOOKAHEAD = 5
 #: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
 TIER_SIZES = (128, 2048)
+#: labels x grid points up to which every label's distances are tabulated once (8 bytes each)
+DENSE_LABELS = 1 << 23
 
 
 @dataclass
@@ -97,14 +99,41 @@ class Search:
         self.initial: list[int] = []
         self.levels = input_levels(self.flows.gu)
         self._aheads: dict[tuple[int, int], np.ndarray] = {}
+        gx = problem.grid_x
+        # small grids: a label's distances and memberships at every grid point, computed once
+        # (the search asks for the same points again and again, a few at a time)
+        self._dense = len(automaton.states) * gx.size <= DENSE_LABELS
+        self._tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._set_tables: dict[tuple, np.ndarray] = {}
 
     # ---- labels ----------------------------------------------------------------------------
 
     def _coords(self, x: np.ndarray) -> np.ndarray:
         return self.flows.point(x)[:, self.cols]
 
+    def _table(self, q: int) -> tuple[np.ndarray, np.ndarray]:
+        """`(distance, contains)` of the label of `q` at every grid point (small grids), one more
+        entry at the end for index -1 (outside X: inf, False)."""
+        t = self._tables.get(q)
+        if t is None:
+            pts = self._coords(np.arange(self.flows.gx.size))
+            label = self.automaton.labels[q]
+            t = self._tables[q] = (np.append(label.distance(pts), np.inf),
+                                   np.append(label.contains(pts, self.theta_s), False))
+        return t
+
+    def _set_table(self, q_set: np.ndarray) -> np.ndarray:
+        """Least distance to the labels of `q_set` at every grid point (and inf at index -1)."""
+        key = tuple(int(q) for q in q_set)
+        t = self._set_tables.get(key)
+        if t is None:
+            t = self._set_tables[key] = np.min([self._table(q)[0] for q in key], axis=0)
+        return t
+
     def _fits(self, q: int, x: np.ndarray) -> np.ndarray:
         """Grid points `x` (flat, -1 outside) that lie in X and satisfy the label of `q`."""
+        if self._dense:
+            return self._table(q)[1][x]
         out = x >= 0
         if out.any():
             out[out] = self.automaton.labels[q].contains(self._coords(x[out]), self.theta_s)
@@ -112,6 +141,8 @@ class Search:
 
     def _distance(self, q_set: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Least distance of grid points `x` to the labels of the states `q_set` (inf outside X)."""
+        if self._dense and q_set.size:
+            return self._set_table(q_set)[x]
         out = np.full(x.shape, np.inf)
         ok = x >= 0
         if ok.any() and q_set.size:
@@ -311,12 +342,8 @@ class Search:
         cur = np.concatenate(afters)
         us = np.tile(order, len(afters))
         owner = np.tile(np.arange(order.size), len(afters))
-        label = self.automaton.labels[q]
         for step in range(STEADY_STEPS + 1):
-            d = np.full(cur.size, np.inf)
-            ok = cur >= 0
-            if ok.any():
-                d[ok] = label.distance(self._coords(cur[ok]))
+            d = self._distance(np.array([q]), cur)
             np.maximum.at(worst, owner, d)
             live = worst[owner] <= self.theta_s
             if step == STEADY_STEPS or not live.any():
