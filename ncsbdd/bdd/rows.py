@@ -185,9 +185,36 @@ def _expand(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarr
     return words
 
 
+def _runs(vecs: Sequence[BitVector], layout, offsets: Sequence[int]):
+    """The layout's bits grouped in runs `(word, shift, mask, target shift)`: consecutive level
+    positions in one word that are consecutive bits of one vector, read with one shift; the run
+    lands at `target shift` of a packed key whose vector `j` starts at bit `offsets[j]`."""
+    runs = []
+    for r, (j, b, _) in enumerate(layout):
+        target = offsets[j] + vecs[j].width - 1 - b  # the bit's place in the packed key
+        src = 63 - r % 64
+        last = runs[-1] if runs else None
+        if last and last[0] == r // 64 and last[4] == j and last[1] == src + 1 and last[3] == target + 1:
+            runs[-1] = (last[0], src, last[2] + 1, target, j)
+        else:
+            runs.append((r // 64, src, 1, target, j))
+    return [(w, np.uint64(src), np.uint64((1 << size) - 1), np.uint64(target)) for w, src, size, target, _ in runs]
+
+
 def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     """Bit strings in level order back to rows of values, sorted lexicographically."""
     k = len(vecs)
+    widths = [v.width for v in vecs]
+    if sum(widths) <= 63:  # one packed key per row: its order is the rows' lexicographic order
+        offsets = np.cumsum([0, *widths[::-1]])[:-1][::-1]  # the first vector most significant
+        key = np.zeros(words.shape[0], dtype=np.uint64)
+        for w, src, mask, target in _runs(vecs, layout, offsets):
+            key |= ((words[:, w] >> src) & mask) << target
+        key.sort()
+        out = np.empty((words.shape[0], k), dtype=np.int64)
+        for j in range(k):
+            out[:, j] = (key >> np.uint64(offsets[j])) & np.uint64((1 << widths[j]) - 1)
+        return out
     one = np.uint64(1)
     out = np.zeros((words.shape[0], k), dtype=np.int64)
     for r, (j, b, _) in enumerate(layout):

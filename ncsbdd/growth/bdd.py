@@ -88,6 +88,7 @@ class BddGrowthGame:
         self.n_q = len(automaton.states)
         self.paths = spec_paths(automaton, arrays.n_range)
         self.mgr = mgr = Manager()
+        self._offsets: dict[tuple[int, int, int], BDD] = {}
         # a bounded computed table and a prompt garbage collection: on SCOTS's vehicle the
         # same speed, 153 -> 38 MB (benchmarks/README.md)
         mgr.limit_memory(cache_entries=CACHE_ENTRIES, loose_up_to=LOOSE_UP_TO)
@@ -183,7 +184,14 @@ class BddGrowthGame:
         return out
 
     def _offset(self, d: int, lo: int, hi: int) -> BDD:
-        """`lo <= x'_d - x_d <= hi` on the axis of dimension `d`, both in the grid."""
+        """`lo <= x'_d - x_d <= hi` on the axis of dimension `d`, both in the grid (built once
+        per band: the boxes of every sample and input share a few)."""
+        band = self._offsets.get((d, lo, hi))
+        if band is None:
+            band = self._offsets[d, lo, hi] = self._band(d, lo, hi)
+        return band
+
+    def _band(self, d: int, lo: int, hi: int) -> BDD:
         size = int(self.shape[d])
         k = np.arange(size)
         rows = [np.stack([k, k + o], axis=1) for o in range(max(lo, -size + 1), min(hi, size - 1) + 1)]
