@@ -134,13 +134,13 @@ def _closed_port() -> int:
 @needs_dask
 def test_unreachable_scheduler_names_its_address():
     address = f"tcp://127.0.0.1:{_closed_port()}"
-    with pytest.raises(nb.ExecutorError, match=f"cannot reach the Dask scheduler at {address} within 1 s"):
-        nb.Executor.dask(address, timeout=1)
+    with pytest.raises(nb.ExecutorError, match=f"cannot reach the Dask scheduler at {address} within 0.2 s"):
+        nb.Executor.dask(address, timeout=0.2)
 
 
 @needs_dask
 def test_cli_unreachable_scheduler_exits_2(capsys, monkeypatch):
-    monkeypatch.setattr(executor, "DASK_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(executor, "DASK_TIMEOUT_S", 0.2)
     address = f"tcp://127.0.0.1:{_closed_port()}"
     assert main(["abstract", str(SAFE), "--quiet", "--scheduler", address]) == 2
     assert f"cannot reach the Dask scheduler at {address}" in capsys.readouterr().err

@@ -407,9 +407,10 @@ class BddGrowthGame:
             pairs |= wl & ok
         return joined, pairs
 
-    def cpre(self, z: BDD) -> BDD:
-        """`exists u. enabled(z)`; with one hold count without forming `enabled(z)`, and as
-        `z or (cpre(z) and not z)` where `z <= cpre(z)` is known (`_grows`)."""
+    def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
+        """`exists u. enabled(z)` (within `among` when given); with one hold count without
+        forming `enabled(z)`, and as `z or (cpre(z) and not z)` where `z <= cpre(z)` is known
+        (`_grows`)."""
         mgr = self.mgr
         goods = self._goods(z)
         self._last = (z, goods)
@@ -429,7 +430,7 @@ class BddGrowthGame:
         if self._record:
             self._keep(z, joined, pairs)
         self._grown = (z, out)
-        return out
+        return out if among is None else out & among
 
     def _keep(self, z: BDD, joined: BDD, pairs: BDD) -> None:
         """Record the entries that join at `z` and their enabled pairs at `z` (the strategy's

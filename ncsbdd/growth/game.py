@@ -220,8 +220,9 @@ class GrowthGame:
         the entries a set of entries keeps (`entries & enabled(z)`), or all by `.words`."""
         return LazyPairs(self, z.bits.copy())
 
-    def cpre(self, z: EntrySet) -> EntrySet:
-        """The robust controllable predecessor of `z` (the module's formula).
+    def cpre(self, z: EntrySet, among: EntrySet | None = None) -> EntrySet:
+        """The robust controllable predecessor of `z` (the module's formula), within `among`
+        when given.
 
         Evaluated in full once; then, for the next `z`, only at states near the cells where
         `z` lost an entry, and at states near new entries that are not yet in it (adding to `z`
@@ -251,7 +252,7 @@ class GrowthGame:
                 # the entries that join: the strategy asks for their inputs at this same z
                 self._memo[_key(z)] = (new_q * self.n_s + s[new_s], words[new_q, new_s])
         self._cpre = (z.copy(), result)
-        return EntrySet(result.copy())
+        return EntrySet(result.copy() if among is None else result & among.bits)
 
     # ---- evaluation --------------------------------------------------------------------------
 

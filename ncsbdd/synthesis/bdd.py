@@ -220,9 +220,12 @@ class BddGame:
         two = self._two(self._h(k)) if self.model.n_max >= 2 else mgr.true
         return two if self.end is None else two & self._one(k)
 
-    def cpre(self, z: BDD) -> BDD:
-        """The robust controllable predecessor of `z` (see the module docstring)."""
+    def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
+        """The robust controllable predecessor of `z` (see the module docstring), within
+        `among` when given."""
         mgr, v = self.manager, self.model.vars
         if self.end is None:  # N_min >= 2: nothing depends on b' but H
-            return self._two(mgr.exist([v.b_next], self._h(self._k(z))))
-        return mgr.exist([v.b_next], self.enabled(z))
+            out = self._two(mgr.exist([v.b_next], self._h(self._k(z))))
+        else:
+            out = mgr.exist([v.b_next], self.enabled(z))
+        return out if among is None else out & among

@@ -211,11 +211,11 @@ class ExplicitGame:
             if order.size:
                 table[group_slot] = np.bitwise_or.reduceat(z[order].astype(np.uint64) << shift, first)
             table = table.reshape(self.n_classes + 1, words)
-            groups = (at[:, None] * self.n_hold2 + np.arange(self.n_hold2)).ravel()
-            bounds = np.r_[self.starts, self.pair_class.size]
             if whole:
                 pairs, starts = self.pair_class, self.starts
             else:
+                groups = (at[:, None] * self.n_hold2 + np.arange(self.n_hold2)).ravel()
+                bounds = np.r_[self.starts, self.pair_class.size]
                 idx, starts = _ranges(bounds[groups], bounds[groups + 1] - bounds[groups])
                 pairs = self.pair_class[idx]
             hit = table[pairs]
@@ -223,13 +223,15 @@ class ExplicitGame:
                 hit = np.bitwise_or.reduceat(hit, starts, axis=0)
             acc &= np.bitwise_and.reduce(hit.reshape(at.size, self.n_hold2, words), axis=1)
         if self.one_starts.size:
-            bounds = np.r_[self.one_starts, self.one_entry.shape[0]]
             if whole:
                 one, starts = self.one_entry, self.one_starts
             else:
+                bounds = np.r_[self.one_starts, self.one_entry.shape[0]]
                 idx, starts = _ranges(bounds[at], bounds[at + 1] - bounds[at])
                 one = self.one_entry[idx]
-            hit = np.logical_or.reduceat(np.append(z, False)[one], starts, axis=0)
+            hit = np.append(z, False)[one]
+            if starts.size < hit.shape[0]:  # some entry has several paths p' of length 1
+                hit = np.logical_or.reduceat(hit, starts, axis=0)
             acc &= _pack(hit, words)
         if rows is None:
             out[self.full] = acc
@@ -242,9 +244,15 @@ class ExplicitGame:
         when restricted to a set of entries (`entries & enabled(z)`), at those entries only."""
         return _Enabled(self, z.bits)
 
-    def cpre(self, z: Mask) -> Mask:
-        """The robust controllable predecessor of the entry set `z`."""
-        return Mask((self._input_bits(z.bits) != 0).any(axis=1))
+    def cpre(self, z: Mask, among: Mask | None = None) -> Mask:
+        """The robust controllable predecessor of the entry set `z`, evaluated at the entries of
+        `among` only (all when None)."""
+        if among is None:
+            return Mask((self._input_bits(z.bits) != 0).any(axis=1))
+        rows = np.flatnonzero(among.bits)
+        out = np.zeros(self.product.size, dtype=bool)
+        out[rows] = (self._input_bits(z.bits, rows) != 0).any(axis=1)
+        return Mask(out)
 
 
 class _Enabled:

@@ -2,8 +2,10 @@
 
 A game offers its sets (`close`, `final`, `accept`, `false`) and two operators:
 
-- `cpre(Z)`: the robust controllable predecessor
-  `exists u: forall N': exists p' in Post(p), |p'| = N': (xi', b, u, N') is a state and Z(...)`;
+- `cpre(Z, among)`: the robust controllable predecessor
+  `exists u: forall N': exists p' in Post(p), |p'| = N': (xi', b, u, N') is a state and Z(...)`,
+  at the entries of the set `among` only (all entries when None): the iterates are monotone, so
+  each step needs it only where the answer can still change;
 - `enabled(Z)`: the pairs `(entry, u)` of that formula, before `exists u`.
 
 Sets support `&`, `|`, `~` and `==` (equality of sets, a bool); a set of entries `&` a set of
@@ -35,7 +37,7 @@ def safety(game, step: Callable[[], None] = _noop):
     z = game.close
     while True:
         step()
-        z_next = game.close & game.cpre(z)
+        z_next = game.cpre(z, z)  # = Close and CPre(Z): the iterates shrink, so within Z
         if z_next == z:
             return z, [z]
         z = z_next
@@ -54,12 +56,11 @@ def attractor(game, base, step: Callable[[], None] = _noop):
     layers = [y]
     while True:
         step()
-        y_next = game.close & (base | game.cpre(y))
-        new = y_next & ~y
+        new = game.cpre(y, game.close & ~y)  # the iterates grow: only the entries not yet in Y
         if new == game.false:
             return y, layers
         layers.append(new)
-        y = y_next
+        y = y | new
 
 
 def reach(game, step: Callable[[], None] = _noop):
@@ -78,7 +79,7 @@ def buchi(game, step: Callable[[], None] = _noop):
     """
     z = game.close
     while True:
-        y, layers = attractor(game, game.accept & game.cpre(z), step)
+        y, layers = attractor(game, game.cpre(z, game.accept), step)
         if y == z:
             return z, layers
         z = y
