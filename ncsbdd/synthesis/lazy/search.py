@@ -105,6 +105,7 @@ class Search:
         self._dense = len(automaton.states) * gx.size <= DENSE_LABELS
         self._tables: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._set_tables: dict[tuple, np.ndarray] = {}
+        self._ahead_tables: dict[tuple[int, int], np.ndarray] = {}
 
     # ---- labels ----------------------------------------------------------------------------
 
@@ -307,9 +308,7 @@ class Search:
             score = np.full((order.size, cand.size), np.inf)
             for k in range(cand.size):
                 q_end = int(self.paths.states[cand[k], n_next - 1])
-                d = self._distance(np.array([q_end]), lst)
-                for j, x in enumerate(aheads[i], start=1):
-                    d = np.maximum(d, self._distance(self._ahead(q_end, j), x))
+                d = np.maximum(self._distance(np.array([q_end]), lst), self._ahead_distance(q_end, aheads[i]))
                 score[:, k] = np.where(good[order, k], d, np.inf)
             worst = np.maximum(worst, score.min(axis=1))
             if order.size <= REUSE_LOOKUPS:  # a dict lookup per input: only where inputs are few
@@ -339,20 +338,19 @@ class Search:
         as soon as they leave. Only a ranking: `settle` decides.
         """
         worst = np.zeros(order.size)
-        cur = np.concatenate(afters)
-        us = np.tile(order, len(afters))
-        owner = np.tile(np.arange(order.size), len(afters))
+        alive = np.arange(order.size)  # the inputs whose orbits all keep the label so far
+        cur = np.concatenate(afters)  # hold count major: (H * |alive|,)
+        q_set, h = np.array([q]), len(afters)
         for step in range(STEADY_STEPS + 1):
-            d = self._distance(np.array([q]), cur)
-            np.maximum.at(worst, owner, d)
-            live = worst[owner] <= self.theta_s
-            if step == STEADY_STEPS or not live.any():
+            d = self._distance(q_set, cur).reshape(h, alive.size).max(axis=0)
+            worst[alive] = np.maximum(worst[alive], d)
+            keep = worst[alive] <= self.theta_s
+            if step == STEADY_STEPS or not keep.any():
                 final = np.full(order.size, np.inf)
-                final[owner[live]] = 0.0
-                np.maximum.at(final, owner[live], d[live])
+                final[alive[keep]] = d[keep]
                 break
-            cur, us, owner = cur[live], us[live], owner[live]
-            cur = self.flows.pairs(cur, us)
+            alive, cur = alive[keep], cur.reshape(h, -1)[:, keep].ravel()
+            cur = self.flows.pairs(cur, np.tile(order[alive], h))
         return worst, final
 
     def can_settle(self, v: int) -> bool:
@@ -424,6 +422,22 @@ class Search:
                 w = self.node((m, at(k), b, b, stay[m]), at(k + m - 1), self.depth[v] + 1)
                 if self.data[w] is None and self.status[w] == OPEN:
                     self.data[w] = (at(k + m), np.array([b]), [], False)
+
+    def _ahead_distance(self, q: int, samples: list[np.ndarray]) -> np.ndarray:
+        """The largest over `j` of the distance of `samples[j - 1]` to the spec states `j` edges
+        after `q`."""
+        if self._dense:  # one gather from the stacked tables of the sets `_ahead(q, j)`
+            key = (q, len(samples))
+            table = self._ahead_tables.get(key)
+            if table is None:
+                table = self._ahead_tables[key] = np.stack(
+                    [self._set_table(self._ahead(q, j)) if self._ahead(q, j).size else
+                     np.full(self.flows.gx.size + 1, np.inf) for j in range(1, len(samples) + 1)])
+            return table[np.arange(len(samples))[:, None], np.stack(samples)].max(axis=0)
+        d = np.zeros(samples[0].size)
+        for j, x in enumerate(samples, start=1):
+            d = np.maximum(d, self._distance(self._ahead(q, j), x))
+        return d
 
     def _ahead(self, q: int, j: int) -> np.ndarray:
         """The spec states `j` edges after `q`."""
