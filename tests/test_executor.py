@@ -1,5 +1,6 @@
 """The executors (ncsbdd/executor.py): serial, process-parallel and Dask abstractions agree bit for bit."""
 
+import importlib.util
 import json
 import socket
 import subprocess
@@ -20,11 +21,8 @@ SAFE = ROOT / "specs" / "pendulum_safe.ncs"  # 41 x 40 grid points, 11 inputs: 1
 #: pairs per chunk in these tests: 1,991 (181 whole rows of 11 inputs), so 10 chunks, the last of 121
 SMALL_CHUNK = 2000
 
-try:
-    import distributed  # noqa: F401  (in the dev extra, so CI runs the Dask tests)
-    HAVE_DASK = True
-except ImportError:
-    HAVE_DASK = False
+# found, not imported (a second each worker otherwise): in the dev extra, so CI runs the Dask tests
+HAVE_DASK = importlib.util.find_spec("distributed") is not None
 needs_dask = pytest.mark.skipif(not HAVE_DASK, reason="pip install -e '.[dask]'")
 
 
@@ -84,6 +82,8 @@ def test_dask_threads_and_serial_with_the_same_chunks(problem, serial):
 
 @needs_dask
 def test_scheduler_address_gives_the_serial_model(problem, serial, monkeypatch):
+    import distributed
+
     monkeypatch.setattr(abstraction, "CHUNK_PAIRS", SMALL_CHUNK)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=":0") as cluster:
