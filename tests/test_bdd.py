@@ -468,3 +468,11 @@ def test_dd_is_imported_in_one_module():
             if any(n == "dd" or n.startswith("dd.") for n in names):
                 importers.add(path.relative_to(root).as_posix())
     assert importers == {"bdd/manager.py"}
+
+
+def test_leading_zeros_are_exact_next_to_powers_of_two():
+    from ncsbdd.bdd.rows import _clz64  # exact where float64 rounds up to the next power of two
+
+    values = sorted({v % 2 ** 64 or 1 for k in range(65) for v in ((1 << k) - 1, 1 << k, (1 << k) + 1)})
+    x = np.array(values, dtype=np.uint64)
+    assert _clz64(x).tolist() == [64 - v.bit_length() for v in values]

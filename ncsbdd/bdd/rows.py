@@ -22,14 +22,12 @@ _MASK32 = np.uint64(0xFFFFFFFF)
 
 
 def _clz64(x: np.ndarray) -> np.ndarray:
-    """Leading zeros of nonzero uint64 values, by binary search (exact, no floats)."""
-    x = x.astype(np.uint64, copy=True)
-    n = np.zeros(x.shape, dtype=np.int64)
-    for s in (32, 16, 8, 4, 2, 1):
-        top_zero = (x >> np.uint64(64 - s)) == 0
-        n += np.where(top_zero, s, 0)
-        x = np.where(top_zero, x << np.uint64(s), x)
-    return n
+    """Leading zeros of nonzero uint64 values, exact: the float64 exponent is the bit length, or
+    one more where rounding reached the next power of two (then corrected)."""
+    x = np.asarray(x, dtype=np.uint64)
+    length = np.minimum(np.frexp(x.astype(np.float64))[1], 64).astype(np.uint64)
+    length -= (x >> (length - np.uint64(1))) == 0
+    return 64 - length.astype(np.int64)
 
 
 
@@ -57,6 +55,23 @@ def _int_matrix(owner: str, param: str, values: Any, k: int) -> np.ndarray:
 
 
 
+def _runs(vecs: Sequence[BitVector], layout, offsets: Sequence[int]):
+    """The layout's bits grouped in runs `(vector, word, shift, mask, target shift)`: consecutive
+    level positions in one word that are consecutive bits of one vector, moved with one shift;
+    the run lands at `target shift` of a packed key whose vector `j` starts at bit `offsets[j]`
+    (offsets 0: of the vector's value)."""
+    runs = []
+    for r, (j, b, _) in enumerate(layout):
+        target = offsets[j] + vecs[j].width - 1 - b  # the bit's place in the packed key
+        src = 63 - r % 64
+        last = runs[-1] if runs else None
+        if last and last[0] == r // 64 and last[4] == j and last[1] == src + 1 and last[3] == target + 1:
+            runs[-1] = (last[0], src, last[2] + 1, target, j)
+        else:
+            runs.append((r // 64, src, 1, target, j))
+    return [(j, w, np.uint64(src), np.uint64((1 << size) - 1), np.uint64(target)) for w, src, size, target, j in runs]
+
+
 def _encode(vals: np.ndarray, vecs: Sequence[BitVector], layout, n: int) -> np.ndarray:
     """Rows of values (M, len(vecs)) as bit strings in level order, packed in uint64 words.
 
@@ -67,10 +82,8 @@ def _encode(vals: np.ndarray, vecs: Sequence[BitVector], layout, n: int) -> np.n
     nwords = (n + 63) // 64
     words = np.zeros((vals.shape[0], nwords), dtype=np.uint64)
     cols = [vals[:, j].astype(np.uint64) for j in range(len(vecs))]
-    one = np.uint64(1)
-    for r, (j, k, _) in enumerate(layout):
-        bit = (cols[j] >> np.uint64(vecs[j].width - 1 - k)) & one
-        words[:, r // 64] |= bit << np.uint64(63 - r % 64)
+    for j, w, src, mask, target in _runs(vecs, layout, [0] * len(vecs)):
+        words[:, w] |= ((cols[j] >> target) & mask) << src
     return words
 
 
@@ -108,16 +121,20 @@ def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     levels, lows, highs = [], [], []
     next_id = 2
     one = np.uint64(1)
+    cols = [np.ascontiguousarray(words[:, w]) for w in range(words.shape[1])]
     for i in range(n - 1, -1, -1):
-        new = fd[start] < i
-        bit = ((words[start, i // 64] >> np.uint64(63 - i % 64)) & one).astype(bool)
-        g = np.cumsum(new) - 1
-        ng = int(g[-1]) + 1
-        lo = np.zeros(ng, dtype=np.int64)
-        hi = np.zeros(ng, dtype=np.int64)
-        lo[g[~bit]] = ids[~bit]
-        hi[g[bit]] = ids[bit]
-        start = start[new]
+        # the groups of prefix length i, by their first child group; a second child follows
+        # it, with bit i set (the rows are sorted)
+        first = np.flatnonzero(fd[start] < i)
+        bit = ((cols[i // 64][start[first]] >> np.uint64(63 - i % 64)) & one).astype(bool)
+        pair = np.empty(first.size, dtype=bool)
+        pair[:-1] = first[1:] - first[:-1] == 2
+        pair[-1] = start.size - first[-1] == 2
+        head = ids[first]
+        lo = np.where(bit, 0, head)
+        hi = np.where(bit, head, 0)
+        hi[pair] = ids[first[pair] + 1]
+        start = start[first]
         ids = lo.copy()  # where lo == hi the node is its child (a don't-care bit)
         # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
         # their child id in a dense table (no sort).  The rest go through numpy.unique.
@@ -185,22 +202,6 @@ def _expand(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarr
     return words
 
 
-def _runs(vecs: Sequence[BitVector], layout, offsets: Sequence[int]):
-    """The layout's bits grouped in runs `(word, shift, mask, target shift)`: consecutive level
-    positions in one word that are consecutive bits of one vector, read with one shift; the run
-    lands at `target shift` of a packed key whose vector `j` starts at bit `offsets[j]`."""
-    runs = []
-    for r, (j, b, _) in enumerate(layout):
-        target = offsets[j] + vecs[j].width - 1 - b  # the bit's place in the packed key
-        src = 63 - r % 64
-        last = runs[-1] if runs else None
-        if last and last[0] == r // 64 and last[4] == j and last[1] == src + 1 and last[3] == target + 1:
-            runs[-1] = (last[0], src, last[2] + 1, target, j)
-        else:
-            runs.append((r // 64, src, 1, target, j))
-    return [(w, np.uint64(src), np.uint64((1 << size) - 1), np.uint64(target)) for w, src, size, target, _ in runs]
-
-
 def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     """Bit strings in level order back to rows of values, sorted lexicographically."""
     k = len(vecs)
@@ -208,7 +209,7 @@ def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     if sum(widths) <= 63:  # one packed key per row: its order is the rows' lexicographic order
         offsets = np.cumsum([0, *widths[::-1]])[:-1][::-1]  # the first vector most significant
         key = np.zeros(words.shape[0], dtype=np.uint64)
-        for w, src, mask, target in _runs(vecs, layout, offsets):
+        for _, w, src, mask, target in _runs(vecs, layout, offsets):
             key |= ((words[:, w] >> src) & mask) << target
         key.sort()
         out = np.empty((words.shape[0], k), dtype=np.int64)
