@@ -317,8 +317,9 @@ class Search:
         gu = flows.gu
         near = np.abs(gu.unflat(order) - gu.unflat(np.array([b]))).max(axis=1)
         bucket = np.floor(worst / (0.5 * self.theta_s))
-        if self.staying[p] and order.size > 1:
-            # held forever from here on, which inputs keep the label, and by how much
+        if self.kind != "final" and self.staying[p] and order.size > 1:
+            # held forever from here on, which inputs keep the label, and by how much (not in a
+            # reach game: there a state that stays in its spec state reaches nothing by holding)
             steady, final = self._steady(int(self.paths.states[p, 0]), order, [a[0] for a in aheads])
             bucket = np.where(steady <= self.theta_s, 0, 1) + np.floor(worst / (0.5 * self.theta_s))
             bucket[(near == 0) & (steady <= self.theta_s)] = -1
