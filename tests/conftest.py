@@ -60,6 +60,12 @@ def _shipped_explicit(name: str):
     return problem, nb.synthesize(nb.abstract(problem, backend="explicit"))
 
 
+#: xdist groups: the tests that use the shipped loops' controllers (`coarse_a`, `coarse_b`,
+#: `coarse_b_bdd`) run on one worker, those that use `pendulum_safe` on one, so each is solved once
+LOOPS = pytest.mark.xdist_group("shipped_loops")
+PENDULUM_SAFE = pytest.mark.xdist_group("pendulum_safe")
+
+
 @pytest.fixture(scope="session")
 def coarse_a():
     """`specs/borri2012_loop_a_coarse.ncs` and its explicit controller (its own spec), solved once
@@ -83,7 +89,8 @@ def coarse_b_bdd(coarse_b):
 @pytest.fixture(scope="session")
 def pendulum_safe():
     """`specs/pendulum_safe.ncs`, its explicit model (serial, default chunks) and controller (its
-    own spec), solved once: test_executor's reference and test_bdd_product's explicit side."""
+    own spec), solved once: test_executor's reference, test_bdd_product's explicit side and
+    test_lazy's full synthesis."""
     problem = nb.load(ROOT / "specs" / "pendulum_safe.ncs")
     model = nb.abstract(problem, backend="explicit")
     return problem, model, nb.synthesize(model)

@@ -11,7 +11,7 @@ from ncsbdd.bdd import Manager
 from ncsbdd.spec import BoxLabel, PointLabel, reach, safe, trajectory
 from ncsbdd.synthesis import BddGame, build_product
 from ncsbdd.synthesis.labels import domain_bdd, initial_bdd, label_bdd
-from conftest import loop_a_problem, loop_b_problem
+from conftest import LOOPS, PENDULUM_SAFE, loop_a_problem, loop_b_problem
 from test_synthesis import small_games
 
 INF = math.inf
@@ -111,9 +111,10 @@ def test_symbolic_product_is_the_enumerated_one_on_random_games(game):
 
 HEAVY = pytest.mark.heavy  # minutes each on 2 cores: `python -m pytest -m heavy`
 SHIPPED = [pytest.param("borri2012_loop_a_coarse.ncs", "track_a", marks=HEAVY),
-           pytest.param("borri2012_loop_b_coarse.ncs", "track_b", marks=pytest.mark.xdist_group("coarse_b_bdd")),
+           pytest.param("borri2012_loop_b_coarse.ncs", "track_b", marks=LOOPS),
            pytest.param("pendulum_reach.ncs", "park", marks=HEAVY),
-           pytest.param("pendulum_reach.ncs", "swing", marks=HEAVY), ("pendulum_safe.ncs", "stay")]
+           pytest.param("pendulum_reach.ncs", "swing", marks=HEAVY),
+           pytest.param("pendulum_safe.ncs", "stay", marks=PENDULUM_SAFE)]
 
 
 #: the explicit side of the non-heavy entries, solved once per session (conftest): the same

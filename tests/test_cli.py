@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from ncsbdd.cli import main
+from conftest import LOOPS
 
 ROOT = Path(__file__).resolve().parent.parent
 SPECS = sorted((ROOT / "specs").glob("*.ncs"))
@@ -215,6 +216,7 @@ def test_synth_on_an_uncertified_plant_says_so(capsys, tmp_path):
     assert "no real-plant guarantee" in err
 
 
+@LOOPS
 def test_simulate_cli_json_and_plot(capsys, tmp_path, coarse_b):
     spec = ROOT / "specs/borri2012_loop_b_coarse.ncs"
     coarse_b[1].save(tmp_path / "c")  # what `synth` writes (synth itself is tested above)

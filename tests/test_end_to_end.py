@@ -5,9 +5,10 @@ import pytest
 import ncsbdd as nb
 from ncsbdd.simulate import simulate, simulate_shared
 from ncsbdd.stability import certify
+from conftest import LOOPS
 
-#: one xdist worker solves the shipped loop a (conftest's `coarse_a`) for this module and test_simulate
-pytestmark = pytest.mark.xdist_group("coarse_a")
+#: one xdist worker solves the shipped loops (conftest) for this module and the others that use them
+pytestmark = LOOPS
 
 
 @pytest.fixture(scope="module")

@@ -15,6 +15,9 @@ import ncsbdd.abstraction as abstraction
 import ncsbdd.executor as executor
 from ncsbdd.abstraction import flow_chunks, flow_table
 from ncsbdd.cli import main
+from conftest import PENDULUM_SAFE
+
+pytestmark = PENDULUM_SAFE  # one xdist worker solves it (conftest), for test_bdd_product too
 
 ROOT = Path(__file__).resolve().parent.parent
 SAFE = ROOT / "specs" / "pendulum_safe.ncs"  # 41 x 40 grid points, 11 inputs: 18,040 pairs

@@ -10,7 +10,7 @@ import ncsbdd as nb
 from ncsbdd.cli import main
 from ncsbdd.fingerprint import FingerprintError
 from ncsbdd.spec import safe
-from conftest import loop_b_field, loop_b_problem
+from conftest import LOOPS, loop_b_field, loop_b_problem
 
 SPEC = safe(("z1", "z2"), [-0.5, -0.5], [0.5, 0.5])
 
@@ -101,7 +101,7 @@ def test_bdd_controller_answers_every_query_as_the_table(saved):
         assert bdd.choose(i) == table.choose(i)
 
 
-@pytest.mark.xdist_group("coarse_b_bdd")  # one xdist worker builds it, for test_bdd_product too
+@LOOPS  # one xdist worker builds coarse_b_bdd, for test_bdd_product too
 def test_bdd_controller_of_the_coarse_loop_b_matches_the_table(coarse_b, coarse_b_bdd):
     problem, table = coarse_b  # the explicit controller of the shipped file (conftest)
     bdd = coarse_b_bdd  # its BDD controller (conftest; test_bdd_product compares it too)

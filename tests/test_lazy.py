@@ -7,9 +7,13 @@ from hypothesis import HealthCheck, assume, given, settings, strategies as st
 import ncsbdd as nb
 from ncsbdd.cli import main
 from ncsbdd.spec import Automaton, BoxLabel
+from conftest import LOOPS, PENDULUM_SAFE
 from test_synthesis import small_games
 
-SHIPPED = ["specs/borri2012_loop_b_coarse.ncs", "specs/pendulum_safe.ncs", "specs/pendulum_reach.ncs"]
+#: the file and the conftest fixture that holds its full controller (None: solved here)
+SHIPPED = [pytest.param("specs/borri2012_loop_b_coarse.ncs", "coarse_b", marks=LOOPS),
+           pytest.param("specs/pendulum_safe.ncs", "pendulum_safe", marks=PENDULUM_SAFE),
+           ("specs/pendulum_reach.ncs", None)]
 
 
 def agree(problem, spec, theta, x0_indices, full=None):
@@ -36,11 +40,15 @@ def agree(problem, spec, theta, x0_indices, full=None):
     return full
 
 
-@pytest.mark.parametrize("path", SHIPPED)
-def test_shipped_coarse_files_agree_with_the_full_synthesis(path):
-    problem = nb.load(path)
+@pytest.mark.parametrize("path,solved", SHIPPED)
+def test_shipped_coarse_files_agree_with_the_full_synthesis(path, solved, request):
+    if solved is None:
+        problem = nb.load(path)
+        full = nb.synthesize(nb.abstract(problem, backend="explicit"))
+    else:
+        fixture = request.getfixturevalue(solved)  # (problem, [model,] controller)
+        problem, full = fixture[0], fixture[-1]
     rng = np.random.default_rng(1)
-    full = nb.synthesize(nb.abstract(problem, backend="explicit"))
     winners = problem.grid_x.flat(full.initial_points())
     picks = np.concatenate([rng.permutation(winners)[:3], rng.choice(problem.grid_x.size, 4, replace=False)])
     agree(problem, None, None, picks, full)

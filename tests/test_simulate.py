@@ -23,9 +23,10 @@ from ncsbdd.simulate import (DISTRIBUTIONS, Draws, SimulationWarning, hops, simu
 from ncsbdd.spec import reach
 from ncsbdd.stability import certify
 from ncsbdd.synthesis import synthesize
+from conftest import LOOPS
 
-#: one xdist worker solves the shipped loop a (conftest's `coarse_a`) for this module and test_end_to_end
-pytestmark = pytest.mark.xdist_group("coarse_a")
+#: one xdist worker solves the shipped loops (conftest) for this module and the others that use them
+pytestmark = LOOPS
 
 SPECS = Path(__file__).resolve().parent.parent / "specs"
 #: the spec precision of specs/borri2012_loop_a_coarse.ncs (its `spec_precision`)
