@@ -476,3 +476,18 @@ def test_leading_zeros_are_exact_next_to_powers_of_two():
     values = sorted({v % 2 ** 64 or 1 for k in range(65) for v in ((1 << k) - 1, 1 << k, (1 << k) + 1)})
     x = np.array(values, dtype=np.uint64)
     assert _clz64(x).tolist() == [64 - v.bit_length() for v in values]
+
+
+@pytest.mark.parametrize("rows", [3, 300, 30_000])
+def test_both_ways_of_merging_nodes_give_the_same_bdd(rows, monkeypatch):
+    import ncsbdd.bdd.rows as bulk  # levels of few nodes: one sort; of many: dense tables
+
+    mgr = Manager()
+    vecs = mgr.declare([[("x", 200), ("y", 90)], [("z", 37)]])
+    values = np.random.default_rng(rows).integers(0, [200, 90, 37], size=(rows, 3))
+    built = {}
+    for small in (0, 1 << 40):
+        monkeypatch.setattr(bulk, "SMALL_LEVEL", small)
+        built[small] = mgr.from_tuples(vecs, values)
+    assert built[0] == built[1 << 40]
+    np.testing.assert_array_equal(mgr.to_tuples(built[0], vecs), np.unique(values, axis=0))

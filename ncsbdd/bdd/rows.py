@@ -19,6 +19,8 @@ from ..errors import NcsbddError, ParameterError
 from .vector import BitVector
 
 _MASK32 = np.uint64(0xFFFFFFFF)
+#: levels of at most this many nodes are deduplicated by one sort, the larger by dense tables
+SMALL_LEVEL = 512
 
 
 def _clz64(x: np.ndarray) -> np.ndarray:
@@ -100,6 +102,20 @@ def _unique_rows(words: np.ndarray) -> np.ndarray:
     return s[keep]
 
 
+def _dedup(lo, hi, node, ids, next_id: int, i: int, levels, lows, highs) -> int:
+    """Create the distinct nodes `(lo, hi)` among `node` at level `i` (one numpy.unique), set
+    their groups' ids; returns the next free id."""
+    if not node.any():
+        return next_id
+    key = (lo[node].astype(np.uint64) << np.uint64(32)) | hi[node].astype(np.uint64)
+    uk, inv = np.unique(key, return_inverse=True)
+    ids[node] = next_id + inv.reshape(-1)
+    levels.append(np.full(uk.size, i, dtype=np.int64))
+    lows.append((uk >> np.uint64(32)).astype(np.int64))
+    highs.append((uk & _MASK32).astype(np.int64))
+    return next_id + uk.size
+
+
 def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Reduce sorted unique bit strings to a BDD node table, bottom level first.
 
@@ -136,33 +152,28 @@ def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
         hi[pair] = ids[first[pair] + 1]
         start = start[first]
         ids = lo.copy()  # where lo == hi the node is its child (a don't-care bit)
-        # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
-        # their child id in a dense table (no sort).  The rest go through numpy.unique.
-        for side, child, other in ((0, lo, hi), (1, hi, lo)):
-            one_sided = other == 0
-            if not one_sided.any():
-                continue
-            c = child[one_sided]
-            present = np.zeros(next_id, dtype=bool)
-            present[c] = True
-            uc = np.flatnonzero(present)
-            local = np.empty(next_id, dtype=np.int64)
-            local[uc] = np.arange(uc.size)
-            ids[one_sided] = next_id + local[c]
-            levels.append(np.full(uc.size, i, dtype=np.int64))
-            zero = np.zeros(uc.size, dtype=np.int64)
-            lows.append(zero if side else uc)
-            highs.append(uc if side else zero)
-            next_id += uc.size
-        both = (lo != hi) & (lo != 0) & (hi != 0)
-        if both.any():
-            key = (lo[both].astype(np.uint64) << np.uint64(32)) | hi[both].astype(np.uint64)
-            uk, inv = np.unique(key, return_inverse=True)
-            ids[both] = next_id + inv.reshape(-1)
-            levels.append(np.full(uk.size, i, dtype=np.int64))
-            lows.append((uk >> np.uint64(32)).astype(np.int64))
-            highs.append((uk & _MASK32).astype(np.int64))
-            next_id += uk.size
+        if first.size <= SMALL_LEVEL:  # few nodes: one numpy.unique costs less than the tables
+            next_id = _dedup(lo, hi, lo != hi, ids, next_id, i, levels, lows, highs)
+        else:
+            # Nodes with one false child are the bulk on sparse sets; they are deduplicated by
+            # their child id in a dense table (no sort).  The rest go through numpy.unique.
+            for side, child, other in ((0, lo, hi), (1, hi, lo)):
+                one_sided = other == 0
+                if not one_sided.any():
+                    continue
+                c = child[one_sided]
+                present = np.zeros(next_id, dtype=bool)
+                present[c] = True
+                uc = np.flatnonzero(present)
+                local = np.empty(next_id, dtype=np.int64)
+                local[uc] = np.arange(uc.size)
+                ids[one_sided] = next_id + local[c]
+                levels.append(np.full(uc.size, i, dtype=np.int64))
+                zero = np.zeros(uc.size, dtype=np.int64)
+                lows.append(zero if side else uc)
+                highs.append(uc if side else zero)
+                next_id += uc.size
+            next_id = _dedup(lo, hi, (lo != hi) & (lo != 0) & (hi != 0), ids, next_id, i, levels, lows, highs)
         if next_id >= 1 << 32:
             raise NcsbddError("from_tuples: more than 2**32 nodes")
     cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64))
