@@ -61,3 +61,11 @@ def test_loaded_problem_is_frozen_and_keeps_plant_params():
     with pytest.raises(dataclasses.FrozenInstanceError):
         problem.spec = None
     np.testing.assert_array_equal(dataclasses.replace(problem).grid_x.all_k(), problem.grid_x.all_k())
+
+
+def test_certificate_is_computed_once_and_follows_a_changed_grid():
+    problem = loop_a_problem(mu_x=0.2, mu_u=2.5)
+    assert problem.certificate is problem.certificate  # simulations of one problem share it
+    assert problem.certificate.to_dict() == nb.certify(problem.plant, problem.tau, 0.2).to_dict()
+    finer = problem.with_quantization(mu_x=0.1)  # a new problem: its own certificate
+    assert finer.certificate.mu_x == 0.1 and problem.certificate.mu_x == 0.2

@@ -120,8 +120,7 @@ def _guarantee(problem: Problem, certificate) -> tuple[float | None, bool, str |
     if certificate is False:
         return None, False, "certification skipped (certificate=False)"
     if certificate is None:
-        from ..stability import certify
-        certificate = certify(problem.plant, problem.tau, float(np.max(problem.grid_x.mu)))
+        certificate = problem.certificate
     theta = getattr(certificate, "theta", None)
     certified = bool(getattr(certificate, "certified", False)) and theta is not None
     note = None if certified else (getattr(certificate, "failure", None) or "no theta")
