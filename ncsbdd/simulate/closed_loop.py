@@ -181,6 +181,7 @@ class _Loop:
         self.path_final = final[ctrl.path_states].any(axis=1)
         self.path_accept = accept[ctrl.path_states].any(axis=1)
         self._choice: dict[int, int] = {}
+        self._successor: dict[tuple, int] = {}  # runs from few initial states share their paths
         self._decoded: dict[int, tuple[int, int, int, int, int]] = {}
         self.initial_xi = np.unique(ctrl.decode(ctrl.key[ctrl.initial_entries])[1])
 
@@ -202,7 +203,11 @@ class _Loop:
 
     def successor(self, i: int, u: int, n_next: int, xi: int | None = None) -> int:
         """`Controller.next_entry`, with the first sample replaced by `xi` when given."""
-        return self.ctrl.next_entry(i, u, n_next, xi)
+        key = (i, u, n_next, xi)
+        out = self._successor.get(key)
+        if out is None:
+            out = self._successor[key] = self.ctrl.next_entry(i, u, n_next, xi)
+        return out
 
     def initial_entry(self, x0_index: int) -> int:
         """`Controller.initial_entry`: a winning initial entry for `x0`, or -1."""
