@@ -38,8 +38,9 @@ def test_runs_with_hold_count_one_stay_as_close_to_the_tube_as_the_others(loop, 
     ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"),
                          safe(problem.plant.state_names, [-0.5] * dim, [0.5] * dim))
     assume(ctrl.initial_winning > 0)
-    # a short horizon, so that some runs see no hold count of 1 after the start
-    s = nb.simulate(problem, ctrl, runs=60, seed=seed, horizon=6).summary()
+    # a short horizon, so that some runs see no hold count of 1 after the start; the tube
+    # deviations need no Thm 5.4 certificate
+    s = nb.simulate(problem, ctrl, runs=60, seed=seed, horizon=6, certificate=False).summary()
     assume(15 <= s["runs_with_n1_blocks"] <= 45)  # maxima over samples of comparable size
     with_n1, without = s["max_tube_deviation"], s["max_tube_deviation_without_n1"]
     assert with_n1 <= 1.5 * without + 1e-9, (with_n1, without)
