@@ -281,3 +281,24 @@ def test_explicit_game_too_big_for_memory_is_refused_before_the_fixed_point(monk
     monkeypatch.setattr("ncsbdd.synthesis.product.guard", lambda *args: None)  # past the product's
     with pytest.raises(nb.ModelTooLargeError, match="explicit game and its controller's table"):
         nb.synthesize(model, spec, spec_precision=0.25)
+
+
+@pytest.mark.parametrize("make,spec", [
+    (loop_a_problem, trajectory("x1", [0.5, 0.4, 0.3, 0.2])),  # N = 1..3: a dense N = 1 block
+    (loop_a_problem, reach(("x1", "x2"), [-0.2, -0.2], [0.2, 0.2], avoid=[([0.3, -0.1], [0.5, 0.2])])),
+    (loop_b_problem, trajectory(("z1", "z2"), [(0.5, 0.5), (0.4, 0.3)])),  # N = 2..4: initial blocks only
+])
+def test_hold_count_one_entries_by_arithmetic_are_the_searched_ones(make, spec):
+    from ncsbdd.synthesis import build_product
+
+    problem = make(mu_x=0.1, mu_u=2.5)
+    product = build_product(problem, nb.abstract(problem, backend="explicit").arrays, spec, 0.1)
+    rng = np.random.default_rng(0)
+    picks = rng.choice(product.size, 500)  # the entries themselves, and random tuples
+    xi = np.r_[product.xi[picks], rng.integers(-1, product.arrays.n_x, 5000)]
+    a, b = (np.r_[v[picks], rng.integers(0, product.arrays.n_u, 5000)] for v in (product.a, product.b))
+    p = np.r_[product.p[picks], rng.integers(0, product.paths.size, 5000)]
+    searched = np.where(xi >= 0, product.lookup(product.encode(1, np.maximum(xi, 0), a, b, p)), -1)
+    assert np.array_equal(product.one_entries(xi, a, b, p), searched)
+    assert (searched >= 0).sum() > (0 if make is loop_b_problem else 100)
+    assert (product._one_block() is None) == (make is loop_b_problem)

@@ -148,7 +148,7 @@ class ExplicitGame:
         e1, p1 = entry[~two], p_next[~two]
         u = np.arange(n_u)[None, :]
         xi1 = product.next_sample(e1[:, None], u, 1)
-        hit = product.lookup(product.encode(1, xi1, product.b[e1, None], u, p1[:, None]))
+        hit = product.one_entries(xi1, product.b[e1, None], u, p1[:, None])
         hit = np.where((xi1 >= 0) & (hit >= 0), hit, m).astype(np.int32)
         one_starts = np.flatnonzero(np.r_[True, e1[1:] != e1[:-1]]) if e1.size else e1
         return cls(product, pair_class, starts, hit, one_starts, full, entry_class,

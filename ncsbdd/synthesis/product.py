@@ -79,6 +79,51 @@ class Product:
         """Entry index of each key, -1 where it is not an entry."""
         return find_sorted(self.key, keys)
 
+    def one_entries(self, xi, a, b, p) -> np.ndarray:
+        """Entry index of `(1, xi, a, b, p)` (arrays that broadcast; -1 where it is no entry).
+
+        The entries with `N = 1` hold every `(a, b)` for each `(xi, p)` whose label holds at
+        `xi`, sorted by `(xi, a, b, p)`: the index is arithmetic on that block, not a search
+        (checked once against every entry; `lookup` where the block is not so).
+        """
+        block = self._one_block()
+        if block is None:
+            return self.lookup(self.encode(1, xi, a, b, p))
+        start, count, rank, column = block
+        xi, p = np.asarray(xi), np.asarray(p)
+        at = np.maximum(xi, 0)
+        r = rank[at, np.maximum(column[p], 0)]
+        found = (xi >= 0) & (column[p] >= 0) & (r >= 0)
+        n_u = self.arrays.n_u
+        return np.where(found, start[at] + (np.asarray(a) * n_u + np.asarray(b)) * count[at] + r, -1)
+
+    def _one_block(self):
+        """`(start per xi, paths per xi, rank of p among them, column of p)`, or None."""
+        if "_one" not in self.__dict__:
+            self.__dict__["_one"] = self._index_one_block()
+        return self.__dict__["_one"]
+
+    def _index_one_block(self):
+        e = np.flatnonzero(self.n == 1)
+        if not e.size or e[-1] - e[0] + 1 != e.size:
+            return None
+        n_x, n_u = self.arrays.n_x, self.arrays.n_u
+        ones = np.flatnonzero(self.paths.length == 1)
+        column = np.full(self.paths.size, -1, dtype=np.int64)
+        column[ones] = np.arange(ones.size)
+        if (column[self.p[e]] < 0).any():
+            return None
+        valid = np.zeros((n_x, ones.size), dtype=bool)
+        valid[self.xi[e], column[self.p[e]]] = True
+        count = valid.sum(axis=1)
+        rank = np.where(valid, np.cumsum(valid, axis=1) - 1, -1)
+        start = e[0] + n_u * n_u * (np.cumsum(count) - count)
+        xi = self.xi[e]
+        index = start[xi] + (self.a[e] * n_u + self.b[e]) * count[xi] + rank[xi, column[self.p[e]]]
+        if e.size != n_u * n_u * int(count.sum()) or not np.array_equal(index, e):
+            return None
+        return start, count, rank, column
+
     def next_sample(self, i: np.ndarray, u, n_next: int) -> np.ndarray:
         """First sample of the successors of entries `i` under `u` with hold count `n_next`."""
         if n_next == 1:
