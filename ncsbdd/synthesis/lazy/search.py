@@ -25,8 +25,9 @@ STEADY_STEPS = 12
 LOOKAHEAD = 5
 #: about this many inputs in each tier of a state's inputs, coarsest first (the last tier: all)
 TIER_SIZES = (128, 2048)
-#: labels x grid points up to which every label's distances are tabulated once (8 bytes each)
-DENSE_LABELS = 1 << 23
+#: labels x grid points up to which every label's distances are tabulated once: about 50 bytes
+#: each with the lookahead's stacked tables, so at most about 100 MB
+DENSE_LABELS = 1 << 21
 
 
 @dataclass
