@@ -301,4 +301,4 @@ def test_hold_count_one_entries_by_arithmetic_are_the_searched_ones(make, spec):
     searched = np.where(xi >= 0, product.lookup(product.encode(1, np.maximum(xi, 0), a, b, p)), -1)
     assert np.array_equal(product.one_entries(xi, a, b, p), searched)
     assert (searched >= 0).sum() > (0 if make is loop_b_problem else 100)
-    assert (product._one_block() is None) == (make is loop_b_problem)
+    assert (product._one_block is None) == (make is loop_b_problem)

@@ -8,6 +8,7 @@ nothing leads into them when `N_min > 1`, so they never change the others' fate.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -86,7 +87,7 @@ class Product:
         `xi`, sorted by `(xi, a, b, p)`: the index is arithmetic on that block, not a search
         (checked once against every entry; `lookup` where the block is not so).
         """
-        block = self._one_block()
+        block = self._one_block
         if block is None:
             return self.lookup(self.encode(1, xi, a, b, p))
         start, count, rank, column = block
@@ -97,13 +98,9 @@ class Product:
         n_u = self.arrays.n_u
         return np.where(found, start[at] + (np.asarray(a) * n_u + np.asarray(b)) * count[at] + r, -1)
 
+    @cached_property
     def _one_block(self):
         """`(start per xi, paths per xi, rank of p among them, column of p)`, or None."""
-        if "_one" not in self.__dict__:
-            self.__dict__["_one"] = self._index_one_block()
-        return self.__dict__["_one"]
-
-    def _index_one_block(self):
         e = np.flatnonzero(self.n == 1)
         if not e.size or e[-1] - e[0] + 1 != e.size:
             return None
