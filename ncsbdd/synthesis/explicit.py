@@ -7,6 +7,7 @@ no BDDs.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -107,8 +108,6 @@ class ExplicitGame:
     n_classes: int
     n_u: int
     n_hold2: int
-    _slot_order: tuple | None = None
-    _full_pos: np.ndarray | None = None
 
     @classmethod
     def build(cls, product: Product) -> "ExplicitGame":
@@ -173,16 +172,22 @@ class ExplicitGame:
     def accept(self) -> Mask:
         return Mask(self.product.accept.copy())
 
-    def _slots(self):
+    @cached_property
+    def _class_slots(self):
         """Where each entry's value goes in the class table `(class, u // 64)`, sorted once:
-        `(order, first, slot of each group)`."""
-        if self._slot_order is None:
-            b = self.product.b
-            slot = self.entry_class * ((self.n_u + 63) // 64) + b // 64
-            order = np.argsort(slot, kind="stable")
-            first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]]) if order.size else order
-            self._slot_order = (order, first, slot[order][first], (b[order] % 64).astype(np.uint64))
-        return self._slot_order
+        `(order, first of each slot, the slot, bit within its word)`."""
+        b = self.product.b
+        slot = self.entry_class * ((self.n_u + 63) // 64) + b // 64
+        order = np.argsort(slot, kind="stable")
+        first = np.flatnonzero(np.r_[True, slot[order][1:] != slot[order][:-1]]) if order.size else order
+        return order, first, slot[order][first], (b[order] % 64).astype(np.uint64)
+
+    @cached_property
+    def _full_pos(self) -> np.ndarray:
+        """Position of each entry in `full` (-1 for the others)."""
+        pos = np.full(self.product.size, -1, dtype=np.int64)
+        pos[self.full] = np.arange(self.full.size)
+        return pos
 
     def _input_bits(self, z: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
         """`(M, W)` uint64: bit `u` set when input `u` keeps every successor inside `z`; with
@@ -195,9 +200,6 @@ class ExplicitGame:
         if rows is None:
             out, at = np.zeros((m, words), dtype=np.uint64), np.arange(self.full.size)
         else:
-            if self._full_pos is None:
-                self._full_pos = np.full(m, -1, dtype=np.int64)
-                self._full_pos[self.full] = np.arange(self.full.size)
             out = np.zeros((rows.size, words), dtype=np.uint64)
             pos = self._full_pos[rows]
             at = pos[pos >= 0]
@@ -206,7 +208,7 @@ class ExplicitGame:
         acc = np.full((at.size, words), np.iinfo(np.uint64).max, dtype=np.uint64)
         whole = at.size == self.full.size
         if self.n_hold2:
-            order, first, group_slot, shift = self._slots()
+            order, first, group_slot, shift = self._class_slots
             table = np.zeros((self.n_classes + 1) * words, dtype=np.uint64)  # last row: no entry
             if order.size:
                 table[group_slot] = np.bitwise_or.reduceat(z[order].astype(np.uint64) << shift, first)
