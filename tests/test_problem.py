@@ -64,8 +64,9 @@ def test_loaded_problem_is_frozen_and_keeps_plant_params():
 
 
 def test_certificate_is_computed_once_and_follows_a_changed_grid():
-    problem = loop_a_problem(mu_x=0.2, mu_u=2.5)
+    problem = nb.load(ROOT / "specs" / "borri2012_loop_b_coarse.ncs")  # certified in milliseconds
     assert problem.certificate is problem.certificate  # simulations of one problem share it
-    assert problem.certificate.to_dict() == nb.certify(problem.plant, problem.tau, 0.2).to_dict()
-    finer = problem.with_quantization(mu_x=0.1)  # a new problem: its own certificate
-    assert finer.certificate.mu_x == 0.1 and problem.certificate.mu_x == 0.2
+    assert problem.certificate.certified
+    assert problem.certificate.to_dict() == nb.certify(problem.plant, problem.tau, 0.05).to_dict()
+    finer = problem.with_quantization(mu_x=0.025)  # a new problem: its own certificate
+    assert finer.certificate.mu_x == 0.025 and problem.certificate.mu_x == 0.05
