@@ -306,10 +306,14 @@ class Search:
         kept = []
         for i, (n_next, cand, first, last, good) in enumerate(holds):
             lst = last[order]
+            samples = np.stack([lst, *aheads[i]])  # the tube's end, then the LOOKAHEAD after it
             score = np.full((order.size, cand.size), np.inf)
+            by_end: dict[int, np.ndarray] = {}  # candidate paths that end in the same spec state
             for k in range(cand.size):
                 q_end = int(self.paths.states[cand[k], n_next - 1])
-                d = np.maximum(self._distance(np.array([q_end]), lst), self._ahead_distance(q_end, aheads[i]))
+                d = by_end.get(q_end)
+                if d is None:
+                    d = by_end[q_end] = self._path_distance(q_end, samples)
                 score[:, k] = np.where(good[order, k], d, np.inf)
             worst = np.maximum(worst, score.min(axis=1))
             if order.size <= REUSE_LOOKUPS:  # a dict lookup per input: only where inputs are few
@@ -425,20 +429,20 @@ class Search:
                 if self.data[w] is None and self.status[w] == OPEN:
                     self.data[w] = (at(k + m), np.array([b]), [], False)
 
-    def _ahead_distance(self, q: int, samples: list[np.ndarray]) -> np.ndarray:
-        """The largest over `j` of the distance of `samples[j - 1]` to the spec states `j` edges
-        after `q`."""
+    def _path_distance(self, q: int, samples: np.ndarray) -> np.ndarray:
+        """The largest over `j` of the distance of `samples[j]` to the spec states `j` edges
+        after `q` (`j = 0`: `q` itself)."""
         if self._dense:  # one gather from the stacked tables of the sets `_ahead(q, j)`
             key = (q, len(samples))
             table = self._ahead_tables.get(key)
             if table is None:
+                sets = [np.array([q])] + [self._ahead(q, j) for j in range(1, len(samples))]
                 table = self._ahead_tables[key] = np.stack(
-                    [self._set_table(self._ahead(q, j)) if self._ahead(q, j).size else
-                     np.full(self.flows.gx.size + 1, np.inf) for j in range(1, len(samples) + 1)])
-            return table[np.arange(len(samples))[:, None], np.stack(samples)].max(axis=0)
-        d = np.zeros(samples[0].size)
-        for j, x in enumerate(samples, start=1):
-            d = np.maximum(d, self._distance(self._ahead(q, j), x))
+                    [self._set_table(qs) if qs.size else np.full(self.flows.gx.size + 1, np.inf) for qs in sets])
+            return table[np.arange(len(samples))[:, None], samples].max(axis=0)
+        d = self._distance(np.array([q]), samples[0])
+        for j in range(1, len(samples)):
+            d = np.maximum(d, self._distance(self._ahead(q, j), samples[j]))
         return d
 
     def _ahead(self, q: int, j: int) -> np.ndarray:
