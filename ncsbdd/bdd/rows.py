@@ -213,6 +213,15 @@ def _expand(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarr
     return words
 
 
+def _value(words: np.ndarray, runs, j: int) -> np.ndarray:
+    """The values (uint64) of vector `j`, from `_runs` with offsets 0."""
+    col = np.zeros(words.shape[0], dtype=np.uint64)
+    for jj, w, src, mask, target in runs:
+        if jj == j:
+            col |= ((words[:, w] >> src) & mask) << target
+    return col
+
+
 def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     """Bit strings in level order back to rows of values, sorted lexicographically."""
     k = len(vecs)
@@ -227,27 +236,18 @@ def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
         for j in range(k):
             out[:, j] = (key >> np.uint64(offsets[j])) & np.uint64((1 << widths[j]) - 1)
         return out
-    one = np.uint64(1)
-    out = np.zeros((words.shape[0], k), dtype=np.int64)
-    for r, (j, b, _) in enumerate(layout):
-        bit = (words[:, r // 64] >> np.uint64(63 - r % 64)) & one
-        out[:, j] |= bit.astype(np.int64) << (vecs[j].width - 1 - b)
-    if k:
-        out = out[np.lexsort(out.T[::-1])]
-    return out
+    runs = _runs(vecs, layout, [0] * k)
+    out = np.stack([_value(words, runs, j) for j in range(k)], axis=1).astype(np.int64)
+    return out[np.lexsort(out.T[::-1])]
 
 
 def _decode_flat(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     """Bit strings in level order to mixed-radix indices (the first vector most significant,
     radices the vectors' sizes), sorted; one value column in memory at a time."""
-    one = np.uint64(1)
+    runs = _runs(vecs, layout, [0] * len(vecs))
     flat = np.zeros(words.shape[0], dtype=np.int64)
     for j, v in enumerate(vecs):
-        col = np.zeros(words.shape[0], dtype=np.int64)
-        for r, (jj, b, _) in enumerate(layout):
-            if jj == j:
-                col |= ((words[:, r // 64] >> np.uint64(63 - r % 64)) & one).astype(np.int64) << (v.width - 1 - b)
         flat *= v.size
-        flat += col
+        flat += _value(words, runs, j).astype(np.int64)
     flat.sort()
     return flat
