@@ -125,11 +125,13 @@ class Search:
         return t
 
     def _set_table(self, q_set: np.ndarray) -> np.ndarray:
-        """Least distance to the labels of `q_set` at every grid point (and inf at index -1)."""
+        """Least distance to the labels of `q_set` at every grid point (and inf at index -1;
+        inf everywhere for no state)."""
         key = tuple(int(q) for q in q_set)
         t = self._set_tables.get(key)
         if t is None:
-            t = self._set_tables[key] = np.min([self._table(q)[0] for q in key], axis=0)
+            t = self._set_tables[key] = np.min([self._table(q)[0] for q in key], axis=0) if key else \
+                np.full(self.flows.gx.size + 1, np.inf)
         return t
 
     def _fits(self, q: int, x: np.ndarray) -> np.ndarray:
@@ -143,7 +145,7 @@ class Search:
 
     def _distance(self, q_set: np.ndarray, x: np.ndarray) -> np.ndarray:
         """Least distance of grid points `x` to the labels of the states `q_set` (inf outside X)."""
-        if self._dense and q_set.size:
+        if self._dense:
             return self._set_table(q_set)[x]
         out = np.full(x.shape, np.inf)
         ok = x >= 0
@@ -437,8 +439,7 @@ class Search:
             table = self._ahead_tables.get(key)
             if table is None:
                 sets = [np.array([q])] + [self._ahead(q, j) for j in range(1, len(samples))]
-                table = self._ahead_tables[key] = np.stack(
-                    [self._set_table(qs) if qs.size else np.full(self.flows.gx.size + 1, np.inf) for qs in sets])
+                table = self._ahead_tables[key] = np.stack([self._set_table(qs) for qs in sets])
             return table[np.arange(len(samples))[:, None], samples].max(axis=0)
         d = self._distance(np.array([q]), samples[0])
         for j in range(1, len(samples)):
