@@ -48,8 +48,10 @@ def _refuse_overwrite(path: Path, force: bool, what: str) -> None:
 
 def _certificate(problem, epsilon: float | None = None, metric: str | None = None):
     """The Thm 5.4 certificate at the problem's own tau and mu_x (metric searched unless given)."""
+    if epsilon is None and metric is None:
+        return problem.certificate  # the one a simulation of this problem reads
     from .stability import certify
-    return certify(problem.plant, problem.tau, float(max(problem.grid_x.mu)), epsilon=epsilon, metric=metric)
+    return certify(problem, epsilon=epsilon, metric=metric)
 
 
 def cmd_check(args) -> int:

@@ -129,7 +129,7 @@ class Problem(HeldCounts):
     @cached_property
     def certificate(self):
         """`certify(self)`: the plant's Thm 5.4 certificate at this sampling time and state
-        quantization, computed once per problem (simulations and `synth` read it)."""
+        quantization, computed once per problem (simulations and the CLI's reports read it)."""
         from .stability import certify  # scipy on use
 
         return certify(self)

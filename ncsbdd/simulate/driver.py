@@ -175,8 +175,8 @@ def simulate(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0,
     draws : Draws, optional
         Distributions of the random times (default uniform).
     certificate : Certificate, False or None
-        The delta-GAS certificate giving `theta`; None computes `stability.certify(plant, tau,
-        mu_x)`; False skips it (no guarantee).
+        The delta-GAS certificate giving `theta`; None reads `problem.certificate` (computed
+        once per problem); False skips it (no guarantee).
     workers : int, optional
         Processes (a `fork` pool); default one below `PARALLEL_MIN_RUNS` runs, else one per
         core. Results do not depend on it beyond the integration tolerance.
