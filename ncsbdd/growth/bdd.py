@@ -67,8 +67,8 @@ class BddGrowthGame:
 
     Notes
     -----
-    In an attractor `cpre(Z)` contains `Z`, so only the entries outside `Z` are computed
-    (`_grows`, `_joining`). In a reach game `cpre` keeps, for the entries that join, their
+    An attractor asks `cpre(Y, among)` for the entries outside `Y` only, and only those are
+    computed (`_joining`). In a reach game `cpre` keeps, for the entries that join, their
     enabled inputs at that same `Z`, all layers' in one union (`strategy` reads it), so the
     controller costs no second pass and no BDD per layer. The manager's computed table is
     bounded and dead nodes are collected early (`CACHE_ENTRIES`, `LOOSE_UP_TO`).
@@ -118,7 +118,6 @@ class BddGrowthGame:
         # the record of one attractor run: its layers and the union of their enabled pairs
         self._chain: dict | None = None
         self._last = None  # (z, goods) of the last `cpre`
-        self._grown = None  # (z, cpre(z)) of the last `cpre`: `_grows` reads it
         self._valid_in = {n: self.valid_u & inside for n, inside in self.inside.items()}
 
     # ---- variables ---------------------------------------------------------------------------
@@ -373,23 +372,11 @@ class BddGrowthGame:
         goods = self._last[1] if self._last is not None and self._last[0] == z else self._goods(z)
         return self._enabled_from(goods)
 
-    def _grows(self, z: BDD) -> bool:
-        """Whether `z <= cpre(z)` is known: `z` empty, or `z` between the last `z_0` and its
-        `cpre(z_0)` (then `cpre(z) >= cpre(z_0) >= z`, `cpre` being monotone): every iterate of
-        an attractor."""
-        if z == self.mgr.false:
-            return True
-        if self._grown is None:
-            return False
-        (z0, out0), false = self._grown, self.mgr.false
-        return (z0 & ~z) == false and (z & ~out0) == false
-
-    def _joining(self, z: BDD, goods: dict) -> tuple[BDD, BDD | None]:
-        """`(cpre(z) and not z, their enabled pairs)` within `close`: the entries
-        `exists u. enabled(z)` adds, every product restricted to the entries not in `z` (on
-        SCOTS's vehicle 1.3x faster than the whole `cpre`); the pairs only in a reach game."""
+    def _joining(self, goods: dict, fresh: BDD) -> tuple[BDD, BDD | None]:
+        """`(cpre(z) and fresh, their enabled pairs)`: the entries of `fresh` (in `close`, none
+        in `z`) that `exists u. enabled(z)` adds, every product restricted to them (on SCOTS's
+        vehicle 1.3x faster than the whole `cpre`); the pairs only in a reach game."""
         mgr = self.mgr
-        fresh = self._close & ~z
         if len(self.w) != 1:
             pairs = self._enabled_from(goods, fresh)
             return mgr.exist([self.u], pairs), (pairs if self._record else None)
@@ -409,14 +396,13 @@ class BddGrowthGame:
 
     def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
         """`exists u. enabled(z)` (within `among` when given); with one hold count without
-        forming `enabled(z)`, and as `z or (cpre(z) and not z)` where `z <= cpre(z)` is known
-        (`_grows`)."""
+        forming `enabled(z)`, and for an `among` outside `z` (an attractor's step) only there."""
         mgr = self.mgr
         goods = self._goods(z)
         self._last = (z, goods)
-        if self._grows(z):
-            joined, pairs = self._joining(z, goods)
-            out = z | joined
+        if among is not None and (among & z) == mgr.false:
+            out, pairs = self._joining(goods, self._close & among)
+            joined = out
         else:
             if len(self.w) == 1:
                 (n, w), = self.w.items()
@@ -427,10 +413,10 @@ class BddGrowthGame:
                 out = mgr.exist([self.u], self._enabled_from(goods))
             joined = self._close & out & ~z
             pairs = self._enabled_from(goods, joined) if self._record else None
+            out = out if among is None else out & among
         if self._record:
             self._keep(z, joined, pairs)
-        self._grown = (z, out)
-        return out if among is None else out & among
+        return out
 
     def _keep(self, z: BDD, joined: BDD, pairs: BDD) -> None:
         """Record the entries that join at `z` and their enabled pairs at `z` (the strategy's
