@@ -1,7 +1,7 @@
 """A deliberately naive construction of S*(Sigma): tuples and transitions one by one, as Sec. 5 writes them.
 
-It shares nothing with `abstraction.py` but the plant's `flow` on single points and the grid's
-quantizer: every state is a tuple `(x_1, ..., x_N)` built sample by sample, and every
+It shares nothing with `abstraction.py` but the plant's `flow` (on every grid point and input at
+once, one batch) and the grid's quantizer: every state is a tuple `(x_1, ..., x_N)` built sample by sample, and every
 successor follows DESIGN.md Sec. 4 literally: `xi' = [phi(x_N, b)]` when `N' >= 2`,
 `xi' = [phi(x_N, u)]` when `N' = 1`.
 """
@@ -17,14 +17,14 @@ def naive_model(problem):
     gx, gu = problem.grid_x, problem.grid_u
     points = [tuple(k) for k in gx.all_k()]
     inputs = [tuple(k) for k in gu.all_k()]
-    cache = {}
+    pairs = list(itertools.product(points, inputs))
+    nxt = problem.plant.flow(problem.tau, gx.points(np.array([x for x, _ in pairs])),
+                             gu.points(np.array([u for _, u in pairs])))
+    k = gx.quantize(nxt)
+    table = {pair: tuple(kk) if ok else None for pair, kk, ok in zip(pairs, k.tolist(), gx.contains_k(k))}
 
     def step(x, u):  # [phi(tau, x, u)]_mu_x, None when outside X
-        if (x, u) not in cache:
-            nxt = problem.plant.flow(problem.tau, gx.points(np.array([x])), gu.points(np.array([u])))
-            k = gx.quantize(nxt)
-            cache[(x, u)] = tuple(k[0]) if gx.contains_k(k)[0] else None
-        return cache[(x, u)]
+        return table[(x, u)]
 
     def tube(xi, a, b, n):  # (x_1..x_N) or None if it leaves X
         xs = [xi]

@@ -22,11 +22,15 @@ def check_against_naive(problem):
     arrays = nb.compute_arrays(problem)
     assert array_states(problem, arrays) == set(states)
     assert arrays.counts() == (len(states), len(transitions))
-    # the tube end and successor of every state, as the naive tuples give them
-    gx = problem.grid_x
-    for (xi, a, b, n), tube in list(states.items())[::7]:
-        i, ia, ib = gx.flat(np.array([xi]))[0], problem.grid_u.flat(np.array([a]))[0], problem.grid_u.flat(np.array([b]))[0]
-        assert tuple(gx.unflat(arrays.tube_end_at(n, i, ia, ib))) == tube[-1]
+    # the tube end of every state, as the naive tuples give it
+    gx, gu = problem.grid_x, problem.grid_u
+    for n in arrays.n_range:
+        keys = [key for key in states if key[3] == n]
+        if not keys:
+            continue
+        xi, a, b = (np.array([key[j] for key in keys]) for j in range(3))
+        ends = gx.unflat(arrays.tube_end_at(n, gx.flat(xi), gu.flat(a), gu.flat(b)))
+        assert list(map(tuple, ends.tolist())) == [states[key][-1] for key in keys]
     for backend in ("explicit", "bdd"):
         model = nb.abstract(problem, backend=backend)
         assert (model.states, model.transitions) == (len(states), len(transitions))
@@ -63,16 +67,18 @@ def test_bdd_transitions_enumerated_back(checked_a):
     tiny_a, states, transitions, model = checked_a
     gx, gu = tiny_a.grid_x, tiny_a.grid_u
     rows = model.manager.to_tuples(model.transition_bdd(), model.transition_vectors)
-
-    def state(r):
-        return (tuple(r[:2] + gx.k_lo), tuple(r[2:3] + gu.k_lo), tuple(r[3:4] + gu.k_lo), int(r[4]))
+    rows[:, [0, 1, 5, 6]] += np.tile(gx.k_lo, 2)  # grid coordinates, as the naive tuples hold them
+    rows[:, [2, 3, 7]] += gu.k_lo[0]
 
     # rows (s, x', b' = u, N' >= 2); the successor's a' is s's b
-    back = {(state(r[:5]), tuple(r[7:8] + gu.k_lo), state([*r[5:7], r[3], r[7], r[8]])) for r in rows}
+    back = {(((x0, x1), (a,), (b,), n), (u,), ((y0, y1), (b,), (u,), n_next))
+            for x0, x1, a, b, n, y0, y1, u, n_next in rows.tolist()}
     assert back == {t for t in transitions if t[2][3] >= 2}
     # N' = 1: rows (s, b' = u) of the pairs whose successor (F(x_N, u), b, u, 1) is a state
     ones = model.manager.to_tuples(model.one_transition_bdd(), (*model.vars.state, model.vars.b_next))
-    assert {(state(r[:5]), tuple(r[5:6] + gu.k_lo)) for r in ones} == \
+    ones[:, :2] += gx.k_lo
+    ones[:, [2, 3, 5]] += gu.k_lo[0]
+    assert {(((x0, x1), (a,), (b,), n), (u,)) for x0, x1, a, b, n, u in ones.tolist()} == \
         {(s, u) for s, u, s_next in transitions if s_next[3] == 1}
 
 
