@@ -154,7 +154,7 @@ def plot_report(report, path=None, *, run: int | None = None, others: int = 20, 
     if not reports or not all(r.runs for r in reports):
         raise ParameterError("plot_report", "report", "has no runs to draw")
     rows = max(len(r.state_names) + len(r.input_names) + 1 for r in reports)
-    fig = Figure(figsize=(6.5 * len(reports), 1.9 * rows + 0.6), dpi=dpi)
+    fig = Figure(figsize=(6.5 * len(reports), 1.9 * rows + 0.6), dpi=dpi, layout="tight")
     FigureCanvasAgg(fig)
     grid = fig.subplots(rows, len(reports), squeeze=False, sharex="col")
     for col, rep in enumerate(reports):
@@ -162,7 +162,6 @@ def plot_report(report, path=None, *, run: int | None = None, others: int = 20, 
         _plot_loop(grid[:used, col], rep, run, others)
         for ax in grid[used:, col]:
             ax.set_visible(False)
-    fig.tight_layout()
     if path is not None:
         fig.savefig(Path(path))
     return fig
@@ -201,7 +200,7 @@ def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int,
     run = next((r for r in runs if r.run == highlight), longest)
     shown = [r for r in runs if r is not run][:others]
     names, coords = report.state_names, list(report.spec_coords)
-    fig = Figure(figsize=(6.5, 5.8), dpi=dpi)
+    fig = Figure(figsize=(6.5, 5.8), dpi=dpi, layout="tight")
     FigureCanvasAgg(fig)
     ax = fig.subplots()
     if len(names) == 1:  # x against time
@@ -250,5 +249,4 @@ def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int,
     reached = f", reached {s['reached']}" if s["reached"] is not None else ""
     ax.set_title(f"{report.name}: {s['runs']} runs, {net}; {s['violations']} violations{reached}, "
                  f"{s['soundness_failures']} samples outside their boxes", fontsize=8)
-    fig.tight_layout()
     return fig
