@@ -455,6 +455,7 @@ def test_refusals_name_the_method_and_the_parameter():
 def test_dd_is_imported_in_one_module():
     # STYLE.md: one module imports dd; rows and counts over node tables are plain numpy
     import ast
+    import re
     from pathlib import Path
 
     import ncsbdd
@@ -462,7 +463,10 @@ def test_dd_is_imported_in_one_module():
     root = Path(ncsbdd.__file__).parent
     importers = set()
     for path in root.rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
+        text = path.read_text()
+        if not re.search(r"\bdd\b", text):  # no import of dd without the word: skip the parse
+            continue
+        for node in ast.walk(ast.parse(text)):
             names = [a.name for a in node.names] if isinstance(node, ast.Import) else \
                 [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else []
             if any(n == "dd" or n.startswith("dd.") for n in names):
