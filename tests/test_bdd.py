@@ -482,16 +482,20 @@ def test_leading_zeros_are_exact_next_to_powers_of_two():
     assert _clz64(x).tolist() == [64 - v.bit_length() for v in values]
 
 
-@pytest.mark.parametrize("rows", [3, 300, 30_000])
-def test_both_ways_of_merging_nodes_give_the_same_bdd(rows, monkeypatch):
-    import ncsbdd.bdd.rows as bulk  # levels of few nodes: one sort; of many: dense tables
+@pytest.mark.parametrize("rows", [1, 3, 300, 30_000])
+def test_every_way_of_reducing_gives_the_same_bdd(rows, monkeypatch):
+    import ncsbdd.bdd.rows as bulk  # few rows: a trie walk; levels of few nodes: one sort; of many: dense tables
 
     mgr = Manager()
     vecs = mgr.declare([[("x", 200), ("y", 90)], [("z", 37)]])
     values = np.random.default_rng(rows).integers(0, [200, 90, 37], size=(rows, 3))
-    built = {}
-    for small in (0, 1 << 40):
+    ways = {"dense tables": (0, 0), "one sort": (0, 1 << 40)}
+    if rows <= 300:
+        ways["trie walk"] = (1 << 40, 0)
+    built = []
+    for few, small in ways.values():
+        monkeypatch.setattr(bulk, "FEW_BITS", few)
         monkeypatch.setattr(bulk, "SMALL_LEVEL", small)
-        built[small] = mgr.from_tuples(vecs, values)
-    assert built[0] == built[1 << 40]
+        built.append(mgr.from_tuples(vecs, values))
+    assert all(u == built[0] for u in built)
     np.testing.assert_array_equal(mgr.to_tuples(built[0], vecs), np.unique(values, axis=0))

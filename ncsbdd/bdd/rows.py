@@ -10,6 +10,7 @@ backend; nothing here knows of ``dd``.
 
 from __future__ import annotations
 
+import bisect
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,6 +22,9 @@ from .vector import BitVector
 _MASK32 = np.uint64(0xFFFFFFFF)
 #: levels of at most this many nodes are deduplicated by one sort, the larger by dense tables
 SMALL_LEVEL = 512
+#: rows x bits up to this are reduced by a walk over their trie (`_reduce_few`): each numpy level
+#: of `_reduce` costs tens of microseconds, whatever its size
+FEW_BITS = 1024
 
 
 def _clz64(x: np.ndarray) -> np.ndarray:
@@ -117,12 +121,15 @@ def _dedup(lo, hi, node, ids, next_id: int, i: int, levels, lows, highs) -> int:
 
 
 def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """Reduce sorted unique bit strings to a BDD node table, bottom level first.
+    """Reduce sorted unique bit strings to a BDD node table, children before parents.
 
     Returns ``(level, low, high, root)``: per new node its bit position and child ids, in
     creation order; ids 0 and 1 are false and true, node ``i`` of the table has id ``i + 2``.
+    Up to `FEW_BITS` rows x bits by `_reduce_few`, more level by level from the bottom.
     """
     m = words.shape[0]
+    if m * n <= FEW_BITS:
+        return _reduce_few(words, n)
     # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
     # prefix of length i are consecutive, and a new prefix group of length i starts at r iff
     # fd[r] < i, so fd alone gives the trie level by level.
@@ -178,6 +185,30 @@ def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
             raise NcsbddError("from_tuples: more than 2**32 nodes")
     cat = (lambda xs: np.concatenate(xs) if xs else np.zeros(0, dtype=np.int64))
     return cat(levels), cat(lows), cat(highs), int(ids[0])
+
+
+def _reduce_few(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """`_reduce` for a few rows: the trie of the rows (as Python ints, the top level the most
+    significant bit) walked depth first, a node made once per `(level, low, high)`."""
+    shift = 64 * words.shape[1] - n
+    rows = [sum(w << (64 * k) for k, w in enumerate(reversed(r))) >> shift for r in words.tolist()]
+    unique: dict[tuple[int, int, int], int] = {}  # (level, low, high) -> id, in creation order
+
+    def node(lo: int, hi: int, i: int) -> int:
+        """The id of the subfunction below bit `i` of `rows[lo:hi]` (they share bits `< i`)."""
+        if i == n:
+            return 1
+        bit = 1 << (n - 1 - i)
+        split = bisect.bisect_left(rows, (rows[lo] >> (n - i) << (n - i)) | bit, lo, hi)  # first with bit i
+        low = node(lo, split, i + 1) if split > lo else 0
+        high = node(split, hi, i + 1) if split < hi else 0
+        if low == high:  # a don't-care bit
+            return low
+        return unique.setdefault((i, low, high), len(unique) + 2)
+
+    root = node(0, len(rows), 0)
+    table = np.array(list(unique), dtype=np.int64).reshape(-1, 3)
+    return table[:, 0].copy(), table[:, 1].copy(), table[:, 2].copy(), root
 
 
 def _expand(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarray,
