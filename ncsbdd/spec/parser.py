@@ -68,6 +68,13 @@ def _lark() -> Lark:
                 propagate_positions=True, maybe_placeholders=True)
 
 
+@functools.lru_cache(maxsize=32)
+def _tree(text: str) -> Tree:
+    """The parse tree of `text`, kept for the text's next reading (a file loaded again, by a
+    notebook or by each command of a session, is parsed once): the compiler only reads trees."""
+    return _lark().parse(text + "\n")
+
+
 def parse_problem(text: str, filename: str = "<string>") -> ProblemFile:
     """Parse and check the text of a problem file.
 
@@ -95,7 +102,7 @@ def parse_problem(text: str, filename: str = "<string>") -> ProblemFile:
     """
     compiler = _Compiler(text, filename)
     try:
-        tree = _lark().parse(text + "\n")
+        tree = _tree(text)
     except UnexpectedInput as error:
         compiler.syntax_error(error, _lark())
     return compiler.problem(tree)
