@@ -5,12 +5,13 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
 import pytest
 from hypothesis import settings
 
-import ncsbdd as nb
+if TYPE_CHECKING:  # numpy and ncsbdd are imported on use: the xdist controller, which imports this
+    import ncsbdd as nb  # file too, starts the workers 0.5 s sooner
 
 # The same examples on every run (a suite's time and verdict should not depend on the draw); for
 # fresh random examples: `python -m pytest --hypothesis-profile=explore`.
@@ -20,14 +21,20 @@ settings.load_profile("ci")
 
 
 def pendulum(x, u):
+    import numpy as np
+
     return np.stack([x[:, 1], -5 * np.sin(x[:, 0]) - 4 * x[:, 1] + u[:, 0]], axis=1)
 
 
 def loop_b_field(z, v):
+    import numpy as np
+
     return np.stack([-2.5 * z[:, 0] + z[:, 1] ** 2, 2 * z[:, 0] - 6 * np.exp(z[:, 1]) + v[:, 0] + 6], axis=1)
 
 
 def loop_a_problem(mu_x=0.05, mu_u=1.0, **kw) -> nb.Problem:
+    import ncsbdd as nb
+
     plant = nb.Plant(pendulum, nb.Box([-math.pi / 3, -1], [math.pi / 3, 1], closed=False),
                      nb.Box([-5], [5]), ("x1", "x2"), ("u",))
     net = nb.Network(sampling=0.2, bandwidth=1000, compute=(0.001, 0.01), delay=(0.05, 0.12), wait_max=0.1)
@@ -35,6 +42,8 @@ def loop_a_problem(mu_x=0.05, mu_u=1.0, **kw) -> nb.Problem:
 
 
 def loop_b_problem(mu_x=0.1, mu_u=2.5, **kw) -> nb.Problem:
+    import ncsbdd as nb
+
     plant = nb.Plant(loop_b_field, nb.Box([-1, -1], [1, 1], closed=False), nb.Box([-5], [5]), ("z1", "z2"), ("v",))
     net = nb.Network(sampling=0.2, bandwidth=1000, compute=(0.001, 0.01), delay=(0.1, 0.24), wait_max=0.1)
     return nb.Problem(plant, net, mu_x=mu_x, mu_u=mu_u, name="loop b", **kw)
@@ -56,6 +65,8 @@ ROOT = Path(__file__).resolve().parent.parent
 
 
 def _shipped_explicit(name: str):
+    import ncsbdd as nb
+
     problem = nb.load(ROOT / "specs" / name)
     return problem, nb.synthesize(nb.abstract(problem, backend="explicit"))
 
@@ -83,6 +94,8 @@ def coarse_b():
 def coarse_b_bdd(coarse_b):
     """The BDD controller of `specs/borri2012_loop_b_coarse.ncs` (its own spec), solved once:
     test_bdd_product compares it with `coarse_b`'s, test_fingerprint queries it entry by entry."""
+    import ncsbdd as nb
+
     return nb.synthesize(nb.abstract(coarse_b[0], backend="bdd"))
 
 
@@ -91,6 +104,8 @@ def pendulum_safe():
     """`specs/pendulum_safe.ncs`, its explicit model (serial, default chunks) and controller (its
     own spec), solved once: test_executor's reference, test_bdd_product's explicit side and
     test_lazy's full synthesis."""
+    import ncsbdd as nb
+
     problem = nb.load(ROOT / "specs" / "pendulum_safe.ncs")
     model = nb.abstract(problem, backend="explicit")
     return problem, model, nb.synthesize(model)
