@@ -72,7 +72,8 @@ def _shipped_explicit(name: str):
 
 
 #: xdist groups: the tests that use the shipped loops' controllers (`coarse_a`, `coarse_b`,
-#: `coarse_b_bdd`) run on one worker, those that use `pendulum_safe` on one, so each is solved once
+#: `coarse_b_bdd`) run on one worker, those that use `pendulum_safe` on one, so each is solved once;
+#: the tests that draw join the first (they import matplotlib, 0.7 s, on that worker only)
 LOOPS = pytest.mark.xdist_group("shipped_loops")
 PENDULUM_SAFE = pytest.mark.xdist_group("pendulum_safe")
 

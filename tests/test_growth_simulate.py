@@ -16,6 +16,7 @@ from ncsbdd.cli import main
 from ncsbdd.growth.abstraction import growth_parameters
 from ncsbdd.growth.bound import radii
 from ncsbdd.spec.parser import parse_problem
+from conftest import LOOPS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -239,6 +240,7 @@ def test_x0_outside_the_winning_domain_is_refused():
         nb.simulate(p, ctrl, runs=1, x0=[0.99, 0.99])
 
 
+@LOOPS  # a drawing test: matplotlib on one worker (conftest)
 def test_plot_of_a_feedback_report_is_a_figure(tmp_path):
     pytest.importorskip("matplotlib")
     p = problem()
@@ -249,6 +251,7 @@ def test_plot_of_a_feedback_report_is_a_figure(tmp_path):
 
 # ---- the command ------------------------------------------------------------------------------
 
+@LOOPS  # a drawing test: matplotlib on one worker (conftest)
 def test_cli_synth_and_simulate_a_growth_bound_file(tmp_path, capsys):
     pytest.importorskip("matplotlib")
     text = NCS.replace("A*", "(0.5)*").replace("B*", "(-0.3)*").replace("DLO", "0.08").replace("DHI", "0.12") \
