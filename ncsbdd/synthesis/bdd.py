@@ -34,7 +34,7 @@ only at an existing tube point, so `Close` holds only at states, every tube poin
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -145,6 +145,9 @@ class BddGame:
     hold_range: BDD
     final: BDD
     accept: BDD
+    #: `(z, enabled(z))` of the last call: a safety game's strategy asks again for the `z` its
+    #: last `cpre` evaluated (its fixed point)
+    _last_enabled: tuple | None = field(default=None, init=False, repr=False)
 
     @classmethod
     def build(cls, model: BddModel, automaton, theta_s: float) -> "BddGame":
@@ -215,10 +218,14 @@ class BddGame:
 
     def enabled(self, z: BDD) -> BDD:
         """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z`."""
+        if self._last_enabled is not None and self._last_enabled[0] == z:
+            return self._last_enabled[1]
         mgr = self.manager
         k = self._k(z)
         two = self._two(self._h(k)) if self.model.n_max >= 2 else mgr.true
-        return two if self.end is None else two & self._one(k)
+        out = two if self.end is None else two & self._one(k)
+        self._last_enabled = (z, out)
+        return out
 
     def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
         """The robust controllable predecessor of `z` (see the module docstring), within
