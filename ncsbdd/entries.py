@@ -1,13 +1,16 @@
-"""Keys of product entries `(s, p)`, `s = (xi, a, b, N)`: one integer each, sorted = entry order.
+"""Keys of product entries `(s, p)`, `s = (xi, a, b, N)`: one integer each, sorted = entry order;
+and a digest of a set of entries.
 
 Below the solvers and the controllers, which all index entries the same way.
 """
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
-__all__ = ["encode_entry", "decode_entry", "find_sorted"]
+__all__ = ["encode_entry", "decode_entry", "find_sorted", "set_digest"]
 
 
 #: hold counts a key can hold in int64; beyond, keys are Python integers (object arrays)
@@ -44,3 +47,8 @@ def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:
         return np.full(np.shape(keys), -1, dtype=np.int64)
     pos = np.minimum(np.searchsorted(sorted_keys, keys), sorted_keys.size - 1)
     return np.where(sorted_keys[pos] == keys, pos, -1)
+
+
+def set_digest(mask: np.ndarray) -> bytes:
+    """A digest of a set of entries (a boolean mask), to recognize the same set again."""
+    return hashlib.blake2b(np.packbits(mask).tobytes(), digest_size=16).digest()

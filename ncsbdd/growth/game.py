@@ -28,9 +28,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..entries import set_digest
 from ..errors import SpecError
 from .abstraction import GrowthArrays
-from .sets import EntrySet, LazyPairs, PairSet, SparsePairs, _key
+from .sets import EntrySet, LazyPairs, PairSet, SparsePairs
 
 __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs", "GrowthGame", "spec_paths"]
 
@@ -250,7 +251,7 @@ class GrowthGame:
                 new_q, new_s = np.nonzero(hit & ~view[:, s])
                 view[:, s] = hit
                 # the entries that join: the strategy asks for their inputs at this same z
-                self._memo[_key(z)] = (new_q * self.n_s + s[new_s], words[new_q, new_s])
+                self._memo[set_digest(z)] = (new_q * self.n_s + s[new_s], words[new_q, new_s])
         self._cpre = (z.copy(), result)
         return EntrySet(result.copy() if among is None else result & among.bits)
 
@@ -421,7 +422,7 @@ class GrowthGame:
         across calls while `zq` stays the same (in an attractor most spec states' sets do)."""
         if (kind, q) in cache:
             return cache[kind, q]
-        digest = _key(zq)
+        digest = set_digest(zq)
         known = self._tables.get((kind, q))
         if known is not None and known[0] == digest:
             table = known[1]

@@ -8,9 +8,9 @@ part per layer, dense only when asked (`.words`).
 
 from __future__ import annotations
 
-import hashlib
-
 import numpy as np
+
+from ..entries import set_digest
 
 __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs"]
 
@@ -64,11 +64,6 @@ class PairSet:
     __hash__ = None
 
 
-def _key(z: np.ndarray) -> bytes:
-    """A digest of an entry set, to recognize the same set again."""
-    return hashlib.blake2b(np.packbits(z).tobytes(), digest_size=16).digest()
-
-
 class LazyPairs:
     """`enabled(z)` not yet evaluated: `entries & it` evaluates it at those entries only."""
 
@@ -87,7 +82,7 @@ class LazyPairs:
         """Input words (len(entries), W) of the entries of flat indices `entries`."""
         g = self.game
         entries = np.asarray(entries, dtype=np.int64)
-        memo = g._memo.get(_key(self.z))
+        memo = g._memo.get(set_digest(self.z))
         if memo is not None and entries.size:  # the attractor's layer: computed by cpre already
             known, words = memo
             order = np.argsort(known)

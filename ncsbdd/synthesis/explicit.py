@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..entries import find_sorted
+from ..entries import find_sorted, set_digest
 from ..memory import guard
 from .product import Product
 
@@ -248,13 +248,41 @@ class ExplicitGame:
 
     def cpre(self, z: Mask, among: Mask | None = None) -> Mask:
         """The robust controllable predecessor of the entry set `z`, evaluated at the entries of
-        `among` only (all when None)."""
-        if among is None:
-            return Mask((self._input_bits(z.bits) != 0).any(axis=1))
-        rows = np.flatnonzero(among.bits)
+        `among` only (all when None).
+
+        The input bits of the entries it finds are kept (`_known`): the strategy asks for them
+        again, at the same `z` (an attractor's layer, a safety game's fixed point).
+        """
+        rows = None if among is None else np.flatnonzero(among.bits)
+        bits = self._input_bits(z.bits, rows)
+        hit = (bits != 0).any(axis=1)
         out = np.zeros(self.product.size, dtype=bool)
-        out[rows] = (self._input_bits(z.bits, rows) != 0).any(axis=1)
+        if rows is None:
+            out, rows = hit, np.arange(self.product.size)
+        else:
+            out[rows] = hit
+        self._keep(z.bits, rows[hit], bits[hit])
         return Mask(out)
+
+    @cached_property
+    def _known(self) -> dict:
+        """`set_digest(z) -> (entries, input bits at z)` of recent `cpre` calls, oldest first."""
+        return {}
+
+    def _keep(self, z: np.ndarray, entries: np.ndarray, words: np.ndarray) -> None:
+        """Remember `cpre`'s result at `z`, dropping the oldest while more than one word per
+        entry of the product is kept (an attractor keeps all its layers, a safety game the last)."""
+        known = self._known
+        known[set_digest(z)] = (entries, words)
+        while sum(e.size for e, _ in known.values()) > self.product.size and len(known) > 1:
+            del known[next(iter(known))]
+
+    def input_bits_at(self, z: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """`_input_bits(z, rows)`, read from `_known` when a `cpre` at `z` found exactly `rows`."""
+        known = self._known.get(set_digest(z))
+        if known is not None and np.array_equal(known[0], rows):
+            return known[1]
+        return self._input_bits(z, rows)
 
 
 class _Enabled:
@@ -268,7 +296,7 @@ class _Enabled:
 
     def __and__(self, entries: Mask) -> Mask:
         rows = np.flatnonzero(entries.bits)
-        words = self.game._input_bits(self.z, rows).astype("<u8")  # bit u of word u // 64
+        words = self.game.input_bits_at(self.z, rows).astype("<u8")  # bit u of word u // 64
         bits = np.unpackbits(words.view(np.uint8), axis=1, bitorder="little")[:, :self.game.n_u]
         out = np.zeros((entries.bits.size, self.game.n_u), dtype=bool)
         out[rows] = bits.view(bool)
