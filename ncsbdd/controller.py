@@ -10,6 +10,7 @@ keys with their attractor rank, and what the next symbolic state needs: `G(s)` f
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +23,9 @@ from .grid import Box, Grid
 from .network import HoldRange
 
 __all__ = ["Controller", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
+
+#: a BDD controller exports its table through one int64 index per (entry, input) up to this
+_INDEX_LIMIT = 2 ** 63 - 1
 
 #: 2: problem fingerprint; successor rows for hold count 1; table or BDD representation
 CONTROLLER_FORMAT_VERSION = 2
@@ -393,13 +397,22 @@ class BddController(Controller):
 
     @property
     def enabled_table(self) -> np.ndarray:
-        gx, mgr = self.grid_x, self.manager
-        rows = mgr.to_tuples(self.enabled_bdd, (*self.entry_vectors, self.input_vector))
-        d = gx.dim
-        keys = self.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3])
-        table = np.zeros((self.key.size, self.grid_u.size), dtype=bool)
+        gx, mgr, n_u = self.grid_x, self.manager, self.grid_u.size
+        *x, a, b, n, p = self.entry_vectors
+        radices = [v.size for v in (n, *x, a, b, p, self.input_vector)]
+        if radices[1:] == [*gx.shape, n_u, n_u, self.n_paths, n_u] and math.prod(radices) <= _INDEX_LIMIT:
+            # (N, x, a, b, p, u) read as one mixed-radix number is the entry's key * n_u + u:
+            # one int64 per pair, not a row of seven
+            keys, u = np.divmod(mgr.to_indices(self.enabled_bdd, (n, *x, a, b, p, self.input_vector)), n_u)
+        else:
+            rows = mgr.to_tuples(self.enabled_bdd, (*self.entry_vectors, self.input_vector))
+            d = gx.dim
+            keys = self.encode(rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1],
+                               rows[:, d + 3])
+            u = rows[:, -1]
+        table = np.zeros((self.key.size, n_u), dtype=bool)
         hit = self.lookup(keys)
-        table[hit[hit >= 0], rows[hit >= 0, -1]] = True
+        table[hit[hit >= 0], u[hit >= 0]] = True
         return table
 
     def _save_enabled(self, directory: Path) -> None:

@@ -101,6 +101,16 @@ def test_bdd_controller_answers_every_query_as_the_table(saved):
         assert bdd.choose(i) == table.choose(i)
 
 
+def test_bdd_table_export_by_rows_is_the_export_by_indices(saved, monkeypatch):
+    import ncsbdd.controller as controller  # keys that would overflow int64 go row by row
+
+    base, root = saved
+    bdd = nb.Controller.load(root / "ctrl", base)
+    by_indices = bdd.enabled_table
+    monkeypatch.setattr(controller, "_INDEX_LIMIT", 0)
+    assert by_indices.any() and np.array_equal(bdd.enabled_table, by_indices)
+
+
 @LOOPS  # one xdist worker builds coarse_b_bdd, for test_bdd_product too
 def test_bdd_controller_of_the_coarse_loop_b_matches_the_table(coarse_b, coarse_b_bdd):
     problem, table = coarse_b  # the explicit controller of the shipped file (conftest)
