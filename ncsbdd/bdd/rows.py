@@ -23,8 +23,10 @@ _MASK32 = np.uint64(0xFFFFFFFF)
 #: levels of at most this many nodes are deduplicated by one sort, the larger by dense tables
 SMALL_LEVEL = 512
 #: rows x bits up to this are reduced by a walk over their trie (`_reduce_few`): each numpy level
-#: of `_reduce` costs tens of microseconds, whatever its size
+#: of `_reduce` costs tens of microseconds, whatever its size; the walk recurses once per bit, so
+#: rows of more than `WALK_BITS` bits go level by level
 FEW_BITS = 1024
+WALK_BITS = 256
 
 
 def _clz64(x: np.ndarray) -> np.ndarray:
@@ -125,10 +127,11 @@ def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
 
     Returns ``(level, low, high, root)``: per new node its bit position and child ids, in
     creation order; ids 0 and 1 are false and true, node ``i`` of the table has id ``i + 2``.
-    Up to `FEW_BITS` rows x bits by `_reduce_few`, more level by level from the bottom.
+    Up to `FEW_BITS` rows x bits (of `WALK_BITS` at most) by `_reduce_few`, more level by level
+    from the bottom.
     """
     m = words.shape[0]
-    if m * n <= FEW_BITS:
+    if m * n <= FEW_BITS and n <= WALK_BITS:
         return _reduce_few(words, n)
     # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
     # prefix of length i are consecutive, and a new prefix group of length i starts at r iff

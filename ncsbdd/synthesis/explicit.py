@@ -270,8 +270,8 @@ class ExplicitGame:
         return {}
 
     def _keep(self, z: np.ndarray, entries: np.ndarray, words: np.ndarray) -> None:
-        """Remember `cpre`'s result at `z`, dropping the oldest while more than one word per
-        entry of the product is kept (an attractor keeps all its layers, a safety game the last)."""
+        """Remember `cpre`'s result at `z`, dropping the oldest while the entries kept outnumber
+        the product's (an attractor keeps all its layers, a safety game its last iterate)."""
         known = self._known
         known[set_digest(z)] = (entries, words)
         while sum(e.size for e, _ in known.values()) > self.product.size and len(known) > 1:
