@@ -482,6 +482,16 @@ def test_leading_zeros_are_exact_next_to_powers_of_two():
     assert _clz64(x).tolist() == [64 - v.bit_length() for v in values]
 
 
+def test_a_row_wider_than_the_walk_round_trips():
+    import ncsbdd.bdd.rows as bulk  # the trie walk recurses per bit: wide rows go level by level
+
+    mgr = Manager()
+    vecs = mgr.declare([[(f"w{j}", 2 ** 62) for j in range(15)]])
+    assert sum(v.width for v in vecs) > bulk.WALK_BITS
+    values = np.random.default_rng(0).integers(0, 2 ** 62, size=(1, 15))
+    np.testing.assert_array_equal(mgr.to_tuples(mgr.from_tuples(vecs, values), vecs), values)
+
+
 @pytest.mark.parametrize("rows", [1, 3, 300, 30_000])
 def test_every_way_of_reducing_gives_the_same_bdd(rows, monkeypatch):
     import ncsbdd.bdd.rows as bulk  # few rows: a trie walk; levels of few nodes: one sort; of many: dense tables
