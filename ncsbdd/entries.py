@@ -1,5 +1,5 @@
 """Keys of product entries `(s, p)`, `s = (xi, a, b, N)`: one integer each, sorted = entry order;
-and a digest of a set of entries.
+a digest of a set of entries, and the input words `cpre` found at a set (`InputMemo`).
 
 Below the solvers and the controllers, which all index entries the same way.
 """
@@ -10,7 +10,7 @@ import hashlib
 
 import numpy as np
 
-__all__ = ["encode_entry", "decode_entry", "find_sorted", "set_digest"]
+__all__ = ["encode_entry", "decode_entry", "find_sorted", "set_digest", "InputMemo"]
 
 
 #: hold counts a key can hold in int64; beyond, keys are Python integers (object arrays)
@@ -52,3 +52,38 @@ def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:
 def set_digest(mask: np.ndarray) -> bytes:
     """A digest of a set of entries (a boolean mask), to recognize the same set again."""
     return hashlib.blake2b(np.packbits(mask).tobytes(), digest_size=16).digest()
+
+
+class InputMemo:
+    """The entries a game's `cpre` found at a set `z`, with their input words, for the strategy:
+    it asks for them again at the same `z` (an attractor's layer, a safety game's fixed point).
+
+    At most `limit` entries are kept over all sets, the oldest set dropped first: an attractor
+    keeps all its layers, a safety game its last iterate.
+    """
+
+    def __init__(self, limit: int):
+        self.limit = limit
+        self._known: dict[bytes, tuple[np.ndarray, np.ndarray]] = {}
+
+    def keep(self, z: np.ndarray, entries: np.ndarray, words: np.ndarray) -> None:
+        """`cpre` at the set `z` (a mask) found `entries` (flat indices), with these input words."""
+        if entries.size > 1 and np.any(entries[1:] < entries[:-1]):
+            order = np.argsort(entries)
+            entries, words = entries[order], words[order]
+        self._known[set_digest(z)] = (entries, words)
+        while sum(e.size for e, _ in self._known.values()) > self.limit and len(self._known) > 1:
+            del self._known[next(iter(self._known))]
+
+    def get(self, z: np.ndarray, entries: np.ndarray) -> np.ndarray | None:
+        """The input words of `entries` at `z`, or None unless a `cpre` at `z` found them all."""
+        known = self._known.get(set_digest(z))
+        if known is None:
+            return None
+        found, words = known
+        if not entries.size:
+            return words[:0]
+        if not found.size:
+            return None
+        pos = np.minimum(np.searchsorted(found, entries), found.size - 1)
+        return words[pos] if np.array_equal(found[pos], entries) else None

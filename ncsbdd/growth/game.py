@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..entries import set_digest
+from ..entries import InputMemo, set_digest
 from ..errors import SpecError
 from .abstraction import GrowthArrays
 from .sets import EntrySet, LazyPairs, PairSet, SparsePairs
@@ -146,7 +146,7 @@ class GrowthGame:
         self._window()
         self._cpre = None
         self._tables: dict = {}  # (kind, q) -> (digest of z_q, its table), see `_table`
-        self._memo: dict = {}  # key of z -> (entries that joined cpre(z), their input words)
+        self._memo = InputMemo(self.size)  # the entries that joined a cpre, their input words
         # entries with a hold count that no path matches can never be in a CPre
         possible = np.ones((self.n_q + 1, self.n_s), dtype=bool)
         for n in a.n_range:
@@ -251,7 +251,7 @@ class GrowthGame:
                 new_q, new_s = np.nonzero(hit & ~view[:, s])
                 view[:, s] = hit
                 # the entries that join: the strategy asks for their inputs at this same z
-                self._memo[set_digest(z)] = (new_q * self.n_s + s[new_s], words[new_q, new_s])
+                self._memo.keep(z, new_q * self.n_s + s[new_s], words[new_q, new_s])
         self._cpre = (z.copy(), result)
         return EntrySet(result.copy() if among is None else result & among.bits)
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..entries import set_digest
-
 __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs"]
 
 
@@ -82,14 +80,9 @@ class LazyPairs:
         """Input words (len(entries), W) of the entries of flat indices `entries`."""
         g = self.game
         entries = np.asarray(entries, dtype=np.int64)
-        memo = g._memo.get(set_digest(self.z))
-        if memo is not None and entries.size:  # the attractor's layer: computed by cpre already
-            known, words = memo
-            order = np.argsort(known)
-            pos = np.searchsorted(known[order], entries)
-            pos = np.minimum(pos, known.size - 1) if known.size else pos
-            if known.size and np.array_equal(known[order][pos], entries):
-                return words[order][pos]
+        words = g._memo.get(self.z, entries)
+        if words is not None:  # the attractor's layer: computed by cpre already
+            return words
         q, s = np.divmod(entries, g.n_s)
         states, inverse = np.unique(s, return_inverse=True)
         return g.words_at(self.z, states)[q, inverse]

@@ -11,7 +11,7 @@ from functools import cached_property
 
 import numpy as np
 
-from ..entries import find_sorted, set_digest
+from ..entries import InputMemo, find_sorted
 from ..memory import guard
 from .product import Product
 
@@ -250,39 +250,25 @@ class ExplicitGame:
         """The robust controllable predecessor of the entry set `z`, evaluated at the entries of
         `among` only (all when None).
 
-        The input bits of the entries it finds are kept (`_known`): the strategy asks for them
-        again, at the same `z` (an attractor's layer, a safety game's fixed point).
+        The input bits of the entries it finds are kept (`_memo`): the strategy asks for them
+        again, at the same `z`.
         """
-        rows = None if among is None else np.flatnonzero(among.bits)
-        bits = self._input_bits(z.bits, rows)
+        rows = np.arange(self.product.size) if among is None else np.flatnonzero(among.bits)
+        bits = self._input_bits(z.bits, None if among is None else rows)
         hit = (bits != 0).any(axis=1)
+        self._memo.keep(z.bits, rows[hit], bits[hit])
         out = np.zeros(self.product.size, dtype=bool)
-        if rows is None:
-            out, rows = hit, np.arange(self.product.size)
-        else:
-            out[rows] = hit
-        self._keep(z.bits, rows[hit], bits[hit])
+        out[rows[hit]] = True
         return Mask(out)
 
     @cached_property
-    def _known(self) -> dict:
-        """`set_digest(z) -> (entries, input bits at z)` of recent `cpre` calls, oldest first."""
-        return {}
-
-    def _keep(self, z: np.ndarray, entries: np.ndarray, words: np.ndarray) -> None:
-        """Remember `cpre`'s result at `z`, dropping the oldest while the entries kept outnumber
-        the product's (an attractor keeps all its layers, a safety game its last iterate)."""
-        known = self._known
-        known[set_digest(z)] = (entries, words)
-        while sum(e.size for e, _ in known.values()) > self.product.size and len(known) > 1:
-            del known[next(iter(known))]
+    def _memo(self) -> InputMemo:
+        return InputMemo(self.product.size)
 
     def input_bits_at(self, z: np.ndarray, rows: np.ndarray) -> np.ndarray:
-        """`_input_bits(z, rows)`, read from `_known` when a `cpre` at `z` found exactly `rows`."""
-        known = self._known.get(set_digest(z))
-        if known is not None and np.array_equal(known[0], rows):
-            return known[1]
-        return self._input_bits(z, rows)
+        """`_input_bits(z, rows)`, read from `_memo` where a `cpre` at `z` found `rows`."""
+        words = self._memo.get(z, rows)
+        return self._input_bits(z, rows) if words is None else words
 
 
 class _Enabled:
