@@ -302,3 +302,16 @@ def test_hold_count_one_entries_by_arithmetic_are_the_searched_ones(make, spec):
     assert np.array_equal(product.one_entries(xi, a, b, p), searched)
     assert (searched >= 0).sum() > (0 if make is loop_b_problem else 100)
     assert (product._one_block is None) == (make is loop_b_problem)
+
+
+def test_input_memo_answers_the_entries_it_kept_and_forgets_the_oldest_set():
+    from ncsbdd.entries import InputMemo
+
+    memo = InputMemo(limit=5)
+    z1, z2 = np.array([True, False, True, False]), np.array([False, True, True, True])
+    memo.keep(z1, np.array([3, 0, 2]), np.array([[30], [0], [20]], dtype=np.uint64))  # unsorted
+    np.testing.assert_array_equal(memo.get(z1, np.array([0, 3])), [[0], [30]])  # a subset
+    assert memo.get(z1, np.array([1])) is None and memo.get(z2, np.array([0])) is None
+    assert memo.get(z1, np.array([], dtype=np.int64)).shape == (0, 1)
+    memo.keep(z2, np.array([1, 2, 3]), np.ones((3, 1), dtype=np.uint64))  # 6 entries > 5: z1 goes
+    assert memo.get(z1, np.array([0])) is None and memo.get(z2, np.array([2])) is not None
