@@ -216,6 +216,10 @@ def test_callable_plant_is_sampled_only():
     assert "callable" in c.failure and any("finite differences" in n for n in c.notes)
     exact = generalized_rate(jacobian_b(np.linspace(-1, 1, 20001)), np.eye(2) / 2).min()
     assert exact <= c.lambda_sampled <= exact + 1e-2
+    # no metric can be proven from samples: the default (search) keeps I/2 and says why
+    searched = certify(plain, TAU, MU_X, epsilon=0.2)
+    assert np.array_equal(searched.metric, np.eye(2) / 2) and not searched.certified
+    assert any("metric search skipped" in n for n in searched.notes)
 
 
 @pytest.mark.parametrize("kwargs, parameter", [

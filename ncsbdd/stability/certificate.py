@@ -184,7 +184,8 @@ def certify(plant, tau: float | None = None, mu_x=None, epsilon: float | None = 
         Desired precision; when given, (20) is checked for it.
     metric : None, "identity" or array (n, n)
         ``M`` of ``V = (x - y)^T M (x - y)``. ``None``: ``I/2`` first, then a metric search
-        when it fails; ``"identity"``: ``I/2`` only; an array: that ``M`` only.
+        when it fails and the plant has expressions (a callable proves no metric);
+        ``"identity"``: ``I/2`` only; an array: that ``M`` only.
     tol : float
         Relative gap between the sound and the sampled rate for the branch and bound.
     seed : int
@@ -261,7 +262,10 @@ def certify(plant, tau: float | None = None, mu_x=None, epsilon: float | None = 
     label = "metric I/2" if search or isinstance(metric, str) else "given metric"
     notes.append(_describe_rate(label, rate))
     searched, no_metric = False, None
-    if search and not good:
+    if search and not good and not jac.symbolic:
+        # the search looks for a metric that a sound bound proves: none can be, sampled only
+        notes.append("metric search skipped: a sampled-only plant proves no metric")
+    elif search and not good:
         (_, rate, bnd, good, M), no_metric = _metric_search(
             jac, evaluate, (score, rate, bnd, good, M), tau, widths, notes, seed)
         searched = M is not fixed
