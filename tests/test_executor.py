@@ -156,7 +156,9 @@ def test_dask_not_installed(problem, monkeypatch):
 
 
 def test_import_ncsbdd_does_not_import_dask():
-    code = "import sys, ncsbdd; print(sorted(m for m in sys.modules if m.split('.')[0] in ('dask', 'distributed')))"
+    # nor networkx (an automaton block's check) nor scipy (certify, simulate): on use only
+    code = ("import sys, ncsbdd; print(sorted(m for m in sys.modules if m.split('.')[0] in "
+            "('dask', 'distributed', 'networkx', 'scipy')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
 

@@ -22,12 +22,14 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Iterable, Sequence, Union
+from typing import TYPE_CHECKING, Iterable, Sequence, Union
 
-import networkx as nx
 import numpy as np
 
 from ..errors import SpecError
+
+if TYPE_CHECKING:
+    import networkx as nx
 
 __all__ = [
     "TOLERANCE", "Label", "PointLabel", "BoxLabel", "label_from_dict", "Automaton", "SpecWarning",
@@ -406,6 +408,8 @@ class Automaton:
 
     def graph(self) -> nx.DiGraph:
         """The transition graph, one node per state."""
+        import networkx as nx  # on use: a fifth of `import ncsbdd`
+
         graph = nx.DiGraph()
         graph.add_nodes_from(self.states)
         graph.add_edges_from(self.edges)
@@ -421,6 +425,8 @@ class Automaton:
             blocking states (no successor; a `final` state may end a run and is not
             reported); `accept` states on no cycle (they cannot be visited infinitely often).
         """
+        import networkx as nx
+
         graph = self.graph()
         owner = f"automaton {self.name!r}"
         messages = []
