@@ -30,6 +30,17 @@ def _matplotlib():
     return Figure, FigureCanvasAgg
 
 
+def _figure(Figure, FigureCanvasAgg, width: float, height: float, dpi: int):
+    """A figure of `width` x `height` inches with fixed margins, in inches: room for the tick
+    labels, the y label and the title (a layout engine measures every text at each save, two
+    fifths of the save's time)."""
+    fig = Figure(figsize=(width, height), dpi=dpi)
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.8 / width, right=1 - 0.15 / width, bottom=0.5 / height,
+                        top=1 - 0.3 / height, hspace=0.25, wspace=1.0 / 6.5)
+    return fig
+
+
 def _band(report):
     """Half-width of the band around the labels, and its legend text."""
     if report.guarantee is not None:
@@ -154,8 +165,7 @@ def plot_report(report, path=None, *, run: int | None = None, others: int = 20, 
     if not reports or not all(r.runs for r in reports):
         raise ParameterError("plot_report", "report", "has no runs to draw")
     rows = max(len(r.state_names) + len(r.input_names) + 1 for r in reports)
-    fig = Figure(figsize=(6.5 * len(reports), 1.9 * rows + 0.6), dpi=dpi, layout="tight")
-    FigureCanvasAgg(fig)
+    fig = _figure(Figure, FigureCanvasAgg, 6.5 * len(reports), 1.9 * rows + 0.6, dpi)
     grid = fig.subplots(rows, len(reports), squeeze=False, sharex="col")
     for col, rep in enumerate(reports):
         used = len(rep.state_names) + len(rep.input_names) + 1
@@ -200,8 +210,7 @@ def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int,
     run = next((r for r in runs if r.run == highlight), longest)
     shown = [r for r in runs if r is not run][:others]
     names, coords = report.state_names, list(report.spec_coords)
-    fig = Figure(figsize=(6.5, 5.8), dpi=dpi, layout="tight")
-    FigureCanvasAgg(fig)
+    fig = _figure(Figure, FigureCanvasAgg, 6.5, 5.8, dpi)
     ax = fig.subplots()
     if len(names) == 1:  # x against time
         for r in shown:
