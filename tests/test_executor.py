@@ -30,9 +30,15 @@ needs_dask = pytest.mark.skipif(not HAVE_DASK, reason="pip install -e '.[dask]'"
 
 
 def same_arrays(a, b):
-    assert np.array_equal(a.step, b.step) and a.step.dtype == b.step.dtype
-    assert np.array_equal(a.step2, b.step2)
-    assert len(a.prefix) == len(b.prefix) and all(np.array_equal(p, q) for p, q in zip(a.prefix, b.prefix))
+    """Every table of the model, dtypes included: the explicit solver reads the problem and
+    these only, so equal arrays give the same controller (synthesized from a parallel model by
+    `test_cli_workers_give_the_serial_controller`)."""
+    for name in ("step", "step2"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert np.array_equal(x, y) and x.dtype == y.dtype, name
+    assert len(a.prefix) == len(b.prefix)
+    assert all(np.array_equal(p, q) and p.dtype == q.dtype for p, q in zip(a.prefix, b.prefix))
+    assert (a.holds, a.grid_x, a.grid_u) == (b.holds, b.grid_x, b.grid_u)
     assert a.counts() == b.counts()
 
 
@@ -65,13 +71,12 @@ def test_small_chunks_are_whole_rows(problem):
 
 @pytest.mark.parametrize("options", [{"workers": 2}, pytest.param({"dask_local": 2}, marks=needs_dask)],
                          ids=["processes", "dask-local"])
-def test_parallel_models_and_controllers_identical_to_serial(problem, serial, monkeypatch, options):
+def test_parallel_models_identical_to_serial(problem, serial, monkeypatch, options):
     monkeypatch.setattr(abstraction, "CHUNK_PAIRS", SMALL_CHUNK)  # 10 chunks to share out
     model = nb.abstract(problem, backend="explicit", **options)
-    ref_model, ref_ctrl = serial
+    ref_model = serial[0]
     same_arrays(model.arrays, ref_model.arrays)
     assert (model.states, model.transitions) == (ref_model.states, ref_model.transitions)
-    same_controller(nb.synthesize(model), ref_ctrl)
 
 
 @needs_dask
@@ -92,7 +97,6 @@ def test_scheduler_address_gives_the_serial_model(problem, serial, monkeypatch):
                                   dashboard_address=":0") as cluster:
         model = nb.abstract(problem, backend="explicit", scheduler=cluster.scheduler_address)
     same_arrays(model.arrays, serial[0].arrays)
-    same_controller(nb.synthesize(model), serial[1])
 
 
 def test_map_keeps_chunk_order_and_takes_closures():
