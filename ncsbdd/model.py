@@ -239,11 +239,12 @@ class BddModel(SymbolicModel):
     def var_order(self) -> list[str]:
         return self.manager.var_order()
 
-    def state_rows(self, n: int, column: str):
+    def state_rows(self, n: int, column: str, invert: bool = False):
         """Chunks `(vectors, rows)` of the valid states of hold count `n`, as rows
         `(x per dim, [a,] b, N[, x' per dim])`, `x'` the successor's first sample `G(s)`
         (`column="successor"`, states whose `G(s)` is in X) or the tube end `x_N`
-        (`column="tube_end"`); `column="state"`: no `x'`.
+        (`column="tube_end"`); `column="state"`: no `x'`, and with `invert` the blocks of the
+        grid that are not states instead.
 
         Blocks of one or two samples do not depend on `a` (their tube and successor are
         functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
@@ -252,19 +253,18 @@ class BddModel(SymbolicModel):
         arr, gx, v = self.arrays, self.problem.grid_x, self.vars
         free_a = n <= 2
         of = {"successor": arr.successor_at, "tube_end": arr.tube_end_at}.get(column)
+        valid = self._valid_mask(n)
+        if column == "successor":
+            valid &= (arr.successor_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :])
+                      if free_a else arr.successor(n)) >= 0
+        if invert:
+            valid = ~valid
         if free_a:  # rows over (xi, b) only
-            xi_all, b_all = np.arange(arr.n_x)[:, None], np.arange(arr.n_u)[None, :]
-            valid = arr.tube_end_at(n, xi_all, 0, b_all) >= 0
-            if column == "successor":
-                valid &= arr.successor_at(n, xi_all, 0, b_all) >= 0
             xi, b = np.nonzero(valid)
             a = np.zeros_like(xi)
         else:
-            valid = arr.valid(n)
-            if column == "successor":
-                valid &= arr.successor(n) >= 0
             xi, a, b = np.nonzero(valid)
-        vectors = (*v.x, *(() if free_a else (v.a,)), v.b, v.n, *(v.x_next if of else ()))
+        vectors = self._row_vectors(n, column)
         for start in range(0, xi.size, ROWS_PER_CALL):
             sl = slice(start, start + ROWS_PER_CALL)
             cols = [gx.unflat(xi[sl]) - gx.k_lo, *(() if free_a else (a[sl, None],)), b[sl, None],
@@ -273,14 +273,40 @@ class BddModel(SymbolicModel):
                 cols.append(gx.unflat(of(n, xi[sl], a[sl], b[sl])) - gx.k_lo)
             yield vectors, np.hstack(cols)
 
+    def _row_vectors(self, n: int, column: str) -> tuple:
+        v = self.vars
+        return (*v.x, *(() if n <= 2 else (v.a,)), v.b, v.n, *(v.x_next if column != "state" else ()))
+
+    def _valid_mask(self, n: int) -> np.ndarray:
+        """Which blocks `(xi, a, b)` of hold count `n` are states, `(xi, b)` for `n <= 2`."""
+        arr = self.arrays
+        if n <= 2:
+            return arr.tube_end_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
+        return arr.valid(n)
+
     def rows_to_bdd(self, n_values, column: str):
-        """The union of `state_rows` over `n_values`, as one BDD."""
-        mgr, a = self.manager, self.vars.a
+        """The union of `state_rows` over `n_values`, as one BDD.
+
+        The states alone (`column="state"`) are most of the grid's blocks at a fine grid: they
+        are built as the grid's box less the rows of the blocks that are not states, when
+        those are fewer (the same BDD from fewer rows).
+        """
+        mgr, v = self.manager, self.vars
         u = mgr.false
         for n in n_values:
-            for vectors, rows in self.state_rows(n, column):
-                part = mgr.from_tuples(vectors, rows)
-                u |= part if a in vectors else part & mgr.valid(a)  # a free, but a valid input
+            mask = self._valid_mask(n) if column == "state" else None
+            invert = mask is not None and 2 * int(mask.sum()) > mask.size
+            part = mgr.false
+            for vectors, rows in self.state_rows(n, column, invert=invert):
+                part |= mgr.from_tuples(vectors, rows)
+            vectors = self._row_vectors(n, column)
+            if invert:
+                box = mgr.equal_const(v.n, n)
+                for vec in vectors:
+                    if vec is not v.n:
+                        box &= mgr.valid(vec)
+                part = box & ~part
+            u |= part if v.a in vectors else part & mgr.valid(v.a)  # a free, but a valid input
         return u
 
     def _step_bdd(self):

@@ -166,3 +166,26 @@ def test_hold_count_one_only_matches_naive_and_reads_xi_prime_from_u():
     expected = gx.quantize(problem.plant.flow(problem.tau, x, u))
     assert np.array_equal(expected, np.array([s_next[0] for _, _, s_next in transitions]))
     assert len({s[2] for s, _, _ in transitions}) == gu.size  # and b varies: it is not what drives xi'
+
+
+@pytest.mark.parametrize("make", [loop_a_problem, loop_b_problem])
+def test_valid_states_from_the_complement_are_those_from_their_rows(make):
+    """Where most blocks are states, `Valid` is built as the grid's box less the blocks that are
+    not: the same BDD as the union of the states' own rows, and the rows split the grid."""
+    model = nb.abstract(make(mu_x=0.1, mu_u=2.5), backend="bdd")
+    mgr, v = model.manager, model.vars
+    from_rows, inverted = mgr.false, 0
+
+    def rows_of(n, invert):
+        chunks = [rows for _, rows in model.state_rows(n, "state", invert=invert)]
+        return np.concatenate(chunks) if chunks else np.zeros((0, len(vectors)), np.int64)
+
+    for n in model.holds:
+        vectors = model._row_vectors(n, "state")
+        rows, others = rows_of(n, False), rows_of(n, True)
+        grid = np.prod([vec.size for vec in vectors if vec is not v.n])
+        assert len(rows) + len(others) == grid and not set(map(tuple, rows)) & set(map(tuple, others))
+        inverted += len(rows) > len(others)
+        part = mgr.from_tuples(vectors, rows)
+        from_rows |= part if v.a in vectors else part & mgr.valid(v.a)
+    assert inverted and model.valid == from_rows
