@@ -32,7 +32,11 @@ class Flows:
         self.max_rows = max(256, ROW_CACHE_BYTES // (8 * self.gu.size))
         self.single: dict[tuple[int, int], int] = {}  # single steps (orbits under a held input)
         n_pairs = self.gx.size * self.gu.size
-        self.memo = np.full(n_pairs, _UNKNOWN, dtype=np.int32) if n_pairs <= DENSE_PAIRS else None
+        # one more row of -1 at the end: x = -1 indexes it (x * n_u + u = u - n_u), unmasked
+        self.memo = None
+        if n_pairs <= DENSE_PAIRS:
+            self.memo = np.full(n_pairs + self.gu.size, _UNKNOWN, dtype=np.int32)
+            self.memo[n_pairs:] = -1
         self.count = 0  # flows integrated
 
     def point(self, x) -> np.ndarray:
@@ -48,17 +52,14 @@ class Flows:
         return self._integrate(x, u)
 
     def _dense(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        out = np.full(x.shape, -1, dtype=np.int64)
-        ok = x >= 0
-        flat = x[ok] * self.gu.size + u[ok]
+        flat = x * self.gu.size + u
         got = self.memo[flat]
         miss = got == _UNKNOWN
         if miss.any():
             need = np.unique(flat[miss])
             self.memo[need] = self._integrate(need // self.gu.size, need % self.gu.size)
             got = self.memo[flat]
-        out[ok] = got
-        return out
+        return got.astype(np.int64)
 
     def _few(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         out = np.full(x.shape, -1, dtype=np.int64)

@@ -40,6 +40,7 @@ class Hold:
     last: np.ndarray  # (V,) successor tube end per valid input
     good: np.ndarray  # (V, K) p' matched by the successor tube
     score: np.ndarray  # (V, K) best first: lower is better
+    order: np.ndarray | None = None  # (V, K) per input the p' by score (stable), once ranked
 
 
 def input_levels(gu) -> list[np.ndarray]:
@@ -334,6 +335,7 @@ class Search:
         rank = np.lexsort((order, worst, -reuse, near, bucket))
         for h in kept:
             h.first, h.last, h.good, h.score = h.first[rank], h.last[rank], h.good[rank], h.score[rank]
+            h.order = np.argsort(h.score, axis=1, kind="stable")  # one sort, not one per query
         self.data[v] = (g, order[rank], kept, partial)
 
     def _steady(self, q: int, order: np.ndarray, afters: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
@@ -462,7 +464,7 @@ class Search:
     def candidates(self, v: int, j: int, h: Hold):
         """Successor `(key, tube end)` of `v` under its `j`-th input for hold count `h.n`, best first."""
         _, _, _, b, _ = self.key[v]
-        u = int(self.data[v][1][j])
-        for k in np.argsort(h.score[j], kind="stable"):
-            if h.good[j, k]:
-                yield (h.n, int(h.first[j]), b, u, int(h.paths[k])), int(h.last[j])
+        u, first, last, good = int(self.data[v][1][j]), int(h.first[j]), int(h.last[j]), h.good[j]
+        for k in h.order[j].tolist():
+            if good[k]:
+                yield (h.n, first, b, u, int(h.paths[k])), last
