@@ -459,6 +459,8 @@ class Search:
         return self._aheads[key]
 
     def _fits_all(self, qs: np.ndarray, ys: np.ndarray) -> bool:
+        if self._dense:  # scalar lookups in the tables (index -1: outside X, False)
+            return bool(all(self._table(q)[1][y] for q, y in zip(qs.tolist(), ys.tolist())))
         return bool(all(self._fits(int(q), np.array([y]))[0] for q, y in zip(qs, ys)))
 
     def candidates(self, v: int, j: int, h: Hold):
