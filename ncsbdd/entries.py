@@ -81,9 +81,5 @@ class InputMemo:
         if known is None:
             return None
         found, words = known
-        if not entries.size:
-            return words[:0]
-        if not found.size:
-            return None
-        pos = np.minimum(np.searchsorted(found, entries), found.size - 1)
-        return words[pos] if np.array_equal(found[pos], entries) else None
+        pos = find_sorted(found, entries)
+        return words[pos] if (pos >= 0).all() else None
