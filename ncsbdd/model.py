@@ -250,20 +250,37 @@ class BddModel(SymbolicModel):
         functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
         the BDD leaves `a` free.
         """
-        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
+        mask = self._rows_mask(n, column)
+        yield from self._chunks(n, column, ~mask if invert else mask)
+
+    def _rows_mask(self, n: int, column: str) -> np.ndarray:
+        """Which blocks `(xi, a, b)` of hold count `n` have a row, `(xi, b)` for `n <= 2`."""
+        arr = self.arrays
+        if n <= 2:
+            xi, b = np.arange(arr.n_x)[:, None], np.arange(arr.n_u)[None, :]
+            mask = arr.tube_end_at(n, xi, 0, b) >= 0
+            if column == "successor":
+                mask &= arr.successor_at(n, xi, 0, b) >= 0
+        else:
+            mask = arr.valid(n)
+            if column == "successor":
+                mask &= arr.successor(n) >= 0
+        return mask
+
+    def _row_vectors(self, n: int, column: str) -> tuple:
+        v = self.vars
+        return (*v.x, *(() if n <= 2 else (v.a,)), v.b, v.n, *(v.x_next if column != "state" else ()))
+
+    def _chunks(self, n: int, column: str, mask: np.ndarray):
+        """`state_rows` of the blocks of `mask`, `ROWS_PER_CALL` rows at a time."""
+        arr, gx = self.arrays, self.problem.grid_x
         free_a = n <= 2
         of = {"successor": arr.successor_at, "tube_end": arr.tube_end_at}.get(column)
-        valid = self._valid_mask(n)
-        if column == "successor":
-            valid &= (arr.successor_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :])
-                      if free_a else arr.successor(n)) >= 0
-        if invert:
-            valid = ~valid
         if free_a:  # rows over (xi, b) only
-            xi, b = np.nonzero(valid)
+            xi, b = np.nonzero(mask)
             a = np.zeros_like(xi)
         else:
-            xi, a, b = np.nonzero(valid)
+            xi, a, b = np.nonzero(mask)
         vectors = self._row_vectors(n, column)
         for start in range(0, xi.size, ROWS_PER_CALL):
             sl = slice(start, start + ROWS_PER_CALL)
@@ -272,17 +289,6 @@ class BddModel(SymbolicModel):
             if of:
                 cols.append(gx.unflat(of(n, xi[sl], a[sl], b[sl])) - gx.k_lo)
             yield vectors, np.hstack(cols)
-
-    def _row_vectors(self, n: int, column: str) -> tuple:
-        v = self.vars
-        return (*v.x, *(() if n <= 2 else (v.a,)), v.b, v.n, *(v.x_next if column != "state" else ()))
-
-    def _valid_mask(self, n: int) -> np.ndarray:
-        """Which blocks `(xi, a, b)` of hold count `n` are states, `(xi, b)` for `n <= 2`."""
-        arr = self.arrays
-        if n <= 2:
-            return arr.tube_end_at(n, np.arange(arr.n_x)[:, None], 0, np.arange(arr.n_u)[None, :]) >= 0
-        return arr.valid(n)
 
     def rows_to_bdd(self, n_values, column: str):
         """The union of `state_rows` over `n_values`, as one BDD.
@@ -294,18 +300,16 @@ class BddModel(SymbolicModel):
         mgr, v = self.manager, self.vars
         u = mgr.false
         for n in n_values:
-            mask = self._valid_mask(n) if column == "state" else None
-            invert = mask is not None and 2 * int(mask.sum()) > mask.size
+            mask = self._rows_mask(n, column)
+            invert = column == "state" and 2 * int(mask.sum()) > mask.size
             part = mgr.false
-            for vectors, rows in self.state_rows(n, column, invert=invert):
+            for vectors, rows in self._chunks(n, column, ~mask if invert else mask):
                 part |= mgr.from_tuples(vectors, rows)
             vectors = self._row_vectors(n, column)
-            if invert:
-                box = mgr.equal_const(v.n, n)
-                for vec in vectors:
-                    if vec is not v.n:
-                        box &= mgr.valid(vec)
-                part = box & ~part
+            if invert:  # the grid's box at this hold count, less the blocks that are not states
+                lo = [n if vec is v.n else 0 for vec in vectors]
+                hi = [n if vec is v.n else vec.size - 1 for vec in vectors]
+                part = mgr.box(vectors, lo, hi) & ~part
             u |= part if v.a in vectors else part & mgr.valid(v.a)  # a free, but a valid input
         return u
 
