@@ -21,19 +21,15 @@ from .errors import NcsbddError, ParameterError
 __all__ = ["plot_report"]
 
 
-def _matplotlib():
+def _figure(width: float, height: float, dpi: int):
+    """A figure of `width` x `height` inches on the Agg canvas, with fixed margins in inches:
+    room for the tick labels, the y label and the title (a layout engine measures every text at
+    each save, two fifths of the save's time)."""
     try:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
         from matplotlib.figure import Figure
     except ImportError:  # pragma: no cover - depends on the installation
         raise NcsbddError("plotting needs matplotlib: pip install 'ncsbdd[plot]'") from None
-    return Figure, FigureCanvasAgg
-
-
-def _figure(Figure, FigureCanvasAgg, width: float, height: float, dpi: int):
-    """A figure of `width` x `height` inches with fixed margins, in inches: room for the tick
-    labels, the y label and the title (a layout engine measures every text at each save, two
-    fifths of the save's time)."""
     fig = Figure(figsize=(width, height), dpi=dpi)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.8 / width, right=1 - 0.15 / width, bottom=0.5 / height,
@@ -155,9 +151,8 @@ def plot_report(report, path=None, *, run: int | None = None, others: int = 20, 
         One column per loop: the states, the held inputs, the realized hold counts (for a
         `FeedbackReport`: one plane).
     """
-    Figure, FigureCanvasAgg = _matplotlib()
     if getattr(report, "mode", None) == "feedback":  # a growth-bound controller's FeedbackReport
-        fig = _plot_feedback(Figure, FigureCanvasAgg, report, run, others, dpi)
+        fig = _plot_feedback(report, run, others, dpi)
         if path is not None:
             fig.savefig(Path(path))
         return fig
@@ -165,7 +160,7 @@ def plot_report(report, path=None, *, run: int | None = None, others: int = 20, 
     if not reports or not all(r.runs for r in reports):
         raise ParameterError("plot_report", "report", "has no runs to draw")
     rows = max(len(r.state_names) + len(r.input_names) + 1 for r in reports)
-    fig = _figure(Figure, FigureCanvasAgg, 6.5 * len(reports), 1.9 * rows + 0.6, dpi)
+    fig = _figure(6.5 * len(reports), 1.9 * rows + 0.6, dpi)
     grid = fig.subplots(rows, len(reports), squeeze=False, sharex="col")
     for col, rep in enumerate(reports):
         used = len(rep.state_names) + len(rep.input_names) + 1
@@ -197,7 +192,7 @@ def _projected(label, coords, names, pair, box, theta_s):
         [clip(np.asarray(a, float), np.asarray(b, float)) for a, b in label.avoid]
 
 
-def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int, dpi: int):
+def _plot_feedback(report, highlight: int, others: int, dpi: int):
     """Runs of a growth-bound controller in the plane of the first two state coordinates (a
     one-state plant: against time), over X, the spec's boxes and the avoid boxes; the
     highlighted run's tube boxes around its samples."""
@@ -210,7 +205,7 @@ def _plot_feedback(Figure, FigureCanvasAgg, report, highlight: int, others: int,
     run = next((r for r in runs if r.run == highlight), longest)
     shown = [r for r in runs if r is not run][:others]
     names, coords = report.state_names, list(report.spec_coords)
-    fig = _figure(Figure, FigureCanvasAgg, 6.5, 5.8, dpi)
+    fig = _figure(6.5, 5.8, dpi)
     ax = fig.subplots()
     if len(names) == 1:  # x against time
         for r in shown:
