@@ -262,13 +262,13 @@ def certify(plant, tau: float | None = None, mu_x=None, epsilon: float | None = 
     label = "metric I/2" if search or isinstance(metric, str) else "given metric"
     notes.append(_describe_rate(label, rate))
     searched, no_metric = False, None
-    if search and not good and not jac.symbolic:
-        # the search looks for a metric that a sound bound proves: none can be, sampled only
-        notes.append("metric search skipped: a sampled-only plant proves no metric")
-    elif search and not good:
-        (_, rate, bnd, good, M), no_metric = _metric_search(
-            jac, evaluate, (score, rate, bnd, good, M), tau, widths, notes, seed)
-        searched = M is not fixed
+    if search and not good:
+        if jac.symbolic:
+            (_, rate, bnd, good, M), no_metric = _metric_search(
+                jac, evaluate, (score, rate, bnd, good, M), tau, widths, notes, seed)
+            searched = M is not fixed
+        else:  # the search looks for a metric a sound bound proves: none can be, sampled only
+            notes.append("metric search skipped: a sampled-only plant proves no metric")
 
     c_lo, c_hi = alpha_coefficients(M)
     g = gamma_coefficient(M, plant.states)
