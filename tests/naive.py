@@ -1,9 +1,9 @@
 """A deliberately naive construction of S*(Sigma): tuples and transitions one by one, as Sec. 5 writes them.
 
 It shares nothing with `abstraction.py` but the plant's `flow` (on every grid point and input at
-once, one batch) and the grid's quantizer: every state is a tuple `(x_1, ..., x_N)` built sample by sample, and every
-successor follows DESIGN.md Sec. 4 literally: `xi' = [phi(x_N, b)]` when `N' >= 2`,
-`xi' = [phi(x_N, u)]` when `N' = 1`.
+once, one batch) and the grid's quantizer: every state is a tuple `(x_1, ..., x_N)` built sample
+by sample, and every successor follows DESIGN.md Sec. 4 literally: `xi' = [phi(x_N, b)]` when
+`N' >= 2`, `xi' = [phi(x_N, u)]` when `N' = 1`.
 """
 
 from __future__ import annotations
