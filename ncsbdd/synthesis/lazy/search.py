@@ -248,8 +248,12 @@ class Search:
         valid[us] = True
         for (n_next, cand, _, prefix_ok), last in zip(plans, rows):
             good = np.zeros((n_u, cand.size), dtype=bool)
+            fit: dict[int, np.ndarray] = {}  # per spec state: the paths ending there share it
             for k in np.flatnonzero(prefix_ok):
-                good[:, k] = self._fits(int(self.paths.states[cand[k], n_next - 1]), last)
+                q = int(self.paths.states[cand[k], n_next - 1])
+                if q not in fit:
+                    fit[q] = self._fits(q, last)
+                good[:, k] = fit[q]
             valid &= good.any(axis=1)
             first = last if n_next == 1 else np.full(last.size, g)
             holds.append((n_next, cand, first, last, good))
@@ -268,6 +272,7 @@ class Search:
         n_order = order.size
         for i, (n_next, cand, first, last, good) in enumerate(holds):
             chain = [c[i * order.size:(i + 1) * order.size] for c in steps]
+            fit: dict[tuple[int, int], np.ndarray] = {}  # (spec state, step j): shared by the paths
             for k in np.flatnonzero(good[order].any(axis=0)):
                 if self.kind == "final" and self.final_path[cand[k]]:
                     continue  # the play may end won there: its future does not matter
@@ -281,7 +286,10 @@ class Search:
                         qs = self.paths.states[q2]
                         ok = np.ones(order.size, dtype=bool)
                         for j in range(m - 1):
-                            ok &= self._fits(int(qs[j]), chain[j])
+                            key = (int(qs[j]), j)
+                            if key not in fit:
+                                fit[key] = self._fits(key[0], chain[j])
+                            ok &= fit[key]
                         fits |= ok
                     alive &= fits
                 good[order, k] = alive
