@@ -231,10 +231,10 @@ class ExplicitGame:
                 bounds = np.r_[self.one_starts, self.one_entry.shape[0]]
                 idx, starts = _ranges(bounds[at], bounds[at + 1] - bounds[at])
                 one = self.one_entry[idx]
-            hit = np.append(z, False)[one]
+            hit = _pack(np.append(z, False)[one], words)  # packed first: the OR runs on words
             if starts.size < hit.shape[0]:  # some entry has several paths p' of length 1
-                hit = np.logical_or.reduceat(hit, starts, axis=0)
-            acc &= _pack(hit, words)
+                hit = np.bitwise_or.reduceat(hit, starts, axis=0)
+            acc &= hit
         if rows is None:
             out[self.full] = acc
         else:
