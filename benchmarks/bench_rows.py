@@ -42,7 +42,7 @@ def run(repeat: int = 200) -> list[dict]:
         assert walk == base
         bits = sum(v.width for v in vecs)
         rows.append({"sizes": list(sizes), "bits": bits, "rows": m, "nodes": mgr.node_count(base),
-                     "default": "trie walk" if m * bits <= few_bits else "levels",
+                     "default": "trie walk" if bulk.walks(m, bits) else "levels",
                      "levels_us": 1e6 * base_s, "walk_us": 1e6 * walk_s, "walk_over_levels": walk_s / base_s})
     return rows
 

@@ -122,6 +122,11 @@ def _dedup(lo, hi, node, ids, next_id: int, i: int, levels, lows, highs) -> int:
     return next_id + uk.size
 
 
+def walks(m: int, n: int) -> bool:
+    """Whether `m` rows of `n` bits are reduced by the trie walk (`_reduce_few`)."""
+    return m * n <= FEW_BITS and n <= WALK_BITS
+
+
 def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """Reduce sorted unique bit strings to a BDD node table, children before parents.
 
@@ -131,7 +136,7 @@ def _reduce(words: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarr
     from the bottom.
     """
     m = words.shape[0]
-    if m * n <= FEW_BITS and n <= WALK_BITS:
+    if walks(m, n):
         return _reduce_few(words, n)
     # fd[r]: the first bit where row r differs from row r - 1 (-1 for row 0).  Rows sharing a
     # prefix of length i are consecutive, and a new prefix group of length i starts at r iff
