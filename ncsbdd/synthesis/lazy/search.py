@@ -131,8 +131,8 @@ class Search:
         key = tuple(int(q) for q in q_set)
         t = self._set_tables.get(key)
         if t is None:
-            t = self._set_tables[key] = np.min([self._table(q)[0] for q in key], axis=0) if key else \
-                np.full(self.flows.gx.size + 1, np.inf)
+            tables = [self._table(q)[0] for q in key]
+            t = self._set_tables[key] = np.min(tables, axis=0) if tables else np.full(self.flows.gx.size + 1, np.inf)
         return t
 
     def _fits(self, q: int, x: np.ndarray) -> np.ndarray:
@@ -272,7 +272,7 @@ class Search:
         n_order = order.size
         for i, (n_next, cand, first, last, good) in enumerate(holds):
             chain = [c[i * order.size:(i + 1) * order.size] for c in steps]
-            fit: dict[tuple[int, int], np.ndarray] = {}  # (spec state, step j): shared by the paths
+            fit_at: dict[tuple[int, int], np.ndarray] = {}  # (spec state, step j): shared by the paths
             for k in np.flatnonzero(good[order].any(axis=0)):
                 if self.kind == "final" and self.final_path[cand[k]]:
                     continue  # the play may end won there: its future does not matter
@@ -287,9 +287,9 @@ class Search:
                         ok = np.ones(order.size, dtype=bool)
                         for j in range(m - 1):
                             key = (int(qs[j]), j)
-                            if key not in fit:
-                                fit[key] = self._fits(key[0], chain[j])
-                            ok &= fit[key]
+                            if key not in fit_at:
+                                fit_at[key] = self._fits(key[0], chain[j])
+                            ok &= fit_at[key]
                         fits |= ok
                     alive &= fits
                 good[order, k] = alive
