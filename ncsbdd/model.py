@@ -239,19 +239,17 @@ class BddModel(SymbolicModel):
     def var_order(self) -> list[str]:
         return self.manager.var_order()
 
-    def state_rows(self, n: int, column: str, invert: bool = False):
+    def state_rows(self, n: int, column: str):
         """Chunks `(vectors, rows)` of the valid states of hold count `n`, as rows
         `(x per dim, [a,] b, N[, x' per dim])`, `x'` the successor's first sample `G(s)`
         (`column="successor"`, states whose `G(s)` is in X) or the tube end `x_N`
-        (`column="tube_end"`); `column="state"`: no `x'`, and with `invert` the blocks of the
-        grid that are not states instead.
+        (`column="tube_end"`); `column="state"`: no `x'`.
 
         Blocks of one or two samples do not depend on `a` (their tube and successor are
         functions of `xi` and `b`), so their rows leave `a` out: `n_u` times fewer rows, and
         the BDD leaves `a` free.
         """
-        mask = self._rows_mask(n, column)
-        yield from self._chunks(n, column, ~mask if invert else mask)
+        yield from self._chunks(n, column, self._rows_mask(n, column))
 
     def _rows_mask(self, n: int, column: str) -> np.ndarray:
         """Which blocks `(xi, a, b)` of hold count `n` have a row, `(xi, b)` for `n <= 2`."""

@@ -176,13 +176,14 @@ def test_valid_states_from_the_complement_are_those_from_their_rows(make):
     mgr, v = model.manager, model.vars
     from_rows, inverted = mgr.false, 0
 
-    def rows_of(n, invert):
-        chunks = [rows for _, rows in model.state_rows(n, "state", invert=invert)]
+    def rows_of(chunks):
+        chunks = [rows for _, rows in chunks]
         return np.concatenate(chunks) if chunks else np.zeros((0, len(vectors)), np.int64)
 
     for n in model.holds:
         vectors = model._row_vectors(n, "state")
-        rows, others = rows_of(n, False), rows_of(n, True)
+        rows = rows_of(model.state_rows(n, "state"))
+        others = rows_of(model._chunks(n, "state", ~model._rows_mask(n, "state")))  # what Valid inverts
         grid = np.prod([vec.size for vec in vectors if vec is not v.n])
         assert len(rows) + len(others) == grid and not set(map(tuple, rows)) & set(map(tuple, others))
         inverted += len(rows) > len(others)
