@@ -20,6 +20,16 @@ settings.register_profile("explore", derandomize=False)
 settings.load_profile("ci")
 
 
+def pytest_collection_finish(session):
+    """Freeze what import and collection made (modules, test functions, strategies: it lives
+    all session) out of the cyclic collector's reach, and collect the young generation 14x
+    less often: the collector took 3.5 s of the suite's CPU, 1.5 s after this."""
+    import gc
+
+    gc.freeze()
+    gc.set_threshold(10_000, 10, 10)
+
+
 def pendulum(x, u):
     import numpy as np
 
