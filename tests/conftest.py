@@ -23,7 +23,7 @@ settings.load_profile("ci")
 def pytest_collection_finish(session):
     """Freeze what import and collection made (modules, test functions, strategies: it lives
     all session) out of the cyclic collector's reach, and collect the young generation 14x
-    less often: the collector took 3.5 s of the suite's CPU, 1.5 s after this."""
+    less often: the collector took 3.5 s of the suite's CPU, 1.3 s after this."""
     import gc
 
     gc.freeze()

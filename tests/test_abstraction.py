@@ -176,14 +176,15 @@ def test_valid_states_from_the_complement_are_those_from_their_rows(make):
     mgr, v = model.manager, model.vars
     from_rows, inverted = mgr.false, 0
 
-    def rows_of(chunks):
+    def rows_of(chunks, width):
         chunks = [rows for _, rows in chunks]
-        return np.concatenate(chunks) if chunks else np.zeros((0, len(vectors)), np.int64)
+        return np.concatenate(chunks) if chunks else np.zeros((0, width), np.int64)
 
     for n in model.holds:
         vectors = model._row_vectors(n, "state")
-        rows = rows_of(model.state_rows(n, "state"))
-        others = rows_of(model._chunks(n, "state", ~model._rows_mask(n, "state")))  # what Valid inverts
+        rows = rows_of(model.state_rows(n, "state"), len(vectors))
+        # the blocks that are not states: what Valid inverts
+        others = rows_of(model._chunks(n, "state", ~model._rows_mask(n, "state")), len(vectors))
         grid = np.prod([vec.size for vec in vectors if vec is not v.n])
         assert len(rows) + len(others) == grid and not set(map(tuple, rows)) & set(map(tuple, others))
         inverted += len(rows) > len(others)
