@@ -90,36 +90,36 @@ class Product:
         block = self._one_block
         if block is None:
             return self.lookup(self.encode(1, xi, a, b, p))
-        start, count, rank, column = block
-        xi, p = np.asarray(xi), np.asarray(p)
+        base, count, column = block
+        xi = np.asarray(xi)
         at = np.maximum(xi, 0)
-        r = rank[at, np.maximum(column[p], 0)]
-        found = (xi >= 0) & (column[p] >= 0) & (r >= 0)
-        n_u = self.arrays.n_u
-        return np.where(found, start[at] + (np.asarray(a) * n_u + np.asarray(b)) * count[at] + r, -1)
+        first = np.where(xi >= 0, base[at, column[p]], -1)  # the (xi, p) run at (a, b) = (0, 0)
+        index = first + (np.asarray(a) * self.arrays.n_u + np.asarray(b)) * count[at]
+        return np.where(first >= 0, index, -1)
 
     @cached_property
     def _one_block(self):
-        """`(start per xi, paths per xi, rank of p among them, column of p)`, or None."""
+        """`(first entry of each (xi, p) or -1, paths per xi, column of p)`, or None; the column
+        of a path not of length 1 is the last, all -1."""
         e = np.flatnonzero(self.n == 1)
         if not e.size or e[-1] - e[0] + 1 != e.size:
             return None
         n_x, n_u = self.arrays.n_x, self.arrays.n_u
         ones = np.flatnonzero(self.paths.length == 1)
-        column = np.full(self.paths.size, -1, dtype=np.int64)
+        column = np.full(self.paths.size, ones.size, dtype=np.int64)
         column[ones] = np.arange(ones.size)
-        if (column[self.p[e]] < 0).any():
+        if (column[self.p[e]] == ones.size).any():
             return None
-        valid = np.zeros((n_x, ones.size), dtype=bool)
+        valid = np.zeros((n_x, ones.size + 1), dtype=bool)
         valid[self.xi[e], column[self.p[e]]] = True
         count = valid.sum(axis=1)
-        rank = np.where(valid, np.cumsum(valid, axis=1) - 1, -1)
         start = e[0] + n_u * n_u * (np.cumsum(count) - count)
+        base = np.where(valid, start[:, None] + np.cumsum(valid, axis=1) - 1, -1)
         xi = self.xi[e]
-        index = start[xi] + (self.a[e] * n_u + self.b[e]) * count[xi] + rank[xi, column[self.p[e]]]
+        index = base[xi, column[self.p[e]]] + (self.a[e] * n_u + self.b[e]) * count[xi]
         if e.size != n_u * n_u * int(count.sum()) or not np.array_equal(index, e):
             return None
-        return start, count, rank, column
+        return base, count, column
 
     def next_sample(self, i: np.ndarray, u, n_next: int) -> np.ndarray:
         """First sample of the successors of entries `i` under `u` with hold count `n_next`."""
