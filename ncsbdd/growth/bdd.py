@@ -367,10 +367,11 @@ class BddGrowthGame:
             out &= per_n
         return out
 
-    def enabled(self, z: BDD) -> BDD:
-        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`."""
+    def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
+        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`, at the
+        entries of `among` only (all when None)."""
         goods = self._last[1] if self._last is not None and self._last[0] == z else self._goods(z)
-        return self._enabled_from(goods)
+        return self._enabled_from(goods, among)
 
     def _joining(self, goods: dict, fresh: BDD) -> tuple[BDD, BDD | None]:
         """`(cpre(z) and fresh, their enabled pairs)`: the entries of `fresh` (in `close`, none
@@ -436,14 +437,14 @@ class BddGrowthGame:
         win = mgr.false
         for layer in layers:
             win |= layer
-        controller = layers[0] & self.enabled(win) if layers[0] != mgr.false else mgr.false
+        controller = self.enabled(win, layers[0]) if layers[0] != mgr.false else mgr.false
         chain = self._chain
         if chain is not None and chain["start"] == layers[0] and len(chain["layers"]) == len(layers) - 1 \
                 and all(a == b for a, b in zip(chain["layers"], layers[1:])):
             return controller | chain["pairs"]
         below = layers[0]
         for layer in layers[1:]:
-            controller |= layer & self.enabled(below)
+            controller |= self.enabled(below, layer)
             below |= layer
         return controller
 

@@ -216,10 +216,12 @@ class GrowthGame:
     def accept(self) -> EntrySet:
         return self.false
 
-    def enabled(self, z: EntrySet) -> "LazyPairs":
+    def enabled(self, z: EntrySet, among: EntrySet | None = None) -> "LazyPairs":
         """The pairs `(entry, u)` of the formula before `exists u`, for `z`: evaluated only for
-        the entries a set of entries keeps (`entries & enabled(z)`), or all by `.words`."""
-        return LazyPairs(self, z.bits.copy())
+        the entries of `among`, or that a set of entries keeps (`entries & enabled(z)`), or
+        all by `.words`."""
+        pairs = LazyPairs(self, z.bits.copy())
+        return pairs if among is None else among & pairs
 
     def cpre(self, z: EntrySet, among: EntrySet | None = None) -> EntrySet:
         """The robust controllable predecessor of `z` (the module's formula), within `among`

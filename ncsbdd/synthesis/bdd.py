@@ -17,6 +17,9 @@ the successor `xi' = F(x_N, u)` with `N' = 1`::
     CPre(s, p)           = exists b'. A and B
 
 With `N_min >= 2`, `B` is true and `exists b'` moves inside: `CPre = exists x'. G and (exists b'. H)`.
+`cpre(Z, among)` restricts `G` and `End` to the states of `among` before each product (a
+safety game's iterates shrink, so its later steps are smaller), and takes the last two
+lines in one pass (`exists b'. A and B`, without forming `A and B`).
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
@@ -145,9 +148,8 @@ class BddGame:
     hold_range: BDD
     final: BDD
     accept: BDD
-    #: `(z, enabled(z))` of the last call: a safety game's strategy asks again for the `z` its
-    #: last `cpre` evaluated (its fixed point)
-    _last_enabled: tuple | None = field(default=None, init=False, repr=False)
+    #: `(z, among, (A, B))` of the last `_parts`
+    _last_parts: tuple | None = field(default=None, init=False, repr=False)
 
     @classmethod
     def build(cls, model: BddModel, automaton, theta_s: float) -> "BddGame":
@@ -203,36 +205,52 @@ class BddGame:
         v = self.model.vars
         return self.manager.forall([v.n_next], ~self.hold_range | k)
 
-    def _one(self, k: BDD) -> BDD:
-        """`B(s, b', p)`: the successor with `N' = 1` under `b'` is in `z`."""
+    def _states(self, among: BDD | None) -> BDD:
+        """The model states `s` of the entries `(s, p)` of `among`; all when None or `Close` (the
+        relations hold only rows of product states already)."""
+        if among is None or among == self.close:
+            return self.manager.true
+        return self.manager.exist([self.p], among)
+
+    def _one(self, k: BDD, states: BDD) -> BDD:
+        """`B(s, b', p)` at `states`: the successor with `N' = 1` under `b'` is in `z`."""
         mgr, v = self.manager, self.model.vars
         k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
         m = mgr.and_exists(self.step, k1, list(v.x_next))
         m = mgr.rename(m, {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-        return mgr.and_exists(self.end, m, list(v.x_next))
+        return mgr.and_exists(self.end & states, m, list(v.x_next))
 
-    def _two(self, h: BDD) -> BDD:
-        """`A`: relational product of `G` with `H(a' := b)` (any free `b'` stays free)."""
+    def _two(self, h: BDD, states: BDD) -> BDD:
+        """`A` at `states`: relational product of `G` with `H(a' := b)` (a free `b'` stays free)."""
         mgr, v = self.manager, self.model.vars
-        return mgr.and_exists(self.relation, mgr.rename(h, {v.a_next: v.b}), list(v.x_next))
+        return mgr.and_exists(self.relation & states, mgr.rename(h, {v.a_next: v.b}), list(v.x_next))
 
-    def enabled(self, z: BDD) -> BDD:
-        """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z`."""
-        if self._last_enabled is not None and self._last_enabled[0] == z:
-            return self._last_enabled[1]
-        mgr = self.manager
-        k = self._k(z)
-        two = self._two(self._h(k)) if self.model.n_max >= 2 else mgr.true
-        out = two if self.end is None else two & self._one(k)
-        self._last_enabled = (z, out)
-        return out
+    def _parts(self, z: BDD, among: BDD | None) -> tuple[BDD, BDD]:
+        """`(A, B)` of `z` at the states of `among`; those of the last call are kept (a safety
+        game's strategy asks again for the `z` and `among` of its last `cpre`)."""
+        last = self._last_parts
+        if last is not None and last[0] == z and (last[1] is among or (
+                last[1] is not None and among is not None and last[1] == among)):
+            return last[2]
+        mgr, states, k = self.manager, self._states(among), self._k(z)
+        two = self._two(self._h(k), states) if self.model.n_max >= 2 else mgr.true
+        parts = (two, mgr.true if self.end is None else self._one(k, states))
+        self._last_parts = (z, among, parts)
+        return parts
+
+    def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
+        """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z`, at the
+        entries of `among` only (all when None)."""
+        two, one = self._parts(z, among)
+        out = two & one
+        return out if among is None else out & among
 
     def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
         """The robust controllable predecessor of `z` (see the module docstring), within
-        `among` when given."""
+        `among` when given: every relational product is taken at the states of `among` only."""
         mgr, v = self.manager, self.model.vars
         if self.end is None:  # N_min >= 2: nothing depends on b' but H
-            out = self._two(mgr.exist([v.b_next], self._h(self._k(z))))
+            out = self._two(mgr.exist([v.b_next], self._h(self._k(z))), self._states(among))
         else:
-            out = mgr.exist([v.b_next], self.enabled(z))
+            out = mgr.and_exists(*self._parts(z, among), [v.b_next])
         return out if among is None else out & among

@@ -241,10 +241,11 @@ class ExplicitGame:
             out[pos >= 0] = acc
         return out
 
-    def enabled(self, z: Mask) -> "_Enabled":
+    def enabled(self, z: Mask, among: Mask | None = None) -> "_Enabled | Mask":
         """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`; evaluated
-        when restricted to a set of entries (`entries & enabled(z)`), at those entries only."""
-        return _Enabled(self, z.bits)
+        at the entries of `among` (or when restricted later, `entries & enabled(z)`) only."""
+        pairs = _Enabled(self, z.bits)
+        return pairs if among is None else among & pairs
 
     def cpre(self, z: Mask, among: Mask | None = None) -> Mask:
         """The robust controllable predecessor of the entry set `z`, evaluated at the entries of

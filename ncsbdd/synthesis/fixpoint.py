@@ -6,7 +6,8 @@ A game offers its sets (`close`, `final`, `accept`, `false`) and two operators:
   `exists u: forall N': exists p' in Post(p), |p'| = N': (xi', b, u, N') is a state and Z(...)`,
   at the entries of the set `among` only (all entries when None): the iterates are monotone, so
   each step needs it only where the answer can still change;
-- `enabled(Z)`: the pairs `(entry, u)` of that formula, before `exists u`.
+- `enabled(Z, among)`: the pairs `(entry, u)` of that formula, before `exists u`, at the
+  entries of `among` only (all when None).
 
 Sets support `&`, `|`, `~` and `==` (equality of sets, a bool); a set of entries `&` a set of
 pairs `(entry, u)` restricts the pairs to those entries. The explicit backend's sets are masks
@@ -99,9 +100,9 @@ def strategy(game, layers):
     win = layers[0]
     for layer in layers[1:]:
         win = win | layer
-    controller, below = layers[0] & game.enabled(win), layers[0]
+    controller, below = game.enabled(win, layers[0]), layers[0]
     for layer in layers[1:]:
-        controller = controller | (layer & game.enabled(below))
+        controller = controller | game.enabled(below, layer)
         below = below | layer
     return controller
 
