@@ -150,6 +150,9 @@ class BddGame:
     accept: BDD
     #: `(z, among, (A, B))` of the last `_parts`
     _last_parts: tuple | None = field(default=None, init=False, repr=False)
+    #: `[(z, layer, enabled(z, layer))]` of the attractor steps that continue one another: the
+    #: strategy asks for each layer's pairs at the `z` that found it
+    _layers: list = field(default_factory=list, init=False, repr=False)
 
     @classmethod
     def build(cls, model: BddModel, automaton, theta_s: float) -> "BddGame":
@@ -241,16 +244,32 @@ class BddGame:
     def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
         """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z`, at the
         entries of `among` only (all when None)."""
+        if among is not None:
+            for z_k, layer, pairs in self._layers:
+                if z_k == z and layer == among:
+                    return pairs
         two, one = self._parts(z, among)
         out = two & one
         return out if among is None else out & among
 
     def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
         """The robust controllable predecessor of `z` (see the module docstring), within
-        `among` when given: every relational product is taken at the states of `among` only."""
+        `among` when given: every relational product is taken at the states of `among` only.
+
+        At an attractor's step (`among` outside `z`) the pairs of the entries it adds are kept
+        for the strategy, from the products in hand.
+        """
         mgr, v = self.manager, self.model.vars
         if self.end is None:  # N_min >= 2: nothing depends on b' but H
             out = self._two(mgr.exist([v.b_next], self._h(self._k(z))), self._states(among))
-        else:
-            out = mgr.and_exists(*self._parts(z, among), [v.b_next])
-        return out if among is None else out & among
+            return out if among is None else out & among
+        two, one = self._parts(z, among)
+        out = mgr.and_exists(two, one, [v.b_next])
+        if among is None:
+            return out
+        out &= among
+        if out != mgr.false and (among & z) == mgr.false:
+            if not (self._layers and (self._layers[-1][0] | self._layers[-1][1]) == z):
+                self._layers = []  # not the next step of the same attractor: start again
+            self._layers.append((z, out, (two & out) & one))
+        return out
