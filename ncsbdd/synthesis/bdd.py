@@ -18,8 +18,8 @@ the successor `xi' = F(x_N, u)` with `N' = 1`::
 
 With `N_min >= 2`, `B` is true and `exists b'` moves inside: `CPre = exists x'. G and (exists b'. H)`.
 `cpre(Z, among)` restricts `G` and `End` to the states of `among` before each product (a
-safety game's iterates shrink, so its later steps are smaller), and takes the last two
-lines in one pass (`exists b'. A and B`, without forming `A and B`).
+safety game's iterates shrink, an attractor's step is needed only outside it), and takes
+`exists b'. A and B` in one pass, without forming `A and B`.
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
