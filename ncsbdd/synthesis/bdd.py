@@ -148,7 +148,7 @@ class BddGame:
     hold_range: BDD
     final: BDD
     accept: BDD
-    #: `(z, among, (A, B))` of the last `_parts`
+    #: `((z, among), (A, B))` of the last `_parts`
     _last_parts: tuple | None = field(default=None, init=False, repr=False)
     #: `[(z, layer, enabled(z, layer))]` of the attractor steps that continue one another: the
     #: strategy asks for each layer's pairs at the `z` that found it
@@ -231,14 +231,12 @@ class BddGame:
     def _parts(self, z: BDD, among: BDD | None) -> tuple[BDD, BDD]:
         """`(A, B)` of `z` at the states of `among`; those of the last call are kept (a safety
         game's strategy asks again for the `z` and `among` of its last `cpre`)."""
-        last = self._last_parts
-        if last is not None and last[0] == z and (last[1] is among or (
-                last[1] is not None and among is not None and last[1] == among)):
-            return last[2]
+        if self._last_parts is not None and self._last_parts[0] == (z, among):
+            return self._last_parts[1]
         mgr, states, k = self.manager, self._states(among), self._k(z)
         two = self._two(self._h(k), states) if self.model.n_max >= 2 else mgr.true
         parts = (two, mgr.true if self.end is None else self._one(k, states))
-        self._last_parts = (z, among, parts)
+        self._last_parts = ((z, among), parts)
         return parts
 
     def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
