@@ -102,7 +102,7 @@ def test_bdd_controller_answers_every_query_as_the_table(saved):
 
 
 def test_bdd_table_export_by_rows_is_the_export_by_indices(saved, monkeypatch):
-    import ncsbdd.controller as controller  # keys that would overflow int64 go row by row
+    import ncsbdd.controller.concise as controller  # keys that would overflow int64 go row by row
 
     base, root = saved
     bdd = nb.Controller.load(root / "ctrl", base)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controller import _automaton_from, _automaton_meta, _grid_from, _grid_meta
+from ..controller.concise import _automaton_from, _automaton_meta, _grid_from, _grid_meta
 from ..errors import NcsbddError, ParameterError
 from ..fingerprint import FingerprintError, check_fingerprint, fingerprint
 from ..grid import Grid

@@ -16,11 +16,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .entries import decode_entry, encode_entry, find_sorted
-from .errors import NcsbddError, ParameterError
-from .fingerprint import check_fingerprint
-from .grid import Box, Grid
-from .network import HoldRange
+from ..entries import decode_entry, encode_entry, find_sorted
+from ..errors import NcsbddError, ParameterError
+from ..fingerprint import check_fingerprint
+from ..grid import Box, Grid
+from ..network import HoldRange
 
 __all__ = ["Controller", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
 
@@ -47,7 +47,7 @@ def _automaton_meta(spec) -> dict:
 
 
 def _automaton_from(meta: dict):
-    from .spec import Automaton, label_from_dict
+    from ..spec import Automaton, label_from_dict
 
     return Automaton(meta["name"], tuple(meta["coords"]), tuple(meta["states"]),
                      tuple(label_from_dict(d) for d in meta["labels"]), frozenset(meta["init"]),
@@ -315,7 +315,7 @@ class Controller:
         except (OSError, ValueError) as exc:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
         if meta.get("model") == "growth_bound":  # DESIGN.md Sec. 4b's state feedback
-            from .growth.controller import GrowthController
+            from ..growth.controller import GrowthController
             return GrowthController.load(directory, problem)
         if meta.get("format_version") != CONTROLLER_FORMAT_VERSION or not meta.get("fingerprint"):
             raise NcsbddError(f"{directory}: controller format {meta.get('format_version')} without a "
@@ -422,7 +422,7 @@ class BddController(Controller):
 
     @classmethod
     def _load_enabled(cls, directory: Path, common: dict) -> "BddController":
-        from .bdd import Manager
+        from ..bdd import Manager
 
         names = json.loads((directory / "enabled_bdd.json").read_text())
         mgr, roots = Manager.from_file(directory / "enabled_bdd.npz")
