@@ -1,0 +1,541 @@
+"""The linear-time explicit solvers: attractors and safety by counters over stored pre-images.
+
+The sweeping fixed points of `fixpoint.py` evaluate CPre at every state near a change, once per
+iteration; these touch each transition a constant number of times, whatever the number of
+layers (SCOTS's queue solver over pre-indexed pre-images, layer by layer and vectorized):
+
+- every move (a cell and an input) keeps a counter per spec state `q'`: its successors not yet
+  in `Y` (attractor), or already out of `Z` (safety); a move whose box pokes out of the grid
+  starts past any count it could reach, so it never qualifies;
+- when a layer of entries `(q', cell)` joins `Y` (or leaves `Z`), the moves whose box holds one
+  of those cells are read from the stored pre-images and their counters stepped
+  (`numpy.subtract.at`, each transition once per `q'`);
+- only the entries `(q, source)` of a move whose counter just reached 0 (safety: just left 0)
+  are evaluated again, with the same formula as `growth.game`: the layer they join (or leave)
+  and their enabled inputs come from that one evaluation.
+
+Pre-images are stored per *read* point of the target (`growth.abstraction`: the successor box
+of a cell depends on the coordinates the vector field reads; in the free ones it translates),
+as offsets to the target, in CSR form built in bulk: on the vehicle 35 read points hold every
+pre-image (22 k entries, not 40 M); on the DC-DC every cell is its own read point (5 M
+entries). The ranks and the strategy are those of `fixpoint.strategy` on the sweeping game:
+rank `k` enables the inputs that bring every successor below rank `k`, rank 0 of a safety game
+those that keep every successor winning. The tests compare both entry by entry.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ..errors import ParameterError
+
+__all__ = ["GrowthIdealSolver", "GrowthNcsSolver", "solve_growth", "SOLVERS", "LINEAR_KINDS"]
+
+#: `solver=` of the explicit backends: "linear" (this module) or "sweep" (`fixpoint.py`)
+SOLVERS = ("linear", "sweep")
+#: the games the linear solvers take (the others are swept)
+LINEAR_KINDS = ("safety", "final")
+#: corners of a box beyond this mark a flow that is not finite (`growth.abstraction`)
+_BIG = np.iinfo(np.int32).max // 4
+#: (read point, input) pairs whose box offsets are listed per numpy call
+_CHUNK = 1 << 16
+
+
+def _noop() -> None:
+    pass
+
+
+def _pack(bits: np.ndarray, words: int) -> np.ndarray:
+    """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64`."""
+    packed = np.packbits(bits, axis=1, bitorder="little")
+    out = np.zeros((bits.shape[0], words * 8), dtype=np.uint8)
+    out[:, :packed.shape[1]] = packed
+    return out.view("<u8").astype(np.uint64)
+
+
+def _ranges(start: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The concatenation of `arange(s, s + l)` over the pairs, without a Python loop."""
+    total = int(lengths.sum())
+    shift = np.repeat(start - (np.cumsum(lengths) - lengths), lengths)
+    return np.arange(total, dtype=np.int64) + shift
+
+
+class GrowthIdealSolver:
+    """The ideal network's game of `growth.game.GrowthGame` (DESIGN.md Sec. 4b, `N = 1`) solved
+    in time linear in its transitions.
+
+    The entry `(q, xi)` is won at rank `k` by an input `u` when some successor `q'` of `q` has
+    the cell of `xi` inside its label and either is final or the successor box of `(xi, u)` lies
+    in the grid with every cell in `Y_{<k}` at `q'`.
+
+    Parameters
+    ----------
+    game : GrowthGame
+        Its arrays, spec paths and matched paths (the sets are not used).
+    """
+
+    def __init__(self, game):
+        a = game.arrays
+        if not a.ideal:
+            raise ParameterError("synthesize", "solver", "the linear growth solver takes the ideal "
+                                 "network only; use solver='sweep'")
+        self.game, self.arrays = game, a
+        self.n_q, self.n_s, self.n_u, self.words = game.n_q, game.n_s, game.n_u, game.words
+        paths = game.paths[1]
+        self.last = paths["states"][:, -1].astype(np.int64)
+        self.final = np.asarray(paths["final"], dtype=bool)
+        self.matched = game._matched[1]  # (P, n_x)
+        self.in_start = np.zeros((self.n_q + 1, self.last.size), dtype=bool)
+        for q, starts in enumerate(paths["starts"]):
+            self.in_start[q, starts] = True
+        #: spec states whose sets a non-final path's successors must lie in: one counter each
+        self.counted = sorted({int(self.last[p]) for p in range(self.last.size) if not self.final[p]})
+        self._grid()
+        self._stencil()
+        self._counters()
+
+    # ---- construction ------------------------------------------------------------------------
+
+    def _grid(self) -> None:
+        """The move space: cells on a grid padded along the free coordinates, so that a source
+        `target - offset` is never off the grid (padding moves never qualify); per (read point,
+        input) whether the box can lie in the grid at all, its corner offsets and its volume."""
+        a = self.arrays
+        shape = np.asarray(a.grid_x.shape, dtype=np.int64)
+        lo, hi = a.lo_off[:, :, 0], a.hi_off[:, :, 0]  # (n_r, n_u, n) int32
+        read = ~np.asarray(a.free, dtype=bool)
+        k_read = np.zeros((lo.shape[0], shape.size), dtype=np.int32)
+        k_read[a.r_index] = a.k_cells  # each read point's read coordinates (free ones unused)
+        ok = np.ones(lo.shape[:2], dtype=bool)
+        for d in range(shape.size):  # a flow that is not finite has corners far out (abstraction)
+            lo_d, hi_d = lo[:, :, d], hi[:, :, d]
+            ok &= (lo_d > -_BIG) & (hi_d < _BIG) & (lo_d <= hi_d)
+            if read[d]:  # off the grid along a read coordinate: so for every cell of the read point
+                ok &= (k_read[:, d:d + 1] + lo_d >= 0) & (k_read[:, d:d + 1] + hi_d <= shape[d] - 1)
+        margin = np.zeros((2, shape.size), dtype=np.int64)  # padding before and after, per dimension
+        if ok.any():
+            margin[0] = np.where(read, 0, np.maximum(hi[ok].max(axis=0), 0))
+            margin[1] = np.where(read, 0, np.maximum(-lo[ok].min(axis=0), 0))
+        padded = shape + margin.sum(axis=0)
+        self.strides = np.cumprod((1,) + tuple(padded[:0:-1]))[::-1].astype(np.int64)
+        self.n_p = int(np.prod(padded))
+        self.pad = (a.k_cells + margin[0].astype(np.int32)) @ self.strides  # (n_x,) padded index
+        self.unpad = np.full(self.n_p, -1, dtype=np.int64)
+        self.unpad[self.pad] = np.arange(a.n_x)
+        self.lo, self.hi, self.ok, self.k_read, self.read, self.shape = lo, hi, ok, k_read, read, shape
+        self.volume = np.where(ok, np.prod(hi.astype(np.int64) - lo + 1, axis=-1), 0)  # (n_r, n_u)
+
+    def _stencil(self) -> None:
+        """Per read point of a target, the moves whose box holds it, as `move - target * n_u`
+        (`rel`, CSR by `indptr`): from every (read point, input, offset in its box), listed per
+        box shape and offset, so that each numpy call is a whole array of pairs."""
+        a, ok = self.arrays, self.ok
+        read_shape = tuple(int(s) for s in self.shape[self.read]) or (1,)
+        read_strides = np.zeros(self.shape.size, dtype=np.int64)
+        read_strides[self.read] = np.cumprod((1,) + read_shape[:0:-1])[::-1]
+        r, u = np.nonzero(ok)
+        lo = self.lo[r, u].astype(np.int64)  # (pairs, n)
+        ext = self.hi[r, u].astype(np.int64) - lo + 1
+        base_key = (self.k_read[r] + lo) @ read_strides  # the target read point of the box's first cell
+        base_rel = -(lo @ self.strides) * self.n_u + u
+        dims = ext.max(axis=0, initial=1)
+        shape_key = np.ravel_multi_index(tuple((ext - 1).T), tuple(dims)) if r.size else r
+        packed = []
+        for sk in np.unique(shape_key):  # a few box shapes, each a block of pairs
+            rows = np.flatnonzero(shape_key == sk)
+            e = np.array(np.unravel_index(int(sk), tuple(dims))) + 1
+            bk, br = base_key[rows], base_rel[rows]
+            for off in np.ndindex(*e):
+                off = np.asarray(off, dtype=np.int64)
+                key = bk + int(off @ read_strides)
+                rel = br - int(off @ self.strides) * self.n_u
+                packed.append((key << 32) | (rel & 0xFFFFFFFF))
+        # grouped by key in one sort of (key, rel) packed in an int64 (4x a stable argsort)
+        packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
+        self.rel = (packed & 0xFFFFFFFF).astype(np.uint32).view(np.int32)
+        self.indptr = np.zeros(int(np.prod(read_shape)) + 1, dtype=np.int64)
+        np.cumsum(np.bincount(packed >> 32, minlength=self.indptr.size - 1), out=self.indptr[1:])
+        self.key = a.r_index  # a cell's read point is its stencil's key
+        self.transitions = int(self.volume.sum())
+
+    def _counters(self) -> None:
+        """`start[x_p, u]`: the box's cell count, or past any count where the move never
+        qualifies (padding, a box off the grid); the games copy it per counted spec state."""
+        a = self.arrays
+        vmax = int(self.volume.max(initial=0))
+        self.dtype = np.int16 if vmax < (1 << 14) else np.int32
+        self.never = vmax + 1
+        start = np.full((self.n_p, self.n_u), self.never, dtype=self.dtype)
+        k, r = a.k_cells, a.r_index
+        inside = self.ok[r]
+        for d in np.flatnonzero(~self.read):  # along a free coordinate: k + lo >= 0, k + hi <= shape - 1
+            kd = k[:, d:d + 1]
+            inside &= (kd >= np.ascontiguousarray(-self.lo[:, :, d])[r]) & \
+                (kd <= np.ascontiguousarray(self.shape[d] - 1 - self.hi[:, :, d])[r])
+        start[self.pad] = np.where(inside, self.volume.astype(self.dtype)[r], self.dtype(self.never))
+        self.start = start
+        self._ones = np.ones(0, dtype=self.dtype)
+
+    def _one(self, n: int) -> np.ndarray:
+        """`n` ones of the counters' type, for `ufunc.at` (a typed array takes its fast loop)."""
+        if self._ones.size < n:
+            self._ones = np.ones(max(n, 2 * self._ones.size), dtype=self.dtype)
+        return self._ones[:n]
+
+    def _distinct(self, idx: np.ndarray, size: int) -> np.ndarray:
+        """The distinct values of `idx` (in `[0, size)`), sorted: a mask, not a sort."""
+        mask = np.zeros(size, dtype=bool)
+        mask[idx] = True
+        return np.flatnonzero(mask)
+
+    # ---- the two passes ----------------------------------------------------------------------
+
+    def preimage(self, cells: np.ndarray) -> np.ndarray:
+        """Padded moves `x_p * n_u + u` whose box holds one of `cells`, once per (cell, move)."""
+        key = self.key[cells]
+        start, lengths = self.indptr[key], self.indptr[key + 1] - self.indptr[key]
+        base = np.repeat(self.pad[cells] * self.n_u, lengths)
+        return base + self.rel[_ranges(start, lengths)]
+
+    def evaluate(self, q: np.ndarray, xi: np.ndarray, counts: dict) -> np.ndarray:
+        """`(K, n_u)`: the inputs that satisfy the formula at entries `(q, xi)`, a spec state's
+        successors counted as in `counts[q']` ((n_p, n_u): 0 when every successor qualifies)."""
+        out = np.zeros((q.size, self.n_u), dtype=bool)
+        xp = self.pad[xi]
+        for p in range(self.last.size):
+            rows = np.flatnonzero(self.in_start[q, p] & self.matched[p, xi])
+            if not rows.size:
+                continue
+            if self.final[p]:  # the game ends won: every input
+                out[rows] = True
+            else:
+                out[rows] |= counts[int(self.last[p])][xp[rows]] == 0
+        return out
+
+    def _sources(self, moves: np.ndarray, qc: int) -> np.ndarray:
+        """Entries `(q, xi)` (flat) that a change of `qc`'s count at `moves` may change."""
+        xi = self.unpad[self._distinct(moves // self.n_u, self.n_p)]
+        xi = xi[xi >= 0]
+        out = []
+        for p in np.flatnonzero((self.last == qc) & ~self.final):
+            for q in np.flatnonzero(self.in_start[:, p]):
+                out.append(q * self.n_s + xi[self.matched[p, xi]])
+        return np.concatenate(out) if out else np.zeros(0, np.int64)
+
+    def attractor(self, base: np.ndarray, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`mu Y. Close and (base or CPre(Y))`.
+
+        Returns
+        -------
+        rank, words, iterations
+            `rank` (n_q + 1) * n_s: the layer of each entry (-1: not won); `words` the enabled
+            input words of the entries of rank > 0 (0 elsewhere; rank 0 is `fixpoint`'s
+            `enabled(win, layers[0])`, see `enabled`); the sweeping fixed point's iteration count.
+        """
+        size = (self.n_q + 1) * self.n_s
+        counts = {qc: self.start.copy() for qc in self.counted}
+        rank = np.full(size, -1, dtype=np.int64)
+        words = np.zeros((size, self.words), dtype=np.uint64)
+        first = np.flatnonzero(close & base)
+        rank[first] = 0
+        self._after(first, counts, rank, close, attract=True)  # the counters follow Y
+        cand = np.flatnonzero(close & ~base)  # the first CPre is evaluated everywhere
+        k = iterations = 0
+        while True:
+            step()
+            iterations += 1
+            new = cand[:0]
+            if cand.size:
+                q, xi = np.divmod(cand, self.n_s)
+                bits = self.evaluate(q, xi, counts)
+                joins = bits.any(axis=1)
+                new = cand[joins]
+            if not new.size:
+                return rank, words, iterations
+            k += 1
+            rank[new] = k
+            words[new] = _pack(bits[joins], self.words)
+            cand = self._after(new, counts, rank, close, attract=True)
+
+    def _after(self, changed: np.ndarray, counts: dict, rank: np.ndarray, close: np.ndarray,
+               attract: bool) -> np.ndarray:
+        """Step the counters for the entries `changed` (joined `Y`, or left `Z`) and return the
+        entries to evaluate again: sources of a move whose count reached (left) 0, in `Close`,
+        not yet won (attractor) or still in `Z` (safety)."""
+        q, xi = np.divmod(changed, self.n_s)
+        out = []
+        for qc in self.counted:
+            cells = xi[q == qc]
+            if not cells.size:
+                continue
+            moves = self.preimage(cells)
+            flat = counts[qc].reshape(-1)
+            if attract:
+                np.subtract.at(flat, moves, self._one(moves.size))
+                hit = moves[flat[moves] == 0]
+            else:
+                before = flat[moves]
+                np.add.at(flat, moves, self._one(moves.size))
+                hit = moves[before == 0]
+            if hit.size:
+                out.append(self._sources(hit, qc))
+        if not out:
+            return np.zeros(0, np.int64)
+        e = self._distinct(np.concatenate(out), rank.size)
+        keep = close[e] & ((rank[e] < 0) if attract else (rank[e] == 0))
+        return e[keep]
+
+    def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)`, rank 0 on `Z`, -1 elsewhere;
+        `words` the inputs that keep every successor in `Z` (rank 0's strategy)."""
+        size = (self.n_q + 1) * self.n_s
+        # counters of the successors out of Z: 0 for a valid move (Z starts as Close), never
+        # 0 for the others; then the entries out of Close
+        zero = np.where(self.start == self.never, self.never, 0).astype(self.dtype)
+        counts = {qc: zero.copy() for qc in self.counted}
+        rank = np.where(close, 0, -1).astype(np.int64)
+        gone = np.flatnonzero(~close)
+        cand = np.flatnonzero(close)
+        if gone.size:
+            self._after(gone, counts, rank, close, attract=False)
+        iterations = 0
+        while True:
+            step()
+            iterations += 1
+            if not cand.size:
+                break
+            q, xi = np.divmod(cand, self.n_s)
+            lost = cand[~self.evaluate(q, xi, counts).any(axis=1)]
+            if not lost.size:
+                break
+            rank[lost] = -1
+            cand = self._after(lost, counts, rank, close, attract=False)
+        win = np.flatnonzero(rank == 0)
+        words = np.zeros((size, self.words), dtype=np.uint64)
+        q, xi = np.divmod(win, self.n_s)
+        words[win] = _pack(self.evaluate(q, xi, counts), self.words)
+        return rank, words, iterations
+
+    def enabled(self, entries: np.ndarray, rank: np.ndarray) -> np.ndarray:
+        """Input words of `entries` for `win` (rank >= 0): every successor winning (the
+        strategy of an attractor's rank 0)."""
+        counts = {}
+        won = rank >= 0
+        for qc in self.counted:
+            c = self.start.copy()
+            cells = np.flatnonzero(won[qc * self.n_s:(qc + 1) * self.n_s])
+            if cells.size:
+                moves = self.preimage(cells)
+                np.subtract.at(c.reshape(-1), moves, self._one(moves.size))
+            counts[qc] = c
+        q, xi = np.divmod(entries, self.n_s)
+        return _pack(self.evaluate(q, xi, counts), self.words)
+
+
+class GrowthNcsSolver:
+    """The NCS game of `growth.game.GrowthGame` (DESIGN.md Sec. 4b, states `(xi, b)`) solved
+    layer by layer on packed input words.
+
+    The successors of `((xi, b), N, u)` are `(xi', u)`, `xi'` a cell of one box that does not
+    depend on `u`: "every successor in `Z` at `q'`" is bit `u` of the AND of `Z`'s input words
+    over that box (`growth.game._all_in_ncs`). Counting per input would touch
+    `|[U]|` times the transitions; instead each layer ANDs the words over every box shape the
+    model uses once on the grid (separable sliding ANDs, a few grid-sized passes) and reads a
+    box's AND with one gather at its first cell, for the states whose entries are still open.
+    Only the entries whose boxes' ANDs changed are evaluated again: they join (leave) with the
+    inputs of that evaluation.
+
+    Parameters
+    ----------
+    game : GrowthGame
+    """
+
+    def __init__(self, game):
+        a = game.arrays
+        if a.ideal:
+            raise ParameterError("synthesize", "solver", "the NCS growth solver takes (xi, b) states")
+        self.game, self.arrays = game, a
+        self.n_q, self.n_s, self.n_u, self.words = game.n_q, game.n_s, game.n_u, game.words
+        self.shape = tuple(int(x) for x in a.grid_x.shape)
+        self.n_range = list(a.n_range)
+        self.all_u = game.valid_u[None, :]
+        xi = np.repeat(np.arange(a.n_x), self.n_u)
+        b = np.tile(np.arange(self.n_u), a.n_x)
+        r, k = a.r_index[xi], a.k_cells[xi]
+        strides = np.cumprod((1,) + self.shape[:0:-1])[::-1].astype(np.int64)
+        self.first, self.at, self.inside = {}, {}, {}
+        extents = []
+        for n in self.n_range:  # the successor box B_{n+1} of every state
+            lo, hi = a.lo_off[r, b, n - 1], a.hi_off[r, b, n - 1]
+            inside = np.all((k + lo >= 0) & (k + hi <= np.asarray(self.shape) - 1), axis=-1)
+            ext = np.where(inside[:, None], hi - lo + 1, 1)
+            self.inside[n] = inside
+            self.first[n] = np.where(inside, (k + lo) @ strides, 0)
+            extents.append(ext)
+        every = np.concatenate(extents) - 1
+        dims = tuple(int(x) + 1 for x in every.max(axis=0))
+        keys = np.ravel_multi_index(tuple(every.T), dims)
+        used = np.flatnonzero(np.bincount(keys, minlength=int(np.prod(dims))))  # no sort of rows
+        self.box_shapes = np.stack(np.unravel_index(used, dims), axis=-1) + 1
+        lookup = np.zeros(int(np.prod(dims)), dtype=np.int64)
+        lookup[used] = np.arange(used.size)
+        inverse = lookup[keys]
+        zero_row = len(self.box_shapes) * a.n_x  # the tables end with a row of zeros
+        for i, n in enumerate(self.n_range):  # where each state's box AND is read in the tables
+            key = inverse[i * self.n_s:(i + 1) * self.n_s]
+            self.at[n] = np.where(self.inside[n], key * a.n_x + self.first[n], zero_row)
+        paths = game.paths
+        self.counted = sorted({int(paths[n]["states"][p, -1]) for n in self.n_range
+                               for p in range(len(paths[n]["final"])) if not paths[n]["final"][p]})
+
+    def _ands(self, z: np.ndarray, states: np.ndarray | None = None) -> dict:
+        """Per counted spec state `q'` and hold count: the AND of `z`'s input words over the
+        successor box of each state (of `states` only, when given), `(n_s or K, W)` (0 where
+        the box leaves the grid)."""
+        out = {}
+        zq = z.reshape(self.n_q + 1, self.arrays.n_x, self.n_u)
+        for qc in self.counted:
+            words = _pack(zq[qc], self.words).reshape(self.shape + (self.words,))
+            table = np.concatenate([_box_and(words, tuple(e)).reshape(-1, self.words)
+                                    for e in self.box_shapes] + [np.zeros((1, self.words), np.uint64)])
+            for n in self.n_range:
+                out[qc, n] = table[self.at[n] if states is None else self.at[n][states]]
+        return out
+
+    def evaluate(self, q: np.ndarray, s: np.ndarray, ands: dict) -> np.ndarray:
+        """Input words `(K, W)` of entries `(q, s)` from the boxes' ANDs `ands`."""
+        g = self.game
+        acc = np.full((q.size, self.words), np.uint64(0xFFFFFFFFFFFFFFFF), dtype=np.uint64)
+        for n in self.n_range:
+            info, matched = g.paths[n], g._matched[n]
+            hold = np.zeros_like(acc)
+            for qq in range(self.n_q + 1):
+                rows = np.flatnonzero(q == qq)
+                if not rows.size:
+                    continue
+                for p in info["starts"][qq]:
+                    m = matched[p][s[rows]]
+                    if not m.any():
+                        continue
+                    bits = self.all_u if info["final"][p] else ands[int(info["states"][p, -1]), n][s[rows]]
+                    hold[rows] |= np.where(m[:, None], bits, np.uint64(0))
+            acc &= hold
+        return acc
+
+    def _refresh(self, z: np.ndarray, ands: dict, open_: np.ndarray) -> np.ndarray:
+        """Recompute the boxes' ANDs of `z` (in place in `ands`) at the states with an entry in
+        `open_`, and return those entries of `open_` at which an AND changed (sorted)."""
+        states = np.flatnonzero(open_.reshape(self.n_q + 1, self.n_s).any(axis=0))
+        fresh = self._ands(z, states)
+        changed = np.zeros(states.size, dtype=bool)
+        for key, got in fresh.items():
+            changed |= np.any(ands[key][states] != got, axis=1)
+            ands[key][states] = got
+        states = states[changed]
+        cand = (np.arange(self.n_q + 1)[:, None] * self.n_s + states).ravel()
+        return np.sort(cand[open_[cand]])
+
+    def attractor(self, base: np.ndarray, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`mu Y. Close and (base or CPre(Y))`: `(rank, words, iterations)` as
+        `GrowthIdealSolver.attractor`."""
+        size = (self.n_q + 1) * self.n_s
+        rank = np.where(close & base, 0, -1).astype(np.int64)
+        words = np.zeros((size, self.words), dtype=np.uint64)
+        y = close & base
+        ands = self._ands(y)
+        cand = np.flatnonzero(close & ~y)
+        k = iterations = 0
+        while True:
+            step()
+            iterations += 1
+            new = cand[:0]
+            if cand.size:
+                q, s = np.divmod(cand, self.n_s)
+                w = self.evaluate(q, s, ands)
+                joins = np.any(w != 0, axis=1)
+                new = cand[joins]
+            if not new.size:
+                return rank, words, iterations
+            k += 1
+            rank[new], words[new] = k, w[joins]
+            y[new] = True
+            cand = self._refresh(y, ands, close & (rank < 0))
+
+    def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)` as `GrowthIdealSolver.safety`."""
+        size = (self.n_q + 1) * self.n_s
+        z = close.copy()
+        ands = self._ands(z)
+        words = np.zeros((size, self.words), dtype=np.uint64)
+        cand = np.flatnonzero(z)
+        iterations = 0
+        while True:
+            step()
+            iterations += 1
+            if cand.size:
+                q, s = np.divmod(cand, self.n_s)
+                words[cand] = self.evaluate(q, s, ands)
+            lost = cand[~np.any(words[cand] != 0, axis=1)] if cand.size else cand
+            if not lost.size:
+                break
+            z[lost] = False
+            cand = self._refresh(z, ands, z)
+        rank = np.where(z, 0, -1).astype(np.int64)
+        words[~z] = 0
+        return rank, words, iterations
+
+    def enabled(self, entries: np.ndarray, rank: np.ndarray) -> np.ndarray:
+        """Input words of `entries` keeping every successor winning (rank >= 0)."""
+        q, s = np.divmod(entries, self.n_s)
+        return self.evaluate(q, s, self._ands(rank >= 0))
+
+
+def _box_and(words: np.ndarray, extent: tuple) -> np.ndarray:
+    """`out[c] = AND of words[c + o]` over the box `0 <= o < extent` (0 past the grid's end):
+    one sliding AND per dimension."""
+    out = words
+    for d, e in enumerate(extent):
+        if e == 1:
+            continue
+        acc = out.copy()
+        size = out.shape[d]
+        for o in range(1, e):  # acc[k] &= out[k + o]
+            dst = [slice(None)] * out.ndim
+            src = [slice(None)] * out.ndim
+            dst[d], src[d] = slice(0, max(size - o, 0)), slice(o, size)
+            tail = [slice(None)] * out.ndim
+            tail[d] = slice(max(size - o, 0), size)
+            acc[tuple(dst)] &= out[tuple(src)]
+            acc[tuple(tail)] = 0
+        out = acc
+    return out
+
+
+def solve_growth(game, kind: str, step: Callable[[], None] = _noop):
+    """The growth-bound game `kind` ("safety" or "final") in linear time.
+
+    Returns
+    -------
+    win, rank, words, iterations
+        The winning entries (a mask), each entry's rank (-1 outside), the enabled input words
+        of the winning entries (`(win.sum(), W)`, in entry order: `fixpoint.strategy`'s) and
+        the sweeping fixed point's iteration count.
+    """
+    solver = (GrowthIdealSolver if game.arrays.ideal else GrowthNcsSolver)(game)
+    size = (game.n_q + 1) * game.n_s
+    close = np.ones(size, dtype=bool)  # the growth game's Close is every entry
+    if kind == "safety":
+        rank, words, iterations = solver.safety(close, step)
+    elif kind == "final":
+        base = np.zeros(size, dtype=bool)  # final paths end the game inside the CPre (Sec. 4b)
+        rank, words, iterations = solver.attractor(base, close, step)
+        zero = np.flatnonzero(rank == 0)
+        if zero.size:
+            words[zero] = solver.enabled(zero, rank)
+    else:
+        raise ParameterError("synthesize", "solver", f"the linear solver takes safety and reach "
+                             f"games; {kind!r} needs solver='sweep'")
+    win = rank >= 0
+    return win, rank, words[win], iterations
