@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 __all__ = ["NcsbddError", "ParameterError", "ProblemFileError", "ModelTooLargeError", "SpecError",
-           "require_finite"]
+           "StoreError", "require_finite"]
 
 
 class NcsbddError(Exception):
@@ -48,6 +48,18 @@ class ModelTooLargeError(NcsbddError, MemoryError):
 
     The message gives the estimate and which knob (`mu_x`, `mu_u`, the domain) to turn.
     """
+
+
+class StoreError(NcsbddError):
+    """A saved model or controller that cannot be read as it was written.
+
+    The message names the file and what is wrong with it (missing, changed since it was
+    saved, of another format version, malformed).
+    """
+
+    def __init__(self, path, why: str):
+        self.path, self.why = str(path), why
+        super().__init__(f"{self.path}: {why}")
 
 
 def require_finite(owner: str, parameter: str, value) -> None:

@@ -53,10 +53,14 @@ def _differs(saved, current) -> bool:
         return not (isinstance(saved, (list, tuple)) and isinstance(current, (list, tuple))
                     and len(saved) == len(current) and not any(map(_differs, saved, current)))
     if isinstance(saved, float) or isinstance(current, float):
-        if saved is None or current is None:
+        if not (_number(saved) and _number(current)):  # None (a flow that is not finite), text, ...
             return saved is not current
         return not np.isclose(saved, current, rtol=1e-9, atol=1e-12)
-    return saved != current
+    return type(saved) is not type(current) or saved != current
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
 
 
 def _leaves(d: dict, prefix: str = ""):
@@ -76,7 +80,7 @@ def check_fingerprint(saved: dict | None, problem, what: str, path) -> None:
     FingerprintError
         Naming the first field that differs, with its saved and its current value.
     """
-    if not saved:
+    if not saved or not isinstance(saved, dict):
         raise FingerprintError(f"{path}: this {what} was saved by an older ncsbdd without a record of its "
                                f"problem; re-run to make it again")
     current = dict(_leaves(fingerprint(problem)))

@@ -30,7 +30,7 @@ __all__ = ["FORMAT_VERSION", "Saved", "write", "read"]
 FORMAT_VERSION = 1
 
 
-def write(path: str | os.PathLike, var_order: Sequence[str], vectors: Sequence[BitVector],
+def write(path, var_order: Sequence[str], vectors: Sequence[BitVector],
           root_names: Sequence[str], level: np.ndarray, low: np.ndarray, low_neg: np.ndarray,
           high: np.ndarray, high_neg: np.ndarray, root_index: np.ndarray,
           root_neg: np.ndarray) -> None:
@@ -38,7 +38,7 @@ def write(path: str | os.PathLike, var_order: Sequence[str], vectors: Sequence[B
 
     Parameters
     ----------
-    path : str or path-like
+    path : str, path-like or binary file object
     var_order : sequence of str
         All bit names, by level (top first).
     vectors : sequence of BitVector
@@ -70,6 +70,9 @@ def write(path: str | os.PathLike, var_order: Sequence[str], vectors: Sequence[B
         root_index=new[root_index],
         root_neg=root_neg,
     )
+    if hasattr(path, "write"):  # a file object (`ncsbdd.store` hashes the bytes before writing them)
+        np.savez_compressed(path, **arrays)
+        return
     with open(path, "wb") as f:
         np.savez_compressed(f, **arrays)
 
@@ -97,43 +100,90 @@ class Saved:
     roots: list[tuple[str, int, bool]]
 
 
-def read(path: str | os.PathLike, owner: str = "Manager.load") -> Saved:
-    """Read and check a file written by `write`.
+def read(path, owner: str = "Manager.load") -> Saved:
+    """Read and check a file written by `write` (a path or a binary file object).
+
+    Every array is checked for its dtype, shape and range, and the node table for the order
+    `write` gives it (children before parents, at deeper levels), so a file that is not a dump
+    is refused rather than read into wrong functions, and `Manager.load` does one `ite` per
+    node on the saved order.
 
     Raises
     ------
     ParameterError
         (from `owner`, parameter ``path``) If the file cannot be read, is not of format
-        `FORMAT_VERSION`, lacks an array, or its vector table is inconsistent.
+        `FORMAT_VERSION`, lacks an array, or an array is inconsistent.
     """
+    where = repr(os.fspath(path)) if isinstance(path, (str, os.PathLike)) else "the dump"
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as exc:
-        raise ParameterError(owner, "path", f"cannot read {os.fspath(path)!r}: {exc}") from exc
-    version = int(data.get("format_version", -1))
-    if version != FORMAT_VERSION:
+    except Exception as exc:  # noqa: BLE001  whatever numpy or zipfile says of a file that is no archive
+        raise ParameterError(owner, "path", f"cannot read {where}: {type(exc).__name__}: {exc}") from None
+    version = data.get("format_version")
+    if version is None or version.shape != () or version.dtype.kind not in "iu" or int(version) != FORMAT_VERSION:
         raise ParameterError(owner, "path", f"format_version {version}, expected {FORMAT_VERSION}")
-    try:
-        return _parse(data, owner)
-    except KeyError as exc:
-        raise ParameterError(owner, "path", f"not a complete dump: no array {exc}") from None
+    missing = [k for k in _COLUMNS if k not in data]
+    if missing:
+        raise ParameterError(owner, "path", f"not a complete dump: no array {missing[0]!r}")
+    return _parse(data, owner)
+
+
+#: each array of a dump: dtype kinds, and the name of its length ("" for any)
+_COLUMNS = {"var_order": ("U", "bits"), "vector_names": ("U", "vectors"), "vector_sizes": ("iu", "vectors"),
+            "vector_bits": ("U", "bits"), "node_var": ("iu", "nodes"), "node_low": ("iu", "nodes"),
+            "node_low_neg": ("b", "nodes"), "node_high": ("iu", "nodes"), "node_high_neg": ("b", "nodes"),
+            "root_names": ("U", "roots"), "root_index": ("iu", "roots"), "root_neg": ("b", "roots")}
 
 
 def _parse(data: dict[str, np.ndarray], owner: str) -> Saved:
+    def bad(why: str):
+        raise ParameterError(owner, "path", why)
+
+    lengths: dict[str, int] = {}
+    for name, (kinds, length) in _COLUMNS.items():
+        arr = data[name]
+        if arr.ndim != 1 or arr.dtype.kind not in kinds:
+            bad(f"array {name!r} is {arr.dtype} of shape {arr.shape}, expected a vector of kind {kinds!r}")
+        if lengths.setdefault(length, arr.size) != arr.size:
+            bad(f"array {name!r} has {arr.size} entries, its sibling arrays {lengths[length]}")
     order = [str(s) for s in data["var_order"]]
     saved_bits = [str(s) for s in data["vector_bits"]]
+    sizes = data["vector_sizes"].astype(np.int64)
+    if len(set(order)) != len(order) or set(order) != set(saved_bits):
+        bad("var_order and the vector table disagree")
+    if sizes.size and (sizes.min() < 1 or sizes.max() >= 1 << 62):
+        bad("a vector size is out of range")
     vecs, pos = [], 0
-    for name, size in zip((str(s) for s in data["vector_names"]), data["vector_sizes"].tolist()):
+    for name, size in zip((str(s) for s in data["vector_names"]), sizes.tolist()):
         v = BitVector(name, int(size))
         if list(v.bits) != saved_bits[pos:pos + v.width]:
-            raise ParameterError(owner, "path", f"corrupt vector table at {name!r}")
+            bad(f"corrupt vector table at {name!r}")
         pos += v.width
         vecs.append(v)
-    if set(order) != set(saved_bits):
-        raise ParameterError(owner, "path", "var_order and the vector table disagree")
-    columns = ("node_var", "node_low", "node_low_neg", "node_high", "node_high_neg")
-    nodes = list(zip(*(data[c].tolist()[1:] for c in columns)))
-    roots = [(str(name), idx, neg) for name, idx, neg in
-             zip(data["root_names"].tolist(), data["root_index"].tolist(), data["root_neg"].tolist())]
+    if pos != len(saved_bits) or len({v.name for v in vecs}) != len(vecs):
+        bad("corrupt vector table: bits left over or a vector named twice")
+    var = data["node_var"].astype(np.int64)
+    low, high = data["node_low"].astype(np.int64), data["node_high"].astype(np.int64)
+    m = var.size
+    if m < 1 or var[0] != -1:
+        bad("the node table does not start with the constant node")
+    at = np.arange(1, m)
+    if ((var[1:] < 0) | (var[1:] >= len(order))).any():
+        bad("a node's variable is out of range")
+    if ((low[1:] < 0) | (low[1:] >= at) | (high[1:] < 0) | (high[1:] >= at)).any():
+        bad("a node's child is not an earlier node")
+    child_var = np.where(var[np.concatenate([low[1:], high[1:]])] < 0, len(order),
+                         var[np.concatenate([low[1:], high[1:]])])
+    if (child_var <= np.concatenate([var[1:], var[1:]])).any():
+        bad("a node's child is not at a deeper level")
+    root_index = data["root_index"].astype(np.int64)
+    if ((root_index < 0) | (root_index >= m)).any():
+        bad("a root is not a node of the table")
+    names = [str(s) for s in data["root_names"]]
+    if len(set(names)) != len(names):
+        bad("a root is named twice")
+    columns = (var, low, data["node_low_neg"], high, data["node_high_neg"])
+    nodes = list(zip(*(c.tolist()[1:] for c in columns)))
+    roots = list(zip(names, root_index.tolist(), data["root_neg"].tolist()))
     return Saved(order, vecs, nodes, roots)
