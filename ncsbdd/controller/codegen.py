@@ -178,7 +178,7 @@ def c_source(tree: DecisionTree, tab, name: str = "ncs_controller", header_name:
         q = lay["x"]
         s += [f"int {P}_next(const int32_t *e, const int32_t *k, int32_t u, int32_t n_next, int32_t *next)", "{",
               "    int j;", f"    if (n_next < {tab.meta['n_min']} || n_next > {tab.meta['n_max']} || u < 0 || u >= {gu.size})",
-              "        return -1;", *(["    next[0] = e[0];"] if q else []),
+              "        return -1;", "    next[0] = e[0];" if q else "    (void)e;  /* the next state is the sample and u */",
               f"    for (j = 0; j < {d}; j++) {{", f"        if (k[j] < 0 || k[j] >= {P}_x_shape[j])",
               "            return -1;", f"        next[{q} + j] = k[j];", "    }",
               f"    for (j = {m} - 1; j >= 0; j--) {{", f"        next[{lay['b']} + j] = u % {P}_u_shape[j];",

@@ -12,6 +12,7 @@ entry: it reads back what it wrote (compiles and calls the C, imports the Python
 
 from __future__ import annotations
 
+import importlib.machinery
 import importlib.util
 import json
 import math
@@ -251,7 +252,8 @@ def _mismatches(tab: Table, answer: np.ndarray, choice: np.ndarray | None) -> in
 
 def _import(path: Path):
     name = f"_ncsbdd_export_{abs(hash(str(path.resolve())))}"
-    spec = importlib.util.spec_from_file_location(name, path)
+    # the loader named: the file need not end in .py
+    spec = importlib.util.spec_from_loader(name, importlib.machinery.SourceFileLoader(name, str(path)))
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     sys.modules.pop(name, None)
