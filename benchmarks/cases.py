@@ -59,7 +59,7 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
            "arrays_over_flow": arrays.seconds / flow, "arrays_peak_mib": arrays_rss - base_rss}
     for order in ("interleaved", "blocked"):
         t0 = time.perf_counter()
-        model = nb.SymbolicModel(problem, arrays, "bdd", order=order)
+        model = nb.ConciseModel(problem, arrays, "bdd", order=order)
         out[f"bdd_{order}_seconds"] = time.perf_counter() - t0
         out[f"bdd_{order}_nodes"] = model.bdd_nodes
         out["states"], out["transitions"] = model.states, model.transitions

@@ -14,15 +14,16 @@ from .problem import Problem, load
 from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
 from .abstraction import ConciseArrays, FlowWarning, compute_arrays
 from .executor import Executor, ExecutorError
-from .model import SymbolicModel, abstract
-from .controller import Controller
-from .synthesis import synthesize
+from .symbolic import SymbolicModel
+from .model import BddModel, ConciseModel, ExplicitModel
+from .growth import GrowthModel
+from .controller import (BddController, BddGrowthController, ChoiceController, ConciseController, Controller,
+                         GrowthController, Step, TableController)
+from .api import abstract, simulate, synthesize
 from .stability import Certificate, certify
 from .simulate import (Draws, FeedbackReport, SharedReport, SimulationReport, SimulationWarning, hops,
-                       simulate, simulate_shared)
+                       simulate_shared)
 from .plot import plot_report
-from . import growth
-from .growth import GrowthController, GrowthModel
 
 __version__ = "0.1.0"
 
@@ -30,8 +31,10 @@ __all__ = [
     "NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError",
     "Box", "Grid", "HoldRange", "Network", "Timing", "timing", "Plant", "FlowAccuracy", "Problem", "load",
     "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
-    "ConciseArrays", "compute_arrays", "SymbolicModel", "abstract", "Controller", "synthesize",
+    "ConciseArrays", "compute_arrays", "SymbolicModel", "ConciseModel", "ExplicitModel", "BddModel",
+    "GrowthModel", "abstract", "Controller", "ConciseController", "TableController", "BddController",
+    "ChoiceController", "GrowthController", "BddGrowthController", "Step", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
     "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
-    "growth", "GrowthModel", "GrowthController", "FeedbackReport",
+    "FeedbackReport",
 ]

@@ -48,9 +48,9 @@ def _refuse_overwrite(path: Path, force: bool, what: str) -> None:
 
 def _certificate(problem, epsilon: float | None = None, metric: str | None = None):
     """The Thm 5.4 certificate at the problem's own tau and mu_x (metric searched unless given)."""
+    from .stability import certify, problem_certificate
     if epsilon is None and metric is None:
-        return problem.certificate  # the one a simulation of this problem reads
-    from .stability import certify
+        return problem_certificate(problem)  # the one a simulation of this problem reads
     return certify(problem, epsilon=epsilon, metric=metric)
 
 
@@ -73,13 +73,13 @@ def cmd_check(args) -> int:
 
 def _model(args, problem):
     from .abstraction import FlowWarning
-    from .model import SymbolicModel, abstract
+    from .api import abstract
+    from .symbolic import SymbolicModel
     if getattr(args, "model", None):  # a saved model, refused unless it was made for this problem
         return SymbolicModel.load(args.model, problem)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", FlowWarning)
-        backend = args.backend or ("explicit" if problem.plant.abstraction == "growth_bound" else "bdd")
-        model = abstract(problem, backend=backend, order=args.order, quiet=args.quiet,
+        model = abstract(problem, backend=args.backend, order=args.order, quiet=args.quiet,
                          workers=args.workers, scheduler=args.scheduler, dask_local=args.dask_local)
     for w in caught:  # ours as plain lines; any other warning goes on as it came
         if issubclass(w.category, FlowWarning):
@@ -105,8 +105,8 @@ def cmd_abstract(args) -> int:
 
 
 def cmd_synth(args) -> int:
+    from .api import synthesize
     from .problem import load
-    from .synthesis import synthesize
     problem = load(args.file)
     out = Path(args.out)
     _refuse_overwrite(out / "controller.json", args.force, "controller")
@@ -116,13 +116,14 @@ def cmd_synth(args) -> int:
         return _synth_lazy(args, problem, out)
     model = _model(args, problem)
     ctrl = synthesize(model, args.spec, spec_precision=args.spec_precision, quiet=args.quiet)
-    if getattr(model, "abstraction", None) == "growth_bound":  # exact by construction: no theta
-        certified, theta = True, 0.0
+    exact = model.abstraction == "growth_bound"
+    if exact:  # an alternating simulation (DESIGN.md Sec. 4b): no certificate, no theta, none claimed
+        certified, theta, guarantee = None, None, ctrl.theta_s
     else:
         cert = _certificate(problem)
         certified, theta = cert.certified, cert.theta
-    ctrl.info.update({"certified": certified, "theta": theta,
-                      "guarantee": None if theta is None else theta + ctrl.theta_s})
+        guarantee = None if theta is None else theta + ctrl.theta_s
+    ctrl.info.update({"certified": certified, "theta": theta, "guarantee": guarantee})
     ctrl.save(out)
     data = model.summary()
     data.update({"spec": ctrl.spec_name, "game": ctrl.kind, "spec_precision": ctrl.theta_s,
@@ -130,11 +131,12 @@ def cmd_synth(args) -> int:
                  "synthesis_seconds": ctrl.info["synthesis_seconds"],
                  "iterations": ctrl.info["iterations"], "controller_bdd_nodes": ctrl.bdd_nodes,
                  "certified": certified, "theta": theta, "guarantee": ctrl.info["guarantee"],
+                 "guarantee_kind": "exact" if exact else "theta + spec_precision",
                  "controller": str(out), "peak_memory_mb": peak_memory_mb()})
     if args.winning_out:
         data["winning_out"] = str(ctrl.export_winning(args.winning_out))
     _emit(data, args.json, f"{args.file}: controller for {ctrl.spec_name}")
-    if not certified:
+    if certified is False:
         print("note: the plant is not certified delta-GAS (ncsbdd check --certify): the controller is "
               "correct for the symbolic model, but no real-plant guarantee is established", file=sys.stderr)
     return 0
@@ -142,7 +144,7 @@ def cmd_synth(args) -> int:
 
 def _synth_lazy(args, problem, out: Path) -> int:
     """`synth --lazy`: the game decided on the fly from x0 (`--x0`, else the file's `x0`)."""
-    from .synthesis import synthesize
+    from .api import synthesize
     ctrl = synthesize(problem, args.spec, spec_precision=args.spec_precision, quiet=args.quiet, lazy=True,
                       x0=args.x0, time_limit=args.time_limit)
     cert = _certificate(problem)
@@ -165,9 +167,9 @@ def _synth_lazy(args, problem, out: Path) -> int:
 
 
 def cmd_simulate(args) -> int:
+    from .api import simulate
     from .controller import Controller
     from .problem import load
-    from .simulate import simulate
     problem = load(args.file)
     ctrl = Controller.load(args.controller, problem)  # refused unless made for this problem
     if args.plot:
@@ -203,18 +205,6 @@ def cmd_simulate_shared(args) -> int:
     return _show_report(report, args, f"{len(loops)} loops on one medium: {args.runs} runs")
 
 
-def cmd_export(args) -> int:
-    """`ncsbdd export DIR`: the controller saved in DIR as C, Python, .scs, a tree or a BDD,
-    checked on every winning entry by the export itself."""
-    from .controller import Controller
-    from .controller.export import export
-    suffix = {"c": ".c", "python": ".py", "scs": ".scs", "tree": ".tree.json", "bdd": ".bdd.npz"}[args.format]
-    out = Path(args.out) if args.out else Path(args.dir) / f"export{suffix}"
-    result = export(Controller.load(args.dir), args.format, out, rule=args.determinize, force=args.force)
-    _emit(result.summary(), args.json, f"{args.dir}: exported as {args.format}")
-    return 0 if result.mismatches == 0 else 1
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ncsbdd", description="Symbolic controllers for networked control systems.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -233,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--backend", choices=["bdd", "explicit"], default=None,
                        help="default: bdd, or explicit for a growth-bound plant (faster there; "
                             "bdd takes less memory)")
-        p.add_argument("--order", choices=["interleaved", "blocked"], default="interleaved")
+        p.add_argument("--order", choices=["interleaved", "blocked"], default=None,
+                       help="concise model on BDDs: the variable order (default interleaved)")
         p.add_argument("--json", action="store_true")
         p.add_argument("--quiet", action="store_true", help="no progress bars")
         p.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -278,7 +269,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("file")
     sim.add_argument("--controller", required=True)
     sim.add_argument("--x0", type=float, nargs="+", default=None)
-    sim.add_argument("--mode", choices=["symbolic", "requantize"], default="symbolic")
+    sim.add_argument("--mode", choices=["symbolic", "requantize"], default=None,
+                     help="concise controllers: track the symbolic state (default) or re-quantize each "
+                          "block's first sample; a growth-bound controller always reads the plant")
     simulation_options(sim)
     sim.set_defaults(run=cmd_simulate)
 
@@ -288,18 +281,6 @@ def build_parser() -> argparse.ArgumentParser:
     shared.add_argument("--bandwidth", type=float, default=None, help="the medium's B_max (default: the files')")
     simulation_options(shared)
     shared.set_defaults(run=cmd_simulate_shared)
-
-    exp = sub.add_parser("export", help="write a saved controller as C, Python, SCOTS .scs, a decision tree or a BDD")
-    exp.add_argument("dir", help="a controller folder (ncsbdd synth --out)")
-    exp.add_argument("--format", choices=["c", "python", "scs", "tree", "bdd"], required=True)
-    exp.add_argument("--determinize", default=None,
-                     choices=["first", "nearest-held", "min-norm", "most-shared", "none"],
-                     help="one input per state by this rule (default: none, every enabled input, the tree "
-                          "picks one per leaf; bdd: most-shared)")
-    exp.add_argument("--out", default=None, help="the file to write (default DIR/export.<format>)")
-    exp.add_argument("--json", action="store_true")
-    exp.add_argument("--force", action="store_true", help="overwrite existing outputs")
-    exp.set_defaults(run=cmd_export)
     return parser
 
 

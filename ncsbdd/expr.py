@@ -13,7 +13,7 @@ from typing import Callable, Mapping, Sequence, Union
 
 import numpy as np
 
-__all__ = ["Expr", "Num", "Var", "Unary", "Binary", "Call", "FUNCTIONS", "CONSTANTS", "simplify"]
+__all__ = ["Expr", "Num", "Var", "Unary", "Binary", "Call", "FUNCTIONS", "CONSTANTS", "simplify", "substitute"]
 
 Value = Union[float, np.ndarray]
 
@@ -283,3 +283,16 @@ def simplify(node: Expr) -> Expr:
     if op == "^":
         return Num(1.0) if zero_b else a if one_b else node
     return node
+
+
+def substitute(expr: Expr, lets: dict) -> Expr:
+    """`expr` with every `Var` named in `lets` replaced by its expression (`let NAME = EXPR`)."""
+    if isinstance(expr, Var):
+        return lets.get(expr.name, expr)
+    if isinstance(expr, Unary):
+        return Unary(expr.op, substitute(expr.arg, lets))
+    if isinstance(expr, Binary):
+        return Binary(expr.op, substitute(expr.left, lets), substitute(expr.right, lets))
+    if isinstance(expr, Call):
+        return Call(expr.fn, tuple(substitute(a, lets) for a in expr.args))
+    return expr

@@ -1,4 +1,5 @@
-"""`SymbolicModel`: the concise model S*(Sigma), one class per backend behind one interface.
+"""`ConciseModel`: the concise model S*(Sigma) of DESIGN.md Sec. 4, one class per backend behind
+the `SymbolicModel` interface.
 
 `ExplicitModel` is the arrays of `abstraction.py` alone; `BddModel` adds the BDDs the BDD
 solver quantifies over: the valid states, the relation `xi' = G(s)` of the successors with
@@ -22,8 +23,9 @@ from .fingerprint import check_fingerprint, fingerprint
 from .memory import guard
 from .network import HeldCounts, HoldRange
 from .problem import Problem
+from .symbolic import SymbolicModel
 
-__all__ = ["Counted", "SymbolicModel", "ExplicitModel", "BddModel", "abstract", "ORDERS", "MODEL_FORMAT_VERSION"]
+__all__ = ["ConciseModel", "ExplicitModel", "BddModel", "abstract_concise", "ORDERS", "MODEL_FORMAT_VERSION"]
 
 BACKENDS = ("bdd", "explicit")
 #: "interleaved": each state dimension's current and next bits alternate; "blocked": all
@@ -74,37 +76,11 @@ def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelV
                      v("b"), v("b'"), v("N"), v("N'"))
 
 
-class Counted:
-    """Exact `(states, transitions)` of a model, counted once (`_count`) and timed."""
+class ConciseModel(HeldCounts, SymbolicModel):
+    """The concise symbolic model of a problem (DESIGN.md Sec. 4), on one backend.
 
-    _counts: tuple[int, int] | None = None
-    count_seconds: float | None = None
-
-    def _count(self) -> tuple[int, int]:
-        return self.arrays.counts()
-
-    def counts(self) -> tuple[int, int]:
-        """Exact `(states, transitions)`, counted once on the backend's own representation."""
-        if self._counts is None:
-            t0 = time.perf_counter()
-            self._counts = self._count()
-            self.count_seconds = time.perf_counter() - t0
-        return self._counts
-
-    @property
-    def states(self) -> int:
-        return self.counts()[0]
-
-    @property
-    def transitions(self) -> int:
-        return self.counts()[1]
-
-
-class SymbolicModel(Counted, HeldCounts):
-    """The concise symbolic model of a problem, on one backend.
-
-    `SymbolicModel(problem, arrays, backend)` makes the backend's class (`ExplicitModel` or
-    `BddModel`); `SymbolicModel.load(path, problem)` reads either.
+    `ConciseModel(problem, arrays, backend)` makes the backend's class (`ExplicitModel` or
+    `BddModel`); `ConciseModel.load(path, problem)` reads either.
 
     Attributes
     ----------
@@ -114,10 +90,10 @@ class SymbolicModel(Counted, HeldCounts):
         Nodes of the transition relation (BDD backend).
     """
 
-    backend = ""
+    abstraction = "delta_gas"
 
     def __new__(cls, problem=None, arrays=None, backend: str = "bdd", *args, **kwargs):
-        if cls is SymbolicModel:
+        if cls is ConciseModel:
             if backend not in BACKENDS:
                 raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
             cls = BddModel if backend == "bdd" else ExplicitModel
@@ -176,7 +152,7 @@ class SymbolicModel(Counted, HeldCounts):
         """Files of the backend's own representation."""
 
     @classmethod
-    def load(cls, path: str | Path, problem: Problem) -> "SymbolicModel":
+    def load(cls, path: str | Path, problem: Problem) -> "ConciseModel":
         """Read a model saved by `save`, for the problem it was saved for.
 
         Raises
@@ -210,13 +186,13 @@ class SymbolicModel(Counted, HeldCounts):
         """Read the files `_save_backend` wrote."""
 
 
-class ExplicitModel(SymbolicModel):
+class ExplicitModel(ConciseModel):
     """The concise model as the arrays of `abstraction.py`: the explicit solver's input."""
 
     backend = "explicit"
 
 
-class BddModel(SymbolicModel):
+class BddModel(ConciseModel):
     """The concise model with its BDDs (see the module docstring)."""
 
     backend = "bdd"
@@ -370,31 +346,11 @@ class BddModel(SymbolicModel):
         self.end, self.step = roots.get("end"), roots.get("step")
 
 
-def abstract(problem: Problem, backend: str | None = None, order: str = "interleaved",
-             reordering: bool = False, quiet: bool = True, workers: int | None = None,
-             scheduler: str | None = None, dask_local: int | None = None,
-             abstraction: str | None = None) -> SymbolicModel:
-    """Build the concise symbolic model of `problem` (or its growth-bound model).
-
-    Parameters
-    ----------
-    problem : Problem
-    backend : {"bdd", "explicit"}, optional
-        Default "explicit" for a growth-bound model (faster there, benchmarks/README.md),
-        "bdd" otherwise (as ``ncsbdd abstract`` and ``ncsbdd synth``).
-    order : {"interleaved", "blocked"}
-        BDD variable order (see `ORDERS`).
-    reordering : bool
-        Let CUDD reorder dynamically (off: DESIGN.md Sec. 10).
-    quiet : bool
-        No progress bars.
-    workers, scheduler, dask_local : optional
-        Where the flow pass runs: this many processes of this machine, the Dask cluster of
-        this scheduler address, or a local Dask cluster of this many workers (at most one of
-        them; default serial). The model is the same whichever (see `compute_arrays`).
-    abstraction : {"delta_gas", "growth_bound"}, optional
-        Default the plant's: `"growth_bound"` builds DESIGN.md Sec. 4b's model
-        (`ncsbdd.growth.GrowthModel`, on either backend).
+def abstract_concise(problem: Problem, backend: str = "bdd", order: str = "interleaved",
+                     reordering: bool = False, quiet: bool = True, workers: int | None = None,
+                     scheduler: str | None = None, dask_local: int | None = None) -> ConciseModel:
+    """Build the concise symbolic model of `problem` (DESIGN.md Sec. 4); `ncsbdd.abstract` documents
+    the parameters.
 
     Raises
     ------
@@ -403,10 +359,6 @@ def abstract(problem: Problem, backend: str | None = None, order: str = "interle
     ParameterError, ExecutorError
         For impossible executor options, a missing Dask or a scheduler out of reach.
     """
-    if (abstraction or problem.plant.abstraction) == "growth_bound":  # DESIGN.md Sec. 4b
-        from .growth.model import abstract_growth
-        return abstract_growth(problem, "explicit" if backend is None else backend, quiet)
-    backend = "bdd" if backend is None else backend
     if backend not in BACKENDS:
         raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
     if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node
@@ -414,4 +366,4 @@ def abstract(problem: Problem, backend: str | None = None, order: str = "interle
         guard(estimate_bytes(problem) + 16 * rows, f"the BDD model of {problem.name}",
               "coarsen mu_x or mu_u, shrink the state domain, or decide it on the fly from x0 (ncsbdd synth --lazy)")
     arrays = compute_arrays(problem, quiet=quiet, workers=workers, scheduler=scheduler, dask_local=dask_local)
-    return SymbolicModel(problem, arrays, backend, order, reordering)
+    return ConciseModel(problem, arrays, backend, order, reordering)

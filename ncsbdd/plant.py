@@ -9,10 +9,10 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from .errors import ParameterError, require_finite
-from .expr import Expr
+from .expr import Expr, Num
 from .grid import Box
 
-__all__ = ["Plant", "FlowAccuracy"]
+__all__ = ["Plant", "FlowAccuracy", "check_growth"]
 
 VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 #: the symbolic models a plant may ask for (DESIGN.md Sec. 4 and Sec. 4b)
@@ -78,7 +78,6 @@ class Plant:
         if abstraction not in ABSTRACTIONS:
             raise ParameterError("Plant", "abstraction", f"expected one of {ABSTRACTIONS}, got {abstraction!r}")
         self.abstraction = abstraction
-        from .growth.bound import check_growth
         self.growth = check_growth(growth, states.dim, self.input_names, self.params)
 
     @classmethod
@@ -251,3 +250,29 @@ class FlowAccuracy:
     samples: int
     substeps: int
     nonfinite: int = 0
+
+
+def check_growth(growth, n: int, input_names: Sequence[str], params: dict) -> object:
+    """Validate a plant's `growth`: None, a callable, or an `n x n` matrix of expressions.
+
+    Raises
+    ------
+    ParameterError
+        A matrix of the wrong shape, or an entry reading anything but inputs and params.
+    """
+    if growth is None or callable(growth):
+        return growth
+    rows = tuple(tuple(row) for row in growth)
+    if len(rows) != n or any(len(row) != n for row in rows):
+        raise ParameterError("Plant", "growth", f"expected an {n} x {n} matrix (one row per state), "
+                             f"got rows of lengths {[len(r) for r in rows]}")
+    known = set(input_names) | set(params)
+    for i, row in enumerate(rows):
+        for j, e in enumerate(row):
+            if not isinstance(e, Expr):
+                e = Num(float(e))
+            unknown = sorted(e.names() - known)
+            if unknown:
+                raise ParameterError("Plant", f"growth[{i}][{j}]", f"reads {unknown}; L(u) may read the "
+                                     f"inputs and params only ({', '.join(sorted(known)) or 'none'})")
+    return tuple(tuple(e if isinstance(e, Expr) else Num(float(e)) for e in row) for row in rows)

@@ -126,14 +126,6 @@ class Problem(HeldCounts):
             raise ParameterError("Problem", "initial_input", f"{u0[0].tolist()} quantizes outside U")
         return idx
 
-    @cached_property
-    def certificate(self):
-        """`certify(self)`: the plant's Thm 5.4 certificate at this sampling time and state
-        quantization, computed once per problem (simulations and the CLI's reports read it)."""
-        from .stability import certify  # scipy on use
-
-        return certify(self)
-
     def initial_mask(self) -> np.ndarray:
         """Which state grid points lie in `X0` (flat order)."""
         if self.initial_states is None:

@@ -3,7 +3,8 @@
 import pytest
 
 import ncsbdd as nb
-from ncsbdd.simulate import simulate, simulate_shared
+from ncsbdd.api import simulate
+from ncsbdd.simulate import simulate_shared
 from ncsbdd.stability import certify
 from conftest import LOOPS
 

@@ -12,7 +12,8 @@ from hypothesis import given, settings, strategies as st
 import ncsbdd as nb
 from ncsbdd.errors import ProblemFileError
 from ncsbdd.growth.abstraction import compute_growth_arrays, free_coordinates
-from ncsbdd.growth.controller import GrowthController
+from ncsbdd.growth.bound import growth_matrix
+from ncsbdd.controller import GrowthController
 from ncsbdd.spec.parser import parse_problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -52,7 +53,7 @@ def tiny(a: float = -0.5, network: str | None = None) -> nb.Problem:
 def test_growth_block_let_and_ideal_network_parse():
     pf = nb.spec.load_problem_file(ROOT / "specs/scots_vehicle.ncs")
     assert pf.plant.abstraction == "growth_bound" and pf.network.ideal
-    L = nb.growth.growth_matrix(nb.load(ROOT / "specs/scots_vehicle.ncs").plant, np.array([[0.6, 0.3]]))
+    L = growth_matrix(nb.load(ROOT / "specs/scots_vehicle.ncs").plant, np.array([[0.6, 0.3]]))
     c = 0.6 * np.sqrt(np.tan(0.3) ** 2 / 4 + 1)
     assert np.allclose(L[0], [[0, 0, c], [0, 0, c], [0, 0, 0]])
 

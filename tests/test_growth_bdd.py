@@ -128,7 +128,7 @@ def test_bdd_controller_answers_as_the_table_one():
     coarse SENSE vehicle (N = 4, a held input per state) and the 10^6-cell grid's reach-avoid
     at 101 x 101 (ranks to 41): membership, enabled inputs, choice, rank, matched paths and
     the next entry of sampled entries; then the table it builds, array for array."""
-    from ncsbdd.growth.bdd_controller import BddGrowthController
+    from ncsbdd.controller import BddGrowthController
 
     cases = [(coarse(*SHIPPED["sense_vehicle_ncs"]), None),
              (coarse("double_integrator_1m.ncs", ("state = 0.002", "state = 0.02")), "park")]

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import ncsbdd as nb
+from ncsbdd.stability import problem_certificate
 from conftest import loop_a_problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -65,8 +66,9 @@ def test_loaded_problem_is_frozen_and_keeps_plant_params():
 
 def test_certificate_is_computed_once_and_follows_a_changed_grid():
     problem = nb.load(ROOT / "specs" / "borri2012_loop_b_coarse.ncs")  # certified in milliseconds
-    assert problem.certificate is problem.certificate  # simulations of one problem share it
-    assert problem.certificate.certified
-    assert problem.certificate.to_dict() == nb.certify(problem.plant, problem.tau, 0.05).to_dict()
+    cert = problem_certificate(problem)
+    assert problem_certificate(problem) is cert  # simulations of one problem share it
+    assert cert.certified
+    assert cert.to_dict() == nb.certify(problem.plant, problem.tau, 0.05).to_dict()
     finer = problem.with_quantization(mu_x=0.025)  # a new problem: its own certificate
-    assert finer.certificate.mu_x == 0.025 and problem.certificate.mu_x == 0.05
+    assert problem_certificate(finer).mu_x == 0.025 and problem_certificate(problem).mu_x == 0.05

@@ -12,17 +12,18 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from ncsbdd.controller import Controller
-from ncsbdd.errors import ParameterError
+from ncsbdd.errors import ParameterError, SpecError
 from ncsbdd.grid import Box
-from ncsbdd.model import abstract
+from ncsbdd.api import abstract
 from ncsbdd.network import Network
 from ncsbdd.plant import Plant
 from ncsbdd.problem import Problem, load
-from ncsbdd.simulate import (DISTRIBUTIONS, Draws, SimulationWarning, hops, simulate,
+from ncsbdd.api import simulate
+from ncsbdd.simulate import (DISTRIBUTIONS, Draws, SimulationWarning, hops,
                              simulate_shared)
 from ncsbdd.spec import reach
 from ncsbdd.stability import certify
-from ncsbdd.synthesis import synthesize
+from ncsbdd.api import synthesize
 from conftest import LOOPS
 
 #: one xdist worker solves the shipped loops (conftest) for this module and the others that use them
@@ -283,7 +284,7 @@ def test_x0_and_controller_checks(loop_a, loop_b):
         simulate(problem.with_quantization(mu_x=0.1), ctrl, runs=1, certificate=False)
     with pytest.raises(ParameterError, match="mode"):
         simulate(problem, ctrl, runs=1, mode="feedback", certificate=False)
-    with pytest.raises(ParameterError, match="spec"):
+    with pytest.raises(SpecError, match="not a state of the plant"):
         simulate(problem, ctrl, runs=1, spec=loop_b[0].specs["track_b"], certificate=False)
 
 

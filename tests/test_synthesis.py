@@ -30,7 +30,7 @@ def line_model(move, backend, delay_max=0.6):
     x, u = np.meshgrid(np.arange(5), np.arange(2), indexing="ij")
     step = np.asarray(move(x, u))
     step = np.where((step >= 0) & (step <= 4), step, -1).astype(np.int32)
-    return nb.SymbolicModel(problem, tubes_from_step(problem, step, 0.0), backend)
+    return nb.ConciseModel(problem, tubes_from_step(problem, step, 0.0), backend)
 
 
 STAY_OR_RIGHT = staticmethod(lambda x, u: x + u)

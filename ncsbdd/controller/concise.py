@@ -19,10 +19,10 @@ import numpy as np
 from ..entries import decode_entry, encode_entry, find_sorted
 from ..errors import NcsbddError, ParameterError
 from ..fingerprint import check_fingerprint
-from ..grid import Box, Grid
-from ..network import HoldRange
+from ..grid import Grid
+from .base import Controller, Step, automaton_from, automaton_meta, grid_from, grid_meta
 
-__all__ = ["Controller", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
+__all__ = ["ConciseController", "TableController", "BddController", "ChoiceController", "CONTROLLER_FORMAT_VERSION"]
 
 #: a BDD controller exports its table through one int64 index per (entry, input) up to this
 _INDEX_LIMIT = 2 ** 63 - 1
@@ -31,37 +31,15 @@ _INDEX_LIMIT = 2 ** 63 - 1
 CONTROLLER_FORMAT_VERSION = 2
 
 
-def _grid_meta(grid: Grid) -> dict:
-    return {"lo": grid.box.lo.tolist(), "hi": grid.box.hi.tolist(), "closed": grid.box.closed.tolist(),
-            "mu": grid.mu.tolist()}
-
-
-def _grid_from(meta: dict) -> Grid:
-    return Grid(Box(meta["lo"], meta["hi"], meta["closed"]), meta["mu"])
-
-
-def _automaton_meta(spec) -> dict:
-    return {"name": spec.name, "coords": list(spec.coords), "states": list(spec.states),
-            "labels": [lab.to_dict() for lab in spec.labels], "init": sorted(spec.init),
-            "edges": [list(e) for e in spec.edges], "final": sorted(spec.final), "accept": sorted(spec.accept)}
-
-
-def _automaton_from(meta: dict):
-    from ..spec import Automaton, label_from_dict
-
-    return Automaton(meta["name"], tuple(meta["coords"]), tuple(meta["states"]),
-                     tuple(label_from_dict(d) for d in meta["labels"]), frozenset(meta["init"]),
-                     tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]))
-
-
 #: arrays every controller saves, by name
 _ARRAYS = ("path_states", "path_length", "post", "key", "rank", "xi_next", "one_row", "one_rows",
            "initial_entries")
 
 
 @dataclass(kw_only=True, repr=False)
-class Controller:
-    """The maximal controller: every admissible input at each winning product state.
+class ConciseController(Controller):
+    """The maximal controller of the concise model: every admissible input at each winning
+    product state.
 
     A product state is `(xi, a, b, N, p)`: first sample `xi`, inputs `a = u^-`, `b = u^+`,
     hold count `N` (grid indices) and spec path `p`. For `final` and `accept` games an input
@@ -71,7 +49,7 @@ class Controller:
     Deterministic choice (`choose`): among the enabled inputs, the one nearest the input
     now held (`b`, infinity norm on grid integers), ties to the smallest flat index.
 
-    `Controller.load(path)` reads either representation.
+    `ConciseController.load(path)` reads any representation.
     """
 
     grid_x: Grid
@@ -98,11 +76,8 @@ class Controller:
     info: dict = field(default_factory=dict)
     spec: object = None  # the Automaton enforced (labels included), saved with the controller
 
+    abstraction = "delta_gas"
     representation = ""
-
-    def __repr__(self) -> str:
-        return (f"{type(self).__name__}(spec={self.spec_name!r}, game={self.kind!r}, backend={self.backend!r}, "
-                f"N={self.holds}, winning={self.winning:,}, initial_winning={self.initial_winning:,})")
 
     # ---- the representation's part -----------------------------------------------------------
 
@@ -155,11 +130,6 @@ class Controller:
         return int(hits[0])
 
     @property
-    def holds(self) -> HoldRange:
-        """The hold counts `[N_min..N_max]` the controller was synthesized for."""
-        return HoldRange(self.n_min, self.n_max)
-
-    @property
     def in_range(self) -> np.ndarray:
         return self.holds.contains(self.decode(self.key)[0])
 
@@ -188,44 +158,24 @@ class Controller:
         """Index of a winning entry from grid indices, -1 if not winning."""
         return int(self.lookup(self.encode(n, xi, a, b, p)))
 
-    def inputs(self, xi, u_prev, u_next, n: int, spec_path) -> np.ndarray:
-        """Admissible inputs (real units, shape (k, m)) at a product state given in real units.
-
-        Parameters
-        ----------
-        xi : sequence of float
-            The block's first sample (quantized here).
-        u_prev, u_next : sequence of float
-            `u^-` and `u^+` (quantized to the input grid).
-        n : int
-            Hold count of the block.
-        spec_path : int, str or sequence of str
-            The spec path, e.g. `"q3,q4"`.
-        """
-        i = self.entry(*self._indices(xi, u_prev, u_next), n, self.path_index(spec_path))
+    def inputs(self, xi, u_prev=None, u_next=None, n: int | None = None, spec_path=None) -> np.ndarray:
+        """Admissible inputs (real units, shape (k, m)) at a product state given in real units:
+        the block's first sample `xi`, `u^-` and `u^+` (quantized here), its hold count `n` and
+        spec path (an index, `"q3,q4"` or a sequence of state names); all required here."""
+        missing = [name for name, v in (("u_prev", u_prev), ("u_next", u_next), ("n", n), ("spec_path", spec_path))
+                   if v is None]
+        if missing:
+            raise ParameterError("Controller.inputs", missing[0], "a concise controller's entry is "
+                                 "(xi, u_prev, u_next, n, spec_path): give all five")
+        i = self.entry(self._locate(self.grid_x, xi, "xi"), self._locate(self.grid_u, u_prev, "u_prev"),
+                       self._locate(self.grid_u, u_next, "u_next"), n, self.path_index(spec_path))
         if i < 0:
             return np.zeros((0, self.grid_u.dim))
         return self.grid_u.points(self.grid_u.unflat(self.enabled_inputs(i)))
 
-    def _indices(self, xi, u_prev, u_next) -> tuple[int, int, int]:
-        out = []
-        for grid, value, name in ((self.grid_x, xi, "xi"), (self.grid_u, u_prev, "u_prev"),
-                                  (self.grid_u, u_next, "u_next")):
-            value = np.asarray(value, dtype=float).reshape(1, -1)
-            if value.shape[1] != grid.dim:
-                raise ParameterError("Controller", name, f"expected {grid.dim} values, got {value.shape[1]}")
-            out.append(int(grid.locate(value)[0]))
-        return tuple(out)
-
-    def choose(self, i: int) -> int:
-        """The deterministic choice at winning entry `i`: flat input index, or -1 if none."""
-        options = self.enabled_inputs(i)
-        if not options.size:
-            return -1
-        b = self.decode(self.key[i])[3]
-        gu = self.grid_u
-        dist = np.abs(gu.unflat(options) - gu.unflat(np.array([b]))).max(axis=1)
-        return int(options[np.argmin(dist)])
+    def held_input(self, i: int) -> int:
+        """`b = u^+` of entry `i`: the input held when the block's successor begins."""
+        return int(self.decode(self.key[i])[3])
 
     def next_sample(self, i: int, u: int, n_next: int) -> int:
         """First sample of the successor of winning entry `i` under `u` with hold count `n_next`:
@@ -254,6 +204,17 @@ class Controller:
             return -1
         hits = self.lookup(self.encode(n_next, xi, b, u, cand))
         return self._least_rank(hits[hits >= 0])
+
+    def advance(self, i: int, u: int, n_next: int, xi: int | None = None) -> Step:
+        """`next_entry` as a `Step`: the next entry, its spec path, and whether that path visits
+        a final state of a `final` game (the run may end there)."""
+        e = self.next_entry(i, u, n_next, xi)
+        if e < 0:
+            return Step(-1, -1, False)
+        p = int(self.decode(self.key[e])[4])
+        final = self.kind == "final" and any(self.spec_states[q] in self.spec.final
+                                             for q in self.path_states[p, : self.path_length[p]])
+        return Step(e, p, final)
 
     def _least_rank(self, entries: np.ndarray) -> int:
         if not entries.size:
@@ -285,12 +246,12 @@ class Controller:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
         meta = {"format_version": CONTROLLER_FORMAT_VERSION, "representation": self.representation,
-                "fingerprint": self.fingerprint, "grid_x": _grid_meta(self.grid_x),
-                "grid_u": _grid_meta(self.grid_u), "n_min": self.n_min, "n_max": self.n_max,
+                "fingerprint": self.fingerprint, "grid_x": grid_meta(self.grid_x),
+                "grid_u": grid_meta(self.grid_u), "n_min": self.n_min, "n_max": self.n_max,
                 "kind": self.kind, "spec_name": self.spec_name, "spec_states": list(self.spec_states),
                 "a0": self.a0, "theta_s": self.theta_s, "backend": self.backend,
                 "bdd_nodes": self.bdd_nodes, "info": self.info,
-                "spec": None if self.spec is None else _automaton_meta(self.spec)}
+                "spec": None if self.spec is None else automaton_meta(self.spec)}
         (directory / "controller.json").write_text(json.dumps(meta, indent=1))
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         if arrays["key"].dtype == object:  # keys past int64 (on-the-fly, paper grids): decimal text
@@ -300,7 +261,7 @@ class Controller:
         return directory
 
     @classmethod
-    def load(cls, directory: str | Path, problem=None) -> "Controller":
+    def load(cls, directory: str | Path, problem=None) -> "ConciseController":
         """Read a controller written by `save`; with `problem`, check it was made for it.
 
         Raises
@@ -314,9 +275,6 @@ class Controller:
             meta = json.loads((directory / "controller.json").read_text())
         except (OSError, ValueError) as exc:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        if meta.get("model") == "growth_bound":  # DESIGN.md Sec. 4b's state feedback
-            from ..growth.controller import GrowthController
-            return GrowthController.load(directory, problem)
         if meta.get("format_version") != CONTROLLER_FORMAT_VERSION or not meta.get("fingerprint"):
             raise NcsbddError(f"{directory}: controller format {meta.get('format_version')} without a "
                               f"record of its problem (this ncsbdd reads format {CONTROLLER_FORMAT_VERSION}); "
@@ -330,11 +288,11 @@ class Controller:
             raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
         kind = {c.representation: c for c in (TableController, BddController, ChoiceController)}[meta["representation"]]
         info = dict(meta["info"], saved_to=str(directory))
-        common = dict(grid_x=_grid_from(meta["grid_x"]), grid_u=_grid_from(meta["grid_u"]),
+        common = dict(grid_x=grid_from(meta["grid_x"]), grid_u=grid_from(meta["grid_u"]),
                       n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"], spec_name=meta["spec_name"],
                       spec_states=tuple(meta["spec_states"]), a0=meta["a0"], theta_s=meta["theta_s"],
                       backend=meta["backend"], fingerprint=meta["fingerprint"], bdd_nodes=meta["bdd_nodes"],
-                      info=info, spec=None if meta.get("spec") is None else _automaton_from(meta["spec"]),
+                      info=info, spec=None if meta.get("spec") is None else automaton_from(meta["spec"]),
                       **arrays)
         ctrl = kind._load_enabled(directory, common)
         if problem is not None:
@@ -343,7 +301,7 @@ class Controller:
 
 
 @dataclass(kw_only=True, repr=False)
-class TableController(Controller):
+class TableController(ConciseController):
     """Enabled inputs as a `(W, n_u)` boolean table."""
 
     table: np.ndarray
@@ -367,7 +325,7 @@ class TableController(Controller):
 
 
 @dataclass(kw_only=True, repr=False)
-class BddController(Controller):
+class BddController(ConciseController):
     """Enabled inputs as a BDD over the entry vectors `(x per dim, a, b, N, p)` and the input.
 
     `enabled_inputs` restricts the BDD to one entry's cube; nothing of size (W, n_u) is built
@@ -432,7 +390,7 @@ class BddController(Controller):
 
 
 @dataclass(kw_only=True, repr=False)
-class ChoiceController(Controller):
+class ChoiceController(ConciseController):
     """One input per winning entry: the strategy an on-the-fly search found (`synthesize(...,
     lazy=True)`), on the states it explored. `one_next` is the first sample of the successor
     with `N' = 1` under that input."""

@@ -35,6 +35,7 @@ import numpy as np
 
 from ..bdd import BDD, Manager
 from ..errors import SpecError
+from ..spec.resolve import spec_columns
 from ..spec.automaton import TOLERANCE
 from .abstraction import GrowthArrays
 from .game import spec_paths
@@ -78,13 +79,9 @@ class BddGrowthGame:
         if automaton.accept:
             raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
                             "growth-bound model yet; use final states (reach) or a safety spec")
-        names = problem.plant.state_names
-        unknown = [c for c in automaton.coords if c not in names]
-        if unknown:
-            raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, not a state of the "
-                            f"plant ({', '.join(names)})")
+        cols = spec_columns(automaton, problem.plant.state_names)
         self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
-        self.cols = [names.index(c) for c in automaton.coords]
+        self.cols = list(cols)
         self.n_q = len(automaton.states)
         self.paths = spec_paths(automaton, arrays.n_range)
         self.mgr = mgr = Manager()

@@ -16,56 +16,15 @@ it to every radius.
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import numpy as np
 
 from ..errors import ParameterError
-from ..expr import Binary, Call, Expr, Num, Unary, Var
+from ..stability.interval import Jacobian
 
-__all__ = ["growth_matrix", "radii", "flow_error", "substitute", "check_growth", "FLOW_ERROR_SAFETY"]
+__all__ = ["growth_matrix", "radii", "flow_error", "FLOW_ERROR_SAFETY"]
 
 #: the step-doubling estimate `|phi_K - phi_2K|` is multiplied by this before it is added
 FLOW_ERROR_SAFETY = 4.0
-
-
-def substitute(expr: Expr, lets: dict) -> Expr:
-    """`expr` with every `Var` named in `lets` replaced by its expression (`let NAME = EXPR`)."""
-    if isinstance(expr, Var):
-        return lets.get(expr.name, expr)
-    if isinstance(expr, Unary):
-        return Unary(expr.op, substitute(expr.arg, lets))
-    if isinstance(expr, Binary):
-        return Binary(expr.op, substitute(expr.left, lets), substitute(expr.right, lets))
-    if isinstance(expr, Call):
-        return Call(expr.fn, tuple(substitute(a, lets) for a in expr.args))
-    return expr
-
-
-def check_growth(growth, n: int, input_names: Sequence[str], params: dict) -> object:
-    """Validate a plant's `growth`: None, a callable, or an `n x n` matrix of expressions.
-
-    Raises
-    ------
-    ParameterError
-        A matrix of the wrong shape, or an entry reading anything but inputs and params.
-    """
-    if growth is None or callable(growth):
-        return growth
-    rows = tuple(tuple(row) for row in growth)
-    if len(rows) != n or any(len(row) != n for row in rows):
-        raise ParameterError("Plant", "growth", f"expected an {n} x {n} matrix (one row per state), "
-                             f"got rows of lengths {[len(r) for r in rows]}")
-    known = set(input_names) | set(params)
-    for i, row in enumerate(rows):
-        for j, e in enumerate(row):
-            if not isinstance(e, Expr):
-                e = Num(float(e))
-            unknown = sorted(e.names() - known)
-            if unknown:
-                raise ParameterError("Plant", f"growth[{i}][{j}]", f"reads {unknown}; L(u) may read the "
-                                     f"inputs and params only ({', '.join(sorted(known)) or 'none'})")
-    return tuple(tuple(e if isinstance(e, Expr) else Num(float(e)) for e in row) for row in rows)
 
 
 def growth_matrix(plant, u: np.ndarray) -> np.ndarray:
@@ -104,9 +63,8 @@ def growth_matrix(plant, u: np.ndarray) -> np.ndarray:
 
 def _interval_growth(plant, u: np.ndarray) -> np.ndarray:
     """`L(u)` from the interval Jacobian of the plant's expressions over X x {u}."""
-    from ..stability.interval import _Jacobian
 
-    jac = _Jacobian(plant)
+    jac = Jacobian(plant)
     if not jac.symbolic:
         raise ParameterError("Plant", "growth", f"no growth bound given and none can be computed "
                              f"({jac.why_not}): give growth=L(u)")

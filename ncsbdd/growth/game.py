@@ -30,6 +30,7 @@ import numpy as np
 
 from ..entries import InputMemo, set_digest
 from ..errors import SpecError
+from ..spec.resolve import spec_columns
 from .abstraction import GrowthArrays
 from .sets import EntrySet, LazyPairs, PairSet, SparsePairs
 
@@ -128,12 +129,8 @@ class GrowthGame:
             raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
                             "growth-bound model yet; use final states (reach) or a safety spec")
         self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
-        names = problem.plant.state_names
-        unknown = [c for c in automaton.coords if c not in names]
-        if unknown:
-            raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, not a state of the "
-                            f"plant ({', '.join(names)})")
-        self.cols = np.array([names.index(c) for c in automaton.coords])
+        cols = spec_columns(automaton, problem.plant.state_names)
+        self.cols = cols
         a = arrays
         self.n_q = len(automaton.states)
         self.n_s, self.n_u, self.words = a.n_states, a.n_u, (a.n_u + 63) // 64

@@ -10,14 +10,25 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from ..errors import NcsbddError, ParameterError
-from ..model import Counted
-from .abstraction import GrowthArrays, compute_growth_arrays
+from ..fingerprint import fingerprint
+from ..symbolic import SymbolicModel
+from .abstraction import GrowthArrays, compute_growth_arrays, growth_parameters
 
-__all__ = ["GrowthModel", "abstract_growth"]
+__all__ = ["GrowthModel", "abstract_growth", "growth_fingerprint"]
 
 
-class GrowthModel(Counted):
+def growth_fingerprint(problem) -> dict:
+    """The problem's fingerprint plus what the growth-bound model adds: the network kind and
+    `L(u)` at every input grid point."""
+    L, _ = growth_parameters(problem)
+    return {"base": fingerprint(problem), "ideal": bool(problem.network.ideal),
+            "growth": np.round(L, 12).tolist()}
+
+
+class GrowthModel(SymbolicModel):
     """The growth-bound symbolic model of a problem.
 
     Attributes

@@ -1,6 +1,7 @@
 """Closed-loop NCS simulation with random network realizations (the paper's OMNeT++ check).
 
-`simulate` runs one loop of paper Sec. 3 many times over random networks, `simulate_shared`
+`simulate_concise` runs one loop of paper Sec. 3 many times over random networks (`ncsbdd.simulate`
+chooses it or `simulate_feedback` by the controller's model), `simulate_shared`
 several loops on one medium and one controller CPU (Sec. 7); both return reports whose
 `summary()` is JSON-ready. The parts, each with its semantics in its docstring:
 
@@ -9,19 +10,19 @@ several loops on one medium and one controller CPU (Sec. 7); both return reports
 - `closed_loop`: the controller against a timeline and the plant in lockstep; block timing,
   the two controller modes, how a run ends, what is scored;
 - `report`: `RunResult`, `SimulationReport`, `SharedReport`; the guarantee and violations;
-- `driver`: `simulate`, `simulate_shared`, seeds, chunks and the process pool;
+- `driver`: `simulate_concise`, `simulate_shared`, seeds, chunks and the process pool;
 - `feedback`: the closed loop of a growth-bound controller (DESIGN.md Sec. 4b), a state
-  feedback on each iteration's sample: `simulate` dispatches there; `FeedbackReport`.
+  feedback on each iteration's sample; `FeedbackReport`.
 """
 
 from .closed_loop import DEFAULT_HORIZON
-from .driver import PARALLEL_MIN_RUNS, simulate, simulate_shared
+from .driver import PARALLEL_MIN_RUNS, simulate_concise, simulate_shared
 from .feedback import FeedbackReport, FeedbackRun, simulate_feedback
 from .network import DISTRIBUTIONS, Draws, hops
 from .report import TOLERANCE, RunResult, SharedReport, SimulationReport, SimulationWarning
 
 __all__ = [
-    "simulate", "simulate_shared", "Draws", "hops", "SimulationReport", "SharedReport",
+    "simulate_concise", "simulate_shared", "Draws", "hops", "SimulationReport", "SharedReport",
     "RunResult", "SimulationWarning", "DISTRIBUTIONS", "DEFAULT_HORIZON", "TOLERANCE",
     "PARALLEL_MIN_RUNS", "simulate_feedback", "FeedbackReport", "FeedbackRun",
 ]

@@ -68,6 +68,7 @@ import numpy as np
 
 from ..controller import Controller
 from ..errors import NcsbddError, ParameterError
+from ..spec.resolve import spec_columns
 from ..network import Network
 from ..problem import Problem
 from .network import Bounds, Draws, Link
@@ -155,11 +156,7 @@ class _Loop:
                                      "pass the automaton as spec=")
         if tuple(spec.states) != tuple(ctrl.spec_states):
             raise ParameterError("simulate", "spec", f"the states of {spec.name!r} are not the controller's")
-        names = problem.plant.state_names
-        unknown = [c for c in spec.coords if c not in names]
-        if unknown:
-            raise ParameterError("simulate", "spec", f"coordinates {unknown} are not states of the plant")
-        self.spec, self.cols = spec, np.array([names.index(c) for c in spec.coords])
+        self.spec, self.cols = spec, spec_columns(spec, problem.plant.state_names)
         self.chain = _is_chain(spec)
         if horizon is None:
             horizon = len(spec.states) + 3 * ctrl.n_max if self.chain else DEFAULT_HORIZON

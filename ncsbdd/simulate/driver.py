@@ -29,6 +29,7 @@ from ..errors import ParameterError
 from ..network import Network
 from ..problem import Problem
 from ..progress import progress
+from ..stability import problem_certificate
 from .closed_loop import _Loop, _simulate_chunk
 from .network import Draws, shared_timelines
 from .report import RunResult, SharedReport, SimulationReport, SimulationWarning
@@ -120,7 +121,7 @@ def _guarantee(problem: Problem, certificate) -> tuple[float | None, bool, str |
     if certificate is False:
         return None, False, "certification skipped (certificate=False)"
     if certificate is None:
-        certificate = problem.certificate
+        certificate = problem_certificate(problem)
     theta = getattr(certificate, "theta", None)
     certified = bool(getattr(certificate, "certified", False)) and theta is not None
     note = None if certified else (getattr(certificate, "failure", None) or "no theta")
@@ -143,12 +144,12 @@ def _report(loop: _Loop, results: list[RunResult], theta, certified, note, seed,
     return report
 
 
-def simulate(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0, x0=None,
+def simulate_concise(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0, x0=None,
              mode: str = "symbolic", quiet: bool = True, *, spec=None, horizon: int | None = None,
              network: Network | None = None, draws: Draws | None = None, certificate=None,
              workers: int | None = None, jitter: bool = True, trace_points: int = 4,
              rtol: float = 1e-9, atol: float = 1e-12) -> SimulationReport:
-    """Monte Carlo closed-loop runs of one NCS loop over random network realizations.
+    """Monte Carlo closed-loop runs of one NCS loop with a concise controller (DESIGN.md Sec. 6).
 
     Parameters
     ----------
@@ -175,7 +176,7 @@ def simulate(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0,
     draws : Draws, optional
         Distributions of the random times (default uniform).
     certificate : Certificate, False or None
-        The delta-GAS certificate giving `theta`; None reads `problem.certificate` (computed
+        The delta-GAS certificate giving `theta`; None reads `problem_certificate(problem)` (computed
         once per problem); False skips it (no guarantee).
     workers : int, optional
         Processes (a `fork` pool); default one below `PARALLEL_MIN_RUNS` runs, else one per
@@ -189,21 +190,14 @@ def simulate(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0,
 
     Returns
     -------
-    SimulationReport or FeedbackReport
-        Per run and in aggregate; `summary()` gives the JSON-ready figures. A growth-bound
-        controller (`GrowthController`) is a state feedback on each iteration's sample: it runs
-        in `feedback.simulate_feedback` (`mode`, `spec`, `certificate` and `workers` do not
-        apply; its guarantee is exact) and gives a `FeedbackReport`.
+    SimulationReport
+        Per run and in aggregate; `summary()` gives the JSON-ready figures.
 
     Raises
     ------
     ParameterError
         A controller for another problem, an `x0` that is not winning, a bad option.
     """
-    if getattr(ctrl, "representation", None) == "growth_table":  # DESIGN.md Sec. 4b: state feedback
-        from .feedback import simulate_feedback
-        return simulate_feedback(problem, ctrl, runs, seed, x0, quiet, horizon=horizon, network=network,
-                                 draws=draws, jitter=jitter, trace_points=trace_points, rtol=rtol, atol=atol)
     t0 = time.perf_counter()
     loop = _Loop(problem, ctrl, spec, mode, horizon, network, draws or Draws(), problem.name,
                  trace_points, rtol, atol)

@@ -18,6 +18,7 @@ from .automaton import (
     trajectory,
 )
 from .parser import load_problem_file, parse_problem
+from .resolve import resolve_precision, resolve_spec, spec_columns
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 
 __all__ = [
@@ -38,4 +39,7 @@ __all__ = [
     "trajectory",
     "safe",
     "reach",
+    "resolve_spec",
+    "spec_columns",
+    "resolve_precision",
 ]

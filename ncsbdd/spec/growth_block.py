@@ -9,8 +9,7 @@ from __future__ import annotations
 
 from lark import Tree
 
-from ..expr import Expr
-from ..growth.bound import substitute
+from ..expr import Expr, substitute
 from .scope import Scope
 
 __all__ = ["compile_growth"]

@@ -18,11 +18,11 @@ The modules, in the order the work flows (each docstring holds its part of the a
 """
 
 from .bound import DeltaGasBound, alpha_coefficients, gamma_coefficient
-from .certificate import Certificate, certify
+from .certificate import Certificate, certify, problem_certificate
 from .interval import interval_eval
 from .rate import RateBound, decrease_rate, fail_fraction
 
 __all__ = [
-    "Certificate", "DeltaGasBound", "RateBound", "certify", "decrease_rate", "fail_fraction",
+    "Certificate", "DeltaGasBound", "RateBound", "certify", "problem_certificate", "decrease_rate", "fail_fraction",
     "interval_eval", "alpha_coefficients", "gamma_coefficient",
 ]

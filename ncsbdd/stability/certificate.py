@@ -10,11 +10,11 @@ import numpy as np
 from ..errors import ParameterError
 from ..problem import Problem
 from .bound import DeltaGasBound, _check_positive, alpha_coefficients, gamma_coefficient
-from .interval import _Jacobian
+from .interval import Jacobian
 from .metric import _metric_search
 from .rate import RateBound, _describe_rate, _fmt_point, decrease_rate, fail_fraction
 
-__all__ = ["Certificate", "certify"]
+__all__ = ["Certificate", "certify", "problem_certificate"]
 
 
 @dataclass
@@ -111,7 +111,7 @@ class Certificate:
             return v
         return clean(asdict(self))
 
-def _where(jac: _Jacobian, rate: RateBound) -> dict:
+def _where(jac: Jacobian, rate: RateBound) -> dict:
     n = jac.n
     out = {"point": {name: float(v) for name, v in zip(jac.names, rate.point)},
            "direction": {name: float(v) for name, v in zip(jac.names[:n], rate.direction)}}
@@ -120,7 +120,7 @@ def _where(jac: _Jacobian, rate: RateBound) -> dict:
     return out
 
 
-def _describe(jac: _Jacobian, rate: RateBound, frac: float, fail_lam: float) -> str:
+def _describe(jac: Jacobian, rate: RateBound, frac: float, fail_lam: float) -> str:
     n = jac.n
     x = _fmt_point(jac.names[:n], rate.point[:n])
     u = _fmt_point(jac.names[n:], rate.point[n:])
@@ -163,6 +163,16 @@ def _check_metric(metric, n: int) -> np.ndarray:
         raise ParameterError("certify", "metric",
                              f"must be positive definite (eigenvalues {eig.tolist()})")
     return M
+
+
+def problem_certificate(problem: Problem) -> Certificate:
+    """`certify(problem)`, computed once per problem and kept on it: the certificate at its own
+    sampling time and state quantization that simulations and the CLI's reports read."""
+    cert = problem.__dict__.get("_certificate")
+    if cert is None:
+        cert = certify(problem)
+        object.__setattr__(problem, "_certificate", cert)  # a cache, like functools.cached_property's
+    return cert
 
 
 def certify(plant, tau: float | None = None, mu_x=None, epsilon: float | None = None, metric=None,
@@ -238,7 +248,7 @@ def certify(plant, tau: float | None = None, mu_x=None, epsilon: float | None = 
     else:
         fixed, search = _check_metric(metric, plant.n), False
 
-    jac = _Jacobian(plant)
+    jac = Jacobian(plant)
     notes: list[str] = []
     if not jac.symbolic:
         notes.append(f"sampled only (finite differences): {jac.why_not}")

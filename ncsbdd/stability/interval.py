@@ -1,7 +1,7 @@
 """Interval arithmetic over the expression tree, and the plant's state Jacobian.
 
 `interval_eval` encloses the values of an expression (`ncsbdd.expr`) over boxes of its
-variables; `_Jacobian` gives ``df/dx`` exactly at points (from the plant's expressions, or by
+variables; `Jacobian` gives ``df/dx`` exactly at points (from the plant's expressions, or by
 central differences for a Python callable) and encloses it over boxes of ``X x U``.
 
 Soundness is up to floating point: interval endpoints are rounded outward (one ulp for the
@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import ParameterError
 from ..expr import Binary, Call, Expr, Num, Unary, Var
 
-__all__ = ["Interval", "interval_eval"]
+__all__ = ["Interval", "interval_eval", "Jacobian"]
 
 Interval = tuple[np.ndarray, np.ndarray]
 
@@ -264,7 +264,7 @@ def _binary(node: Binary, walk: Callable[[Expr], Interval]) -> Interval:
 # Jacobians: exact (expressions) or by central differences (a Python callable)
 # --------------------------------------------------------------------------------------------
 
-class _Jacobian:
+class Jacobian:
     """State Jacobian ``df/dx`` of a plant on points or boxes of ``X x U``."""
 
     def __init__(self, plant):

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from .bound import _gamma_widths, alpha_coefficients
-from .interval import _Jacobian
+from .interval import Jacobian
 from .rate import MAX_VERTEX_ENTRIES, _describe_rate, _fmt_point, _lmax, _Metric, _sample_points
 
 
@@ -125,7 +125,7 @@ def _search(Js: np.ndarray, n: int, tau: float, widths: np.ndarray, notes: list[
     return [M_coef, M_rate]
 
 
-def _vertex_jacobians(jac: _Jacobian, lo: np.ndarray, hi: np.ndarray, limit: int,
+def _vertex_jacobians(jac: Jacobian, lo: np.ndarray, hi: np.ndarray, limit: int,
                       rng: np.random.Generator) -> np.ndarray:
     if len(lo) > limit:
         pick = rng.choice(len(lo), limit, replace=False)
@@ -143,7 +143,7 @@ def _vertex_jacobians(jac: _Jacobian, lo: np.ndarray, hi: np.ndarray, limit: int
     return np.concatenate(out) if out else np.empty((0, jac.n, jac.n))
 
 
-def _metric_search(jac: _Jacobian, evaluate: Callable, first: tuple, tau: float,
+def _metric_search(jac: Jacobian, evaluate: Callable, first: tuple, tau: float,
                    widths: np.ndarray, notes: list[str], seed: int) -> tuple[tuple, str | None]:
     """Search a metric better than ``first = (score, rate, bound, good, M)``; every candidate
     is judged by ``evaluate`` (the sound branch and bound). Returns the best entry and, when

@@ -41,7 +41,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .interval import _Jacobian
+from .interval import Jacobian
 
 __all__ = ["RateBound", "decrease_rate", "fail_fraction"]
 
@@ -170,7 +170,7 @@ class RateBound:
     cover: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
 
-def _sample_points(jac: _Jacobian, count: int, rng: np.random.Generator) -> np.ndarray:
+def _sample_points(jac: Jacobian, count: int, rng: np.random.Generator) -> np.ndarray:
     """``count`` random points of ``X x U`` and a grid of at most about as many (bounds
     included) over the coordinates the Jacobian reads."""
     d = jac.lo.size
@@ -213,7 +213,7 @@ def decrease_rate(plant, metric: np.ndarray | None = None, tol: float = 1e-3,
     -------
     RateBound
     """
-    jac = _Jacobian(plant)
+    jac = Jacobian(plant)
     M = np.eye(plant.n) / 2 if metric is None else np.asarray(metric, dtype=float)
     met = _Metric(M)
     rng = np.random.default_rng(seed)

@@ -1,4 +1,6 @@
-"""Synthesis of the maximal robust controller C* (DESIGN.md Sec. 6) on either backend."""
+"""Synthesis of the maximal robust controller C* (DESIGN.md Sec. 6): on the concise model (either
+backend), on the fly (`lazy/`), and on the growth-bound model (`growth.py`). `ncsbdd.synthesize`
+(`api.py`) chooses among them."""
 
 from __future__ import annotations
 
@@ -6,73 +8,22 @@ import time
 
 import numpy as np
 
-from ..controller import BddController, Controller, TableController
-from ..errors import ParameterError, SpecError
+from ..controller.concise import BddController, ChoiceController, ConciseController, TableController
 from ..fingerprint import fingerprint
 from . import fixpoint
 from .bdd import BddGame
 from .explicit import ExplicitGame
+from .growth import synthesize_growth
+from .lazy import solve_lazy
 from .product import Product, build_product, game_kind
 
-__all__ = ["synthesize", "Product", "build_product", "game_kind", "BddGame", "ExplicitGame", "fixpoint"]
+__all__ = ["synthesize_concise", "synthesize_lazy", "synthesize_growth", "Product", "build_product",
+           "game_kind", "BddGame", "ExplicitGame", "fixpoint"]
 
 
-def _resolve_spec(model, spec):
-    problem = getattr(model, "problem", model)
-    if spec is None:
-        spec = problem.spec
-        if spec is None:
-            if len(problem.specs) == 1:
-                spec = next(iter(problem.specs))
-            else:
-                raise SpecError("no specification given, and the problem does not name one "
-                                f"(known: {', '.join(problem.specs) or 'none'})")
-    if isinstance(spec, str):
-        if spec not in problem.specs:
-            raise SpecError(f"no specification named {spec!r}; known: {', '.join(problem.specs) or 'none'}")
-        spec = problem.specs[spec]
-    spec.validate()  # warns, naming them, of unreachable and blocking states
-    return spec
-
-
-def synthesize(model, spec=None, spec_precision: float | None = None,
-               quiet: bool = True, *, lazy: bool = False, x0=None, time_limit: float | None = None) -> Controller:
-    """The maximal controller enforcing `spec` on `model`, whatever the hold counts do.
-
-    Parameters
-    ----------
-    model : SymbolicModel, or Problem with `lazy=True`
-        Its backend ("bdd" or "explicit") solves the game.
-    spec : Automaton or str, optional
-        The automaton, or the name of one of the problem's specs; default the problem's.
-    spec_precision : float, optional
-        `theta_s`; default the problem's, else `mu_x`.
-    quiet : bool
-        No progress bars.
-    lazy : bool
-        Decide the game on the fly from `x0` only (`synthesis.lazy`): no model is built; the
-        controller holds one winning input per explored winning state.
-    x0 : array_like, optional
-        With `lazy`: the initial states (default the problem's `x0`).
-    time_limit : float, optional
-        With `lazy`: give up after this many seconds (verdict "unknown").
-
-    Returns
-    -------
-    Controller
-        With `info` holding `winning`, `initial_winning`, timings and iterations (with `lazy`:
-        `verdict`, `explored_states`, `seconds`, `peak_memory_mb`); on a growth-bound model
-        (`ncsbdd.growth`) a `GrowthController`.
-    """
-    if getattr(model, "abstraction", None) == "growth_bound":  # DESIGN.md Sec. 4b
-        from ..growth.synthesis import synthesize_growth
-        return synthesize_growth(model, spec, spec_precision, quiet)
-    if lazy:
-        return _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit)
-    automaton = _resolve_spec(model, spec)
-    theta_s = model.problem.theta_s if spec_precision is None else float(spec_precision)
-    if not theta_s > 0:
-        raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
+def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True) -> ConciseController:
+    """The maximal controller enforcing `automaton` on a concise model (DESIGN.md Sec. 6);
+    `ncsbdd.synthesize` documents the parameters and what `info` holds."""
     kind = game_kind(automaton)
     t0 = time.perf_counter()
     if model.backend == "bdd":  # the product as BDDs, never enumerated
@@ -115,14 +66,9 @@ def synthesize(model, spec=None, spec_precision: float | None = None,
     return ctrl
 
 
-def _synthesize_lazy(model, spec, spec_precision, quiet, x0, time_limit) -> Controller:
-    from .lazy import solve_lazy
-
-    problem = getattr(model, "problem", model)
-    automaton = _resolve_spec(problem, spec)
-    theta_s = problem.theta_s if spec_precision is None else float(spec_precision)
-    if not theta_s > 0:
-        raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
+def synthesize_lazy(problem, automaton, theta_s: float, quiet: bool = True, x0=None,
+                    time_limit: float | None = None) -> ChoiceController:
+    """On-the-fly synthesis of the concise game from `x0` only (`synthesis.lazy`)."""
     result = solve_lazy(problem, automaton, theta_s, x0=x0, quiet=quiet, time_limit=time_limit)
     ctrl = result.controller
     ctrl.info.update(result.summary())

@@ -18,6 +18,7 @@ from ..errors import SpecError
 from ..memory import guard
 from ..problem import Problem
 from ..spec.paths import PathTable, path_table
+from ..spec.resolve import spec_columns
 
 __all__ = ["Product", "build_product", "game_kind"]
 
@@ -31,12 +32,7 @@ def game_kind(automaton) -> str:
 
 def label_masks(problem: Problem, automaton, theta_s: float) -> np.ndarray:
     """`(n_q, n_x + 1)` booleans: grid point satisfies the label of `q`; column -1 (outside) False."""
-    names = problem.plant.state_names
-    unknown = [c for c in automaton.coords if c not in names]
-    if unknown:
-        raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, "
-                        f"not a state of the plant ({', '.join(names)})")
-    cols = [names.index(c) for c in automaton.coords]
+    cols = spec_columns(automaton, problem.plant.state_names)
     pts = problem.grid_x.points(problem.grid_x.all_k())[:, cols]
     masks = np.zeros((len(automaton.states), problem.grid_x.size + 1), dtype=bool)
     for q, label in enumerate(automaton.labels):  # a loop over spec states, not grid points

@@ -34,10 +34,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...controller.concise import ChoiceController
+from ...entries import encode_entry
 from ...errors import ParameterError, SpecError
 from ...fingerprint import fingerprint
 from ...memory import peak_memory_mb
 from ...progress import progress
+from ..product import game_kind
 from .games import reach, safety
 from .search import OPEN, WON, Search
 
@@ -86,8 +89,6 @@ def solve_lazy(problem, automaton, theta_s: float, x0=None, kind: str | None = N
         `verdict` is "winning" when every given initial state has a winning initial entry,
         else "losing" (complete: no controller exists from the losing ones).
     """
-    from ...controller import ChoiceController
-    from ..product import game_kind
 
     kind = game_kind(automaton) if kind is None else kind
     if kind == "accept":
@@ -146,7 +147,6 @@ def solve_lazy(problem, automaton, theta_s: float, x0=None, kind: str | None = N
 
 def _controller(search: Search, win: np.ndarray, theta_s: float, kind: str, cls):
     """The winning explored states with their inputs, as a `ChoiceController`."""
-    from ...entries import encode_entry
 
     problem, paths = search.problem, search.paths
     gx, gu = problem.grid_x, problem.grid_u

@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...errors import SpecError
 from ...spec.paths import path_table
+from ...spec.resolve import spec_columns
 from .flows import Flows
 
 __all__ = ["Search", "Hold", "OPEN", "LOST", "WON"]
@@ -67,12 +67,7 @@ class Search:
         self.n_min, self.n_max = problem.n_min, problem.n_max
         self.holds = list(problem.holds)
         self.paths = path_table(automaton, self.n_min, self.n_max)
-        names = problem.plant.state_names
-        unknown = [c for c in automaton.coords if c not in names]
-        if unknown:
-            raise SpecError(f"spec {automaton.name!r} is over {', '.join(unknown)}, "
-                            f"not a state of the plant ({', '.join(names)})")
-        self.cols = [names.index(c) for c in automaton.coords]
+        self.cols = list(spec_columns(automaton, problem.plant.state_names))
         post = self.paths.post
         self.post = {}  # (p, N') -> candidate p'
         for p, q in post:

@@ -10,26 +10,29 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..memory import guard
-from ..synthesis import fixpoint
-from ..synthesis.product import game_kind
-from .controller import GrowthController, growth_fingerprint
-from .game import GrowthGame
+from ..controller.growth import GrowthController
+from ..controller.growth_bdd import BddGrowthController
+from ..growth.bdd import BddGrowthGame
+from ..growth.game import GrowthGame
+from ..growth.model import growth_fingerprint
+from ..progress import progress
+from . import fixpoint
+from .product import game_kind
 
 __all__ = ["synthesize_growth"]
 
 
-def synthesize_growth(model, spec=None, spec_precision: float | None = None,
-                      quiet: bool = True, order: str | None = None) -> GrowthController:
+def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
+                      order: str | None = None) -> GrowthController:
     """The maximal controller enforcing `spec` on a `GrowthModel` (DESIGN.md Sec. 4b).
 
     Parameters
     ----------
     model : GrowthModel
         Its `backend` ("explicit" or "bdd") solves the game.
-    spec : Automaton or str, optional
-        Default the problem's spec.
-    spec_precision : float, optional
-        `theta_s` of point labels; default the problem's, else `mu_x`.
+    automaton : Automaton
+    theta_s : float
+        The precision of point labels.
     quiet : bool
         No progress bar.
     order : str, optional
@@ -41,13 +44,7 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
         `info` holds `winning`, `initial_winning` (the winning domain), `synthesis_seconds`,
         `iterations`, `backend` (and for BDDs `bdd_nodes`: the controller's BDD before export).
     """
-    from ..synthesis import _resolve_spec
-
-    automaton = _resolve_spec(model, spec)
     problem, arrays = model.problem, model.arrays
-    theta_s = problem.theta_s if spec_precision is None else float(spec_precision)
-    if not theta_s > 0:
-        raise ParameterError("synthesize", "spec_precision", f"must be positive, got {theta_s}")
     kind = game_kind(automaton)
     entries = (len(automaton.states) + 1) * arrays.n_states
     backend = getattr(model, "backend", "explicit")
@@ -56,8 +53,6 @@ def synthesize_growth(model, spec=None, spec_precision: float | None = None,
                 n_max=arrays.n_max, kind=kind, spec=automaton, theta_s=theta_s, a0=problem.a0,
                 fingerprint=growth_fingerprint(problem))
     if backend == "bdd":  # the sets stay BDDs: no array per entry until the table is asked for
-        from .bdd_controller import BddGrowthController
-
         game, win, layers, pairs, iterations = _solve_bdd(model, automaton, theta_s, kind, quiet, order or "factored")
         ctrl = BddGrowthController(game, win, layers, pairs, **meta)
         nodes = game.mgr.node_count(pairs)
@@ -100,9 +95,6 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool):
 def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):
     """`(game, win, layers, pairs, iterations)` on BDDs (`bdd.BddGrowthGame`): the winning
     set, its layers and the controller's pairs `(q, x, b, u)`."""
-    from ..progress import progress
-    from .bdd import BddGrowthGame
-
     game = BddGrowthGame(model.arrays, model.problem, automaton, theta_s, order)
     bar = progress(desc=f"fixed point ({kind}, growth bound, bdd)", quiet=quiet, unit="iter")
     count = [0]

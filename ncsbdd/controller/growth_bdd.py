@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..memory import guard
-from .controller import GrowthController
+from .growth import GrowthController
 
 __all__ = ["BddGrowthController", "read_table", "rank_bits"]
 

@@ -17,29 +17,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..controller.concise import _automaton_from, _automaton_meta, _grid_from, _grid_meta
 from ..errors import NcsbddError, ParameterError
-from ..fingerprint import FingerprintError, check_fingerprint, fingerprint
+from ..fingerprint import FingerprintError, check_fingerprint
 from ..grid import Grid
-from .game import spec_paths
+from ..growth.game import spec_paths
+from ..growth.model import growth_fingerprint
+from .base import Controller, Step, automaton_from, automaton_meta, grid_from, grid_meta
 
-__all__ = ["GrowthController", "growth_fingerprint", "FORMAT_VERSION"]
+__all__ = ["GrowthController", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 _ARRAYS = ("entries", "rank", "words", "path_bits")
 
 
-def growth_fingerprint(problem) -> dict:
-    """The problem's fingerprint plus what the growth-bound model adds: the network kind and
-    `L(u)` at every input grid point."""
-    from .abstraction import growth_parameters
-    L, _ = growth_parameters(problem)
-    return {"base": fingerprint(problem), "ideal": bool(problem.network.ideal),
-            "growth": np.round(L, 12).tolist()}
-
-
 @dataclass(kw_only=True, repr=False)
-class GrowthController:
+class GrowthController(Controller):
     """Winning entries `(q, s)` (flat `q * n_s + s`, sorted), their attractor rank, enabled input
     words and matched paths per hold count (`path_bits[i, N - n_min]`, bit `j`: path
     `spec_paths(...)[N]["starts"][q][j]`)."""
@@ -60,6 +52,7 @@ class GrowthController:
     path_bits: np.ndarray
     info: dict = field(default_factory=dict)
 
+    abstraction = "growth_bound"
     representation = "growth_table"
 
     @property
@@ -76,11 +69,6 @@ class GrowthController:
         self.paths = spec_paths(self.spec, range(self.n_min, self.n_max + 1))
         self.n_q = len(self.spec.states)
         self.n_s = self.grid_x.size if self.ideal else self.grid_x.size * self.grid_u.size
-
-    def __repr__(self) -> str:
-        return (f"GrowthController(spec={self.spec_name!r}, game={self.kind!r}, "
-                f"{'ideal network' if self.ideal else f'N={self.n_min}..{self.n_max}'}, "
-                f"winning={self.winning:,}, initial_winning={self.initial_winning:,})")
 
     @property
     def spec_name(self) -> str:
@@ -130,35 +118,48 @@ class GrowthController:
         bits = np.unpackbits(self.words[i].view(np.uint8), bitorder="little")[: self.grid_u.size]
         return np.flatnonzero(bits)
 
-    def choose(self, i: int, held: int) -> int:
-        """The enabled input nearest the one `held` (infinity norm on grid integers), ties to
-        the smallest index; -1 if none."""
-        options = self.enabled_inputs(i)
-        if not options.size:
-            return -1
-        k = self.__dict__.get("_u_k")
-        if k is None:  # every input's grid integers, once
-            k = self.__dict__["_u_k"] = self.grid_u.unflat(np.arange(self.grid_u.size))
-        dist = np.abs(k[options] - k[held]).max(axis=1)
-        return int(options[np.argmin(dist)])
+    @property
+    def enabled_table(self) -> np.ndarray:
+        bits = np.unpackbits(self.words.view(np.uint8).reshape(len(self.words), -1), axis=1, bitorder="little")
+        return bits[:, : self.grid_u.size].astype(bool)
 
-    def inputs(self, x, u_prev=None, spec_state=None) -> np.ndarray:
-        """Admissible inputs (real units, (k, m)) at a real sample `x`, the input `u_prev` just
-        applied (NCS only) and the spec state `spec_state` (a name; default the start)."""
-        gx, gu = self.grid_x, self.grid_u
-        xi = int(gx.locate(np.asarray(x, dtype=float).reshape(1, -1))[0])
-        b = None if self.ideal else int(gu.locate(np.asarray(u_prev, dtype=float).reshape(1, -1))[0])
-        q = self.q_init if spec_state is None else self.spec.index(spec_state)
+    def held_input(self, i: int) -> int:
+        """`b` of entry `(q, (xi, b))`: the input just applied; -1 on the ideal network."""
+        return -1 if self.ideal else int(self._key(i) % self.n_s % self.grid_u.size)
+
+    def inputs(self, xi, u_prev=None, u_next=None, n: int | None = None, spec_path=None) -> np.ndarray:
+        """Admissible inputs (real units, (k, m)) at a real sample `xi`, the input `u_prev` just
+        applied (NCS only) and the spec state `spec_path` (a name; default the start).
+        `u_next` and `n` do not apply: the hold count is realized after the choice."""
+        for name, value in (("u_next", u_next), ("n", n)):
+            if value is not None:
+                raise ParameterError("Controller.inputs", name, "does not apply to a growth-bound "
+                                     "controller: its entry is (spec state, (xi, b)); the hold count "
+                                     "is realized after the choice")
+        if self.ideal and u_prev is not None:
+            raise ParameterError("Controller.inputs", "u_prev", "does not apply on the ideal network: "
+                                 "the entry is (spec state, xi)")
+        if not self.ideal and u_prev is None:
+            raise ParameterError("Controller.inputs", "u_prev", "required on a networked loop: the "
+                                 "entry is (spec state, (xi, b)), b the input just applied")
+        gu = self.grid_u
+        xi = self._locate(self.grid_x, xi, "xi")
+        b = None if self.ideal else self._locate(gu, u_prev, "u_prev")
+        q = self.q_init if spec_path is None else self.spec.index(spec_path)
         if xi < 0 or (b is not None and b < 0):
             return np.zeros((0, gu.dim))
         i = self.entry(q, self.state_of(xi, b))
         return gu.points(gu.unflat(self.enabled_inputs(i))) if i >= 0 else np.zeros((0, gu.dim))
 
-    def advance(self, i: int, u: int, n: int, xi_next: int) -> tuple[int, int, bool]:
-        """After playing `u` at entry `i` and the hold count `n`, with the next cell `xi_next`:
-        `(next entry, path index, reached)`; the entry is -1 when none is winning."""
+    def advance(self, i: int, u: int, n_next: int, xi: int | None = None) -> Step:
+        """After playing `u` at entry `i` and the hold count `n_next`, with the next cell `xi`
+        (the measured sample: required, the model has no prediction of its own)."""
+        if xi is None:
+            raise ParameterError("Controller.advance", "xi", "a growth-bound controller reads the "
+                                 "plant: give the measured cell")
+        n, xi_next = n_next, xi
         if not self.n_min <= n <= self.n_max:
-            return -1, -1, False
+            return Step(-1, -1, False)
         q, s = divmod(self._key(i), self.n_s)
         info = self.paths[n]
         starts = info["starts"][q]
@@ -166,16 +167,16 @@ class GrowthController:
         matched = [p for j, p in enumerate(starts) if bits >> j & 1]
         done = [p for p in matched if info["final"][p]]
         if done:  # the one that visits a final state first
-            return i, int(min(done, key=lambda p: info["first_final"][p])), True
+            return Step(i, int(min(done, key=lambda p: info["first_final"][p])), True)
         if xi_next < 0:
-            return -1, -1, False
+            return Step(-1, -1, False)
         s_next = int(self.state_of(xi_next, u))
         best = (-1, -1)
         for p in matched:
             e = self.entry(int(info["states"][p, -1]), s_next)
             if e >= 0 and (best[0] < 0 or self._rank(e) < self._rank(best[0])):
                 best = (e, int(p))
-        return best[0], best[1], False
+        return Step(best[0], best[1], False)
 
     def _key(self, i: int) -> int:
         """`q * n_s + s` of winning entry `i`."""
@@ -218,11 +219,11 @@ class GrowthController:
     def save(self, directory) -> Path:
         directory = Path(directory)
         directory.mkdir(parents=True, exist_ok=True)
-        meta = {"format_version": FORMAT_VERSION, "model": "growth_bound",
+        meta = {"format_version": FORMAT_VERSION, "model": "growth_bound", "abstraction": self.abstraction,
                 "representation": self.representation, "fingerprint": self.fingerprint,
-                "grid_x": _grid_meta(self.grid_x), "grid_u": _grid_meta(self.grid_u), "ideal": self.ideal,
+                "grid_x": grid_meta(self.grid_x), "grid_u": grid_meta(self.grid_u), "ideal": self.ideal,
                 "n_min": self.n_min, "n_max": self.n_max, "kind": self.kind, "theta_s": self.theta_s,
-                "a0": self.a0, "spec": _automaton_meta(self.spec), "info": self.info}
+                "a0": self.a0, "spec": automaton_meta(self.spec), "info": self.info}
         (directory / "controller.json").write_text(json.dumps(meta, indent=1, default=float))
         np.savez_compressed(directory / "controller.npz", **{k: getattr(self, k) for k in _ARRAYS})
         return directory
@@ -240,9 +241,9 @@ class GrowthController:
         if meta.get("format_version") != FORMAT_VERSION:
             raise NcsbddError(f"{directory}: growth-bound controller format {meta.get('format_version')}, "
                               f"this ncsbdd reads {FORMAT_VERSION}; re-run the synthesis")
-        ctrl = cls(grid_x=_grid_from(meta["grid_x"]), grid_u=_grid_from(meta["grid_u"]), ideal=meta["ideal"],
+        ctrl = cls(grid_x=grid_from(meta["grid_x"]), grid_u=grid_from(meta["grid_u"]), ideal=meta["ideal"],
                    n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"],
-                   spec=_automaton_from(meta["spec"]), theta_s=meta["theta_s"], a0=meta["a0"],
+                   spec=automaton_from(meta["spec"]), theta_s=meta["theta_s"], a0=meta["a0"],
                    fingerprint=meta["fingerprint"], info=dict(meta["info"], saved_to=str(directory)), **arrays)
         if problem is not None:
             ctrl.check_problem(problem)

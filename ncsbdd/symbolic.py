@@ -1,0 +1,118 @@
+"""`SymbolicModel`: what every symbolic model offers, whichever model and backend (DESIGN.md Sec. 9).
+
+The concise model of Sec. 4 (`model.ConciseModel`) and the growth-bound model of Sec. 4b
+(`growth.GrowthModel`) implement this interface, each on the explicit and the BDD backend; the
+front door (`api.py`) builds them, the synthesis reads `problem`, `arrays` and `backend`, and
+`SymbolicModel.load` reads back whichever kind a folder holds. A kind registers itself by its
+`abstraction` name, so this module imports neither of them.
+"""
+
+from __future__ import annotations
+
+import abc
+import json
+import time
+from pathlib import Path
+
+from .errors import NcsbddError
+
+__all__ = ["SymbolicModel", "MODEL_FILE"]
+
+#: the file of a saved model that names its kind (and holds its manifest)
+MODEL_FILE = "model.json"
+
+
+class SymbolicModel(abc.ABC):
+    """A finite symbolic model of a problem, on one backend.
+
+    Attributes
+    ----------
+    abstraction : {"delta_gas", "growth_bound"}
+        Which model (DESIGN.md Sec. 4 or Sec. 4b).
+    backend : {"explicit", "bdd"}
+        Which set algebra solves its games.
+    problem : Problem
+    arrays
+        The arrays every backend consumes (`ConciseArrays` or `GrowthArrays`).
+    states, transitions : int
+        Exact counts, counted once on the backend's own representation.
+    """
+
+    abstraction: str = ""
+    backend: str = ""
+    #: the kinds by their `abstraction` name, for `load`
+    _kinds: dict[str, type] = {}
+
+    _counts: tuple[int, int] | None = None
+    count_seconds: float | None = None
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        if "abstraction" in cls.__dict__:  # the kind's base class, not each backend's
+            SymbolicModel._kinds[cls.abstraction] = cls
+
+    # ---- what every model offers -------------------------------------------------------------
+
+    @property
+    @abc.abstractmethod
+    def n_min(self) -> int:
+        """The least hold count of the model."""
+
+    @property
+    @abc.abstractmethod
+    def n_max(self) -> int:
+        """The greatest hold count of the model."""
+
+    @property
+    def bdd_nodes(self) -> int | None:
+        """Nodes of the transition relation on the BDD backend, else None."""
+        return None
+
+    @abc.abstractmethod
+    def summary(self) -> dict:
+        """What `ncsbdd abstract --json` prints."""
+
+    @abc.abstractmethod
+    def save(self, path: str | Path) -> Path:
+        """Write the model to a folder, with the problem's fingerprint."""
+
+    def _count(self) -> tuple[int, int]:
+        return self.arrays.counts()
+
+    def counts(self) -> tuple[int, int]:
+        """Exact `(states, transitions)`, counted once on the backend's own representation."""
+        if self._counts is None:
+            t0 = time.perf_counter()
+            self._counts = self._count()
+            self.count_seconds = time.perf_counter() - t0
+        return self._counts
+
+    @property
+    def states(self) -> int:
+        return self.counts()[0]
+
+    @property
+    def transitions(self) -> int:
+        return self.counts()[1]
+
+    @classmethod
+    def load(cls, path: str | Path, problem) -> "SymbolicModel":
+        """Read a model written by `save`, of whichever kind (`SymbolicModel.load`) or of this
+        kind (`ConciseModel.load`, ...), for the problem it was saved for.
+
+        Raises
+        ------
+        NcsbddError
+            When the folder holds no saved model, or (`FingerprintError`) one of another problem.
+        """
+        path = Path(path)
+        try:
+            meta = json.loads((path / MODEL_FILE).read_text())
+            abstraction = meta.get("abstraction", "delta_gas") if isinstance(meta, dict) else None
+        except (OSError, ValueError) as exc:
+            raise NcsbddError(f"{path}: not a saved model ({exc})") from None
+        kind = SymbolicModel._kinds.get(abstraction)
+        if kind is None:
+            raise NcsbddError(f"{path / MODEL_FILE}: unknown model kind {abstraction!r} "
+                              f"(known: {', '.join(sorted(SymbolicModel._kinds))})")
+        return kind.load(path, problem)  # each kind overrides `load` with its own reader
