@@ -205,6 +205,18 @@ def cmd_simulate_shared(args) -> int:
     return _show_report(report, args, f"{len(loops)} loops on one medium: {args.runs} runs")
 
 
+def cmd_export(args) -> int:
+    """`ncsbdd export DIR`: the controller saved in DIR as C, Python, .scs, a tree or a BDD,
+    checked on every winning entry by the export itself."""
+    from .controller import Controller
+    from .controller.export import export
+    suffix = {"c": ".c", "python": ".py", "scs": ".scs", "tree": ".tree.json", "bdd": ".bdd.npz"}[args.format]
+    out = Path(args.out) if args.out else Path(args.dir) / f"export{suffix}"
+    result = export(Controller.load(args.dir), args.format, out, rule=args.determinize, force=args.force)
+    _emit(result.summary(), args.json, f"{args.dir}: exported as {args.format}")
+    return 0 if result.mismatches == 0 else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ncsbdd", description="Symbolic controllers for networked control systems.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -281,6 +293,18 @@ def build_parser() -> argparse.ArgumentParser:
     shared.add_argument("--bandwidth", type=float, default=None, help="the medium's B_max (default: the files')")
     simulation_options(shared)
     shared.set_defaults(run=cmd_simulate_shared)
+
+    exp = sub.add_parser("export", help="write a saved controller as C, Python, SCOTS .scs, a decision tree or a BDD")
+    exp.add_argument("dir", help="a controller folder (ncsbdd synth --out)")
+    exp.add_argument("--format", choices=["c", "python", "scs", "tree", "bdd"], required=True)
+    exp.add_argument("--determinize", default=None,
+                     choices=["first", "nearest-held", "min-norm", "most-shared", "none"],
+                     help="one input per state by this rule (default: none, every enabled input, the tree "
+                          "picks one per leaf; bdd: most-shared)")
+    exp.add_argument("--out", default=None, help="the file to write (default DIR/export.<format>)")
+    exp.add_argument("--json", action="store_true")
+    exp.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    exp.set_defaults(run=cmd_export)
     return parser
 
 
