@@ -17,13 +17,14 @@ from ..growth.game import GrowthGame
 from ..growth.model import growth_fingerprint
 from ..progress import progress
 from . import fixpoint
+from .linear import LINEAR_KINDS, SOLVERS, solve_growth
 from .product import game_kind
 
 __all__ = ["synthesize_growth"]
 
 
 def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
-                      order: str | None = None) -> GrowthController:
+                      order: str | None = None, solver: str = "linear") -> GrowthController:
     """The maximal controller enforcing `spec` on a `GrowthModel` (DESIGN.md Sec. 4b).
 
     Parameters
@@ -37,6 +38,9 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
         No progress bar.
     order : str, optional
         BDD backend: the variable order (`ncsbdd.growth.bdd.ORDERS`; default "factored").
+    solver : str
+        Explicit backend: "linear" (`synthesis.linear`, time linear in the transitions; safety
+        and reach games) or "sweep" (`fixpoint.py`'s sweeping iterations, the reference).
 
     Returns
     -------
@@ -59,7 +63,7 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
     else:
         guard(entries * 48 + arrays.n_states * 8 * (arrays.n_max + 1) * 2, "the growth-bound game of "
               f"{problem.name} ({entries:,} entries)", "coarsen mu_x or mu_u, or shrink X")
-        idx, rank, words, path_bits, iterations = _solve_explicit(model, automaton, theta_s, kind, quiet)
+        idx, rank, words, path_bits, iterations = _solve_explicit(model, automaton, theta_s, kind, quiet, solver)
         ctrl = GrowthController(**meta, entries=idx, rank=rank, words=words, path_bits=path_bits)
         nodes = None
     seconds = time.perf_counter() - t0
@@ -72,15 +76,27 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
     return ctrl
 
 
-def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool):
-    """`(entries, rank, words, path_bits, iterations)` on the explicit game."""
+def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool, solver: str = "linear"):
+    """`(entries, rank, words, path_bits, iterations)` on the explicit game: by the linear-time
+    solvers (`linear.py`; safety and reach) or by sweeping `fixpoint.py` (`solver="sweep"`, the
+    reference, and the games the linear solvers do not take yet)."""
+    if solver not in SOLVERS:
+        raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
     arrays = model.arrays
     game = GrowthGame(arrays, model.problem, automaton, theta_s)
-    win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, growth bound)", quiet)
-    rank = np.full(game.size, -1, dtype=np.int64)
-    for k, layer in enumerate(layers):
-        rank[layer.bits & (rank < 0)] = k
-    idx = np.flatnonzero(win.bits)
+    if solver == "linear" and kind in LINEAR_KINDS:
+        bar = progress(desc=f"fixed point ({kind}, growth bound, linear)", quiet=quiet, unit="iter")
+        win, rank, words, iterations = solve_growth(game, kind, bar.update)
+        bar.close()
+        idx = np.flatnonzero(win)
+        rank, words = rank[idx], words
+    else:
+        win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, growth bound)", quiet)
+        rank = np.full(game.size, -1, dtype=np.int64)
+        for k, layer in enumerate(layers):
+            rank[layer.bits & (rank < 0)] = k
+        idx = np.flatnonzero(win.bits)
+        rank, words = rank[idx], enabled.words[idx]
     q, s = np.divmod(idx, game.n_s)
     path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
     for n in arrays.n_range:
@@ -89,7 +105,7 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool):
             sel = q == qq
             for j, p in enumerate(info["starts"][qq]):
                 path_bits[sel, n - arrays.n_min] |= matched[p][s[sel]].astype(np.uint64) << np.uint64(j)
-    return idx, rank[idx], enabled.words[idx], path_bits, iterations
+    return idx, rank, words, path_bits, iterations
 
 
 def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):
@@ -105,4 +121,4 @@ def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: 
 
     win, layers = fixpoint.solve(game, kind, step)
     bar.close()
-    return game, win, layers, game.strategy(layers), count[0]
+    return game, win, layers, game.strategy(fixpoint.rules(layers, kind)), count[0]

@@ -1,0 +1,140 @@
+"""The linear-time explicit solvers (`synthesis/linear.py`) against the sweeping fixed points of
+`fixpoint.py`: the same winning entries, ranks, enabled inputs, matched paths and iteration
+counts, on random small growth-bound games (ideal network and NCS, safety and reach-avoid)
+and on the shipped problems (heavy)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import ncsbdd as nb
+from ncsbdd.errors import ParameterError
+from ncsbdd.growth.game import GrowthGame
+from ncsbdd.spec.parser import parse_problem
+from ncsbdd.synthesis.growth import synthesize_growth
+from ncsbdd.synthesis.linear import GrowthIdealSolver
+
+ROOT = Path(__file__).resolve().parent.parent
+
+#: a 2-D linear plant, ideal network or N in a range of hold counts; 9 x 9 to 21 x 21 cells
+TEXT = """
+plant lin {
+    state x1 in [-1, 1]
+    state x2 in [-1, 1]
+    input u in [-2, 2]
+    der x1 = x2
+    der x2 = A*x1 + B*x2 + u
+    abstraction = growth_bound
+}
+NETWORK
+quantize {
+    state = MU
+    input = 1
+}
+safe box over x1, x2 { [-0.9, 0.9] x [-0.9, 0.9] }
+reach home over x1, x2 { target [-0.3, 0.3] x [-0.3, 0.3] avoid [0.4, 0.6] x [-1, 0.2] }
+synthesize { spec = box }
+"""
+IDEAL = "network {\n    ideal\n    sampling = 0.2\n}"
+NCS = ("network {\n    sampling = 0.1\n    bandwidth = 1000000\n    compute = [0, 0]\n"
+       "    delay = [DLO, DHI]\n    wait_max = 0\n}")
+
+
+def _problem(a: float, b: float, mu: float, delay, free: bool = False) -> nb.Problem:
+    """With `free`, `x2'` does not read `x1`: the flow translates `x1` (factored arrays)."""
+    net = IDEAL if delay is None else NCS.replace("DLO", str(delay[0])).replace("DHI", str(delay[1]))
+    text = TEXT.replace("A*x1 + ", "") if free else TEXT
+    text = (text.replace("NETWORK", net).replace("A*", f"({a})*").replace("B*", f"({b})*")
+            .replace("MU", str(mu)))
+    return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
+
+
+def _both(problem: nb.Problem, spec: str):
+    """The controllers of both solvers on one model."""
+    model = nb.abstract(problem, backend="explicit")
+    automaton = problem.specs[spec]
+    return [synthesize_growth(model, automaton, problem.theta_s, solver=s) for s in ("linear", "sweep")]
+
+
+def _same(linear, sweep) -> None:
+    assert np.array_equal(linear.entries, sweep.entries)
+    assert np.array_equal(linear.rank, sweep.rank)
+    assert np.array_equal(linear.words, sweep.words)
+    assert np.array_equal(linear.path_bits, sweep.path_bits)
+    assert linear.info["iterations"] == sweep.info["iterations"]
+    assert linear.initial_winning == sweep.initial_winning
+
+
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(a=st.floats(-1.0, 1.0), b=st.floats(-1.5, 0.5), mu=st.sampled_from([0.1, 0.125, 0.2, 0.25]),
+       delay=st.sampled_from([None, (0.08, 0.12), (0.11, 0.14)]), spec=st.sampled_from(["box", "home"]),
+       free=st.booleans())
+def test_linear_solvers_match_the_sweeping_fixed_points(a, b, mu, delay, spec, free):
+    """Random small games: unstable or stable plants, both networks, safety and reach-avoid,
+    with and without a free coordinate; identical controllers entry by entry (and not all of
+    them empty: see the next test)."""
+    linear, sweep = _both(_problem(a, b, mu, delay, free), spec)
+    _same(linear, sweep)
+
+
+@pytest.mark.parametrize("delay", [None, (0.08, 0.12)])
+@pytest.mark.parametrize("spec", ["box", "home"])
+def test_the_compared_games_have_layers(delay, spec):
+    """The comparison is not vacuous: these games are won somewhere, not everywhere, and the
+    reach games have several ranks."""
+    linear, sweep = _both(_problem(0.5, -1.0, 0.1, delay), spec)
+    _same(linear, sweep)
+    assert 0 < linear.winning < linear.info["product_states"]
+    if spec == "home":
+        assert linear.rank.max() >= 5
+
+
+def _boxes(arrays):
+    """Every move's successor box `(lo, hi, inside)`, (n_x, n_u, n), from the arrays' own
+    `box` (cell coordinates, no padding, no stencil)."""
+    xi, u = np.meshgrid(np.arange(arrays.n_x), np.arange(arrays.n_u), indexing="ij")
+    return arrays.box(1, xi, u)
+
+
+@pytest.mark.parametrize("a, free", [(0.5, False), (-1.0, False), (0.0, True)])
+def test_stored_preimages_are_the_boxes_that_hold_a_cell(a, free):
+    """The CSR pre-images (offsets per read point of the target, padded grid) give exactly the
+    moves whose box lies in the grid and holds the cell, once each, for every cell; with a
+    free coordinate the read grid has one point per `x2` (9, not 81)."""
+    problem = _problem(a, -0.3, 0.25, None, free)
+    model = nb.abstract(problem, backend="explicit")
+    assert model.arrays.lo_off.shape[0] == (9 if free else 81)
+    game = GrowthGame(model.arrays, problem, problem.specs["box"], problem.theta_s)
+    solver = GrowthIdealSolver(game)
+    lo, hi, inside = _boxes(model.arrays)
+    for cell in range(model.arrays.n_x):
+        moves = solver.preimage(np.array([cell]))
+        got = moves[solver.start.reshape(-1)[moves] != solver.never]
+        pairs = list(zip(solver.unpad[got // solver.n_u].tolist(), (got % solver.n_u).tolist()))
+        k = model.arrays.k_cells[cell]
+        holds = inside & np.all((lo <= k) & (k <= hi), axis=-1)
+        assert len(pairs) == len(set(pairs))
+        assert set(pairs) == set(zip(*(c.tolist() for c in np.nonzero(holds))))
+
+
+def test_an_unknown_solver_is_refused():
+    problem = _problem(0.5, -1.0, 0.25, None)
+    model = nb.abstract(problem, backend="explicit")
+    with pytest.raises(ParameterError, match="solver"):
+        synthesize_growth(model, problem.specs["box"], problem.theta_s, solver="queue")
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name", ["scots_vehicle", "scots_dcdc", "sense_vehicle_ncs"])
+def test_shipped_growth_problems_match_the_sweep(name):
+    """Every shipped growth-bound problem: the same controller from both solvers (and the
+    vehicle's winning domain is SCOTS's)."""
+    problem = nb.load(ROOT / "specs" / f"{name}.ncs")
+    linear, sweep = _both(problem, problem.spec if isinstance(problem.spec, str) else problem.spec.name)
+    _same(linear, sweep)
+    if name == "scots_vehicle":
+        assert linear.initial_winning == 48158
