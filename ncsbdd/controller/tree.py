@@ -6,8 +6,10 @@ nothing is learnt or approximated (rows outside the table are don't-cares). With
 admissible inputs per row (the maximal controller) a node is labelled, for the split search
 only, by a greedy cover of its rows by inputs; the split minimizes the weighted entropy of
 those labels (ID3/CART) plus the rows each side's best input leaves unserved, so rows that
-can share an input are kept together. Each node costs O(rows x features) through `bincount` over the
-coordinates' few distinct values; no Python loop over rows.
+can share an input are kept together; before that, a split whose two sides are leaves is
+taken, or one that splits off a leaf of at least half the rows (`_pure_split`). Each node costs
+O(rows x features) through `bincount` over the coordinates' few distinct values; no Python
+loop over rows.
 
 The nodes are laid out in preorder: an inner node's left child (`x_f <= t`) is the next node,
 its right child is `right[i]`; the generated C and Python walk the same arrays.
@@ -183,7 +185,7 @@ def build_tree(x: np.ndarray, allowed: np.ndarray, names, *, prefer: np.ndarray 
             right.append(0)
             options.append(common)
             continue
-        f, t = _best_split(x[rows], sub, rank_of)
+        f, t = _pure_split(x[rows], sub) or _best_split(x[rows], sub, rank_of)
         feature.append(f); threshold.append(t); right.append(0); options.append(None)
         left = x[rows, f] <= t
         # pushed right first: the left child is popped next, so it is the next node (preorder)
@@ -213,13 +215,46 @@ def _cover_labels(sub: np.ndarray, rank_of: np.ndarray) -> np.ndarray:
     return label
 
 
+#: a side that is a leaf (its rows share an input) is split off when it holds this share of the rows
+PEEL = 0.5
+
+
+def _pure_split(x: np.ndarray, sub: np.ndarray) -> tuple[int, int] | None:
+    """A split whose two sides are leaves, else one whose leaf side holds at least `PEEL` of
+    the rows (the largest such), else None: per coordinate, the inputs common to all rows up to
+    each value and from it on (AND over the sorted rows, grouped by value)."""
+    n, peel = x.shape[0], None
+    for f in range(x.shape[1]):
+        v = x[:, f]
+        order = np.argsort(v, kind="stable")
+        vs = v[order]
+        starts = np.flatnonzero(np.r_[True, vs[1:] != vs[:-1]])
+        if starts.size < 2:
+            continue
+        common = np.logical_and.reduceat(sub[order], starts, axis=0)  # per distinct value
+        left = np.logical_and.accumulate(common, axis=0)[:-1].any(axis=1)  # x <= that value
+        right = np.logical_and.accumulate(common[::-1], axis=0)[::-1][1:].any(axis=1)
+        thr, n_left = vs[starts[1:] - 1], starts[1:]
+        both = np.flatnonzero(left & right)
+        if both.size:
+            return f, int(thr[both[both.size // 2]])
+        for side, j in ((left, -1), (right, 0)):
+            if side.any():
+                k = np.flatnonzero(side)[j]
+                size = n_left[k] if j else n - n_left[k]
+                if size >= PEEL * n and (peel is None or size > peel[0]):
+                    peel = (int(size), f, int(thr[k]))
+    return None if peel is None else (peel[1], peel[2])
+
+
 def _best_split(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray) -> tuple[int, int]:
     """The split `(feature, threshold)` of least cost with both sides non-empty.
 
     The cost is the weighted entropy of the cover labels (`_cover_labels`) plus, per side,
     the rows that its single best input does not serve (in bits): the entropy keeps label
     regions together, the second term rewards a side that is nearly a leaf. Measured on SCOTS's
-    vehicle: 7,371 nodes, against 7,821 (entropy alone) and 7,955 (MaxFreq labels).
+    vehicle: 7,371 nodes, against 7,821 (entropy alone) and 7,955 (MaxFreq labels); 7,269
+    with `_pure_split` first.
     """
     n_u = sub.shape[1]
     rows, inputs = np.nonzero(sub)
