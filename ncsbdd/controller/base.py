@@ -220,10 +220,12 @@ def grid_from(meta: dict) -> Grid:
 def automaton_meta(spec) -> dict:
     return {"name": spec.name, "coords": list(spec.coords), "states": list(spec.states),
             "labels": [lab.to_dict() for lab in spec.labels], "init": sorted(spec.init),
-            "edges": [list(e) for e in spec.edges], "final": sorted(spec.final), "accept": sorted(spec.accept)}
+            "edges": [list(e) for e in spec.edges], "final": sorted(spec.final), "accept": sorted(spec.accept),
+            "persist": sorted(spec.persist)}
 
 
 def automaton_from(meta: dict) -> Automaton:
     return Automaton(meta["name"], tuple(meta["coords"]), tuple(meta["states"]),
                      tuple(label_from_dict(d) for d in meta["labels"]), frozenset(meta["init"]),
-                     tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]))
+                     tuple(tuple(e) for e in meta["edges"]), frozenset(meta["final"]), frozenset(meta["accept"]),
+                     frozenset(meta.get("persist", ())))

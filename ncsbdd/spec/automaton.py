@@ -315,6 +315,9 @@ class Automaton:
         States that end a finite-horizon run (reachability; DESIGN.md section 6).
     accept : frozenset of str
         States to visit infinitely often (Buchi).
+    persist : frozenset of str
+        States to end in: from some block on, every state of the run is one of them
+        (persistence, FG; co-Buchi). One kind of `final`, `accept`, `persist` per automaton.
 
     Raises
     ------
@@ -330,6 +333,7 @@ class Automaton:
     edges: tuple[tuple[str, str], ...]
     final: frozenset[str] = frozenset()
     accept: frozenset[str] = frozenset()
+    persist: frozenset[str] = frozenset()
 
     def __post_init__(self):
         owner = f"Automaton {self.name!r}"
@@ -359,6 +363,9 @@ class Automaton:
             return group
 
         init, final, accept = names(self.init, "init"), names(self.final, "final"), names(self.accept, "accept")
+        persist = names(self.persist, "persist")
+        if sum(map(bool, (final, accept, persist))) > 1:
+            raise SpecError(f"{owner}: give one kind of final, accept or persist states, not several")
         if not init:
             raise SpecError(f"{owner}: no initial state")
         edges = []
@@ -375,7 +382,7 @@ class Automaton:
             succ[source].append(target)
         for attribute, value in (("coords", coords), ("states", states), ("labels", labels),
                                  ("init", init), ("edges", tuple(edges)), ("final", final),
-                                 ("accept", accept),
+                                 ("accept", accept), ("persist", persist),
                                  ("_succ", {q: tuple(t) for q, t in succ.items()}),
                                  ("_index", {q: i for i, q in enumerate(states)})):
             object.__setattr__(self, attribute, value)
@@ -384,6 +391,33 @@ class Automaton:
     def dim(self) -> int:
         """Number of coordinates the labels constrain."""
         return len(self.coords)
+
+    @property
+    def kind(self) -> str:
+        """The game this automaton poses: `"final"` (reach), `"accept"` (Buchi), `"persist"`
+        (co-Buchi) or `"safety"`."""
+        return "final" if self.final else "accept" if self.accept else "persist" if self.persist else "safety"
+
+    def marked(self, paths: np.ndarray) -> np.ndarray:
+        """Which blocks the acceptance marks, given as rows of state indices (padded with -1):
+        for `accept`, those that visit an accepting state (a Buchi run has infinitely many);
+        for `persist`, those whose every state persists (a co-Buchi run has, from some block
+        on, only these); for the other kinds none.
+
+        Parameters
+        ----------
+        paths : ndarray (P, L) int
+
+        Returns
+        -------
+        ndarray (P,) bool
+        """
+        paths = np.asarray(paths, dtype=np.int64).reshape(len(paths), -1)
+        which = self.accept or self.persist
+        flags = np.array([q in which for q in self.states] + [False])
+        if self.persist:
+            return np.where(paths >= 0, flags[paths], True).all(axis=1)
+        return flags[paths].any(axis=1) if self.accept else np.zeros(len(paths), dtype=bool)
 
     def index(self, state: str) -> int:
         """Position of `state` in `states` (and of its label in `labels`).

@@ -38,6 +38,7 @@ only at an existing tube point, so `Close` holds only at states, every tube poin
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -45,6 +46,7 @@ from ..bdd import BDD, BitVector, Manager
 from ..entries import encode_entry
 from ..model import BddModel
 from ..spec.paths import PathTable, path_table
+from .fixpoint import EntryMarks
 from .labels import domain_bdd, initial_bdd, label_bdd, label_columns
 
 __all__ = ["BddGame", "SymbolicProduct"]
@@ -77,7 +79,8 @@ class SymbolicProduct:
 
 
 def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, p: BitVector):
-    """`(close, final, accept)` over the model's state vectors and `p`, by BDD operations."""
+    """`(close, final, accept, marked)` over the model's state vectors and `p`, by BDD operations
+    (`marked`: the entries whose block the spec marks, `Automaton.marked`)."""
     mgr, v, arr = model.manager, model.vars, model.arrays
     problem = model.problem
     gx = problem.grid_x
@@ -129,7 +132,8 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
         close |= mgr.equal_const(v.n, n) & length & block & domain
     final = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.final)))
     accept = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.accept)))
-    return close, close & final, close & accept
+    marked = mgr.from_tuples([p], np.flatnonzero(automaton.marked(paths.states)))
+    return close, close & final, close & accept, close & marked
 
 
 @dataclass
@@ -148,6 +152,8 @@ class BddGame:
     hold_range: BDD
     final: BDD
     accept: BDD
+    #: the entries whose block the spec marks: the moves from them are `fixpoint`'s marked moves
+    marked: BDD | None = None
     #: `((z, among), (A, B))` of the last `_parts`
     _last_parts: tuple | None = field(default=None, init=False, repr=False)
     #: `[(z, layer, enabled(z, layer))]` of the attractor steps that continue one another: the
@@ -169,13 +175,13 @@ class BddGame:
             relation = relation | (first_blocks & mgr.equal_const(v.a, product.a0)
                                    & mgr.equal_const(v.b, product.a0))
         post = mgr.from_tuples((p, p_next), paths.post)
-        close, final, accept = _product_bdds(model, automaton, paths, theta_s, p)
+        close, final, accept, marked = _product_bdds(model, automaton, paths, theta_s, p)
         # CPre is always taken inside Close: keep only the relation rows of product states
         states = mgr.exist([p], close)
         end = None if model.end is None else model.end & states
         hold_range = mgr.range(v.n_next, max(2, model.n_min), model.n_max) if model.n_max >= 2 else mgr.false
         return cls(model, product, p, p_next, close, relation & states, end, model.step, post, hold_range,
-                   final, accept)
+                   final, accept, marked)
 
     @property
     def entry_vectors(self) -> tuple:
@@ -239,9 +245,16 @@ class BddGame:
         self._last_parts = ((z, among), parts)
         return parts
 
-    def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
-        """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z`, at the
-        entries of `among` only (all when None)."""
+    @cached_property
+    def _marks(self) -> EntryMarks:
+        """`cpre` and `enabled` with marked moves: the marks lie on the entries."""
+        return EntryMarks(self.cpre, self.enabled, self.marked, self.close, self.false)
+
+    def enabled(self, z: BDD, among: BDD | None = None, marked: BDD | None = None) -> BDD:
+        """`(s, p, u)` with `u` as `b'`: the inputs whose every successor stays in `z` (or, from
+        a marked entry, in `marked`), at the entries of `among` only (all when None)."""
+        if marked is not None:
+            return self._marks.enabled(z, among, marked)
         if among is not None:
             for z_k, layer, pairs in self._layers:
                 if z_k == z and layer == among:
@@ -250,13 +263,16 @@ class BddGame:
         out = two & one
         return out if among is None else out & among
 
-    def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
+    def cpre(self, z: BDD, among: BDD | None = None, marked: BDD | None = None) -> BDD:
         """The robust controllable predecessor of `z` (see the module docstring), within
         `among` when given: every relational product is taken at the states of `among` only.
+        With `marked`, the successors of a marked entry may lie in `marked` (`fixpoint`).
 
         At an attractor's step (`among` outside `z`) the pairs of the entries it adds are kept
         for the strategy, from the products in hand.
         """
+        if marked is not None:
+            return self._marks.cpre(z, among, marked)
         mgr, v = self.manager, self.model.vars
         if self.end is None:  # N_min >= 2: nothing depends on b' but H
             out = self._two(mgr.exist([v.b_next], self._h(self._k(z))), self._states(among))

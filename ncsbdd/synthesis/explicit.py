@@ -13,6 +13,7 @@ import numpy as np
 
 from ..entries import InputMemo, find_sorted
 from ..memory import guard
+from .fixpoint import EntryMarks
 from .product import Product
 
 __all__ = ["ExplicitGame", "Mask"]
@@ -173,6 +174,13 @@ class ExplicitGame:
         return Mask(self.product.accept.copy())
 
     @cached_property
+    def _marks(self) -> EntryMarks:
+        """`cpre` and `enabled` with marked moves: the marks lie on the entries (`Product.marked`)."""
+        marked = self.product.marked
+        marks = Mask(np.zeros(self.product.size, dtype=bool) if marked is None else marked.copy())
+        return EntryMarks(self.cpre, self.enabled, marks, self.close, self.false)
+
+    @cached_property
     def _class_slots(self):
         """Where each entry's value goes in the class table `(class, u // 64)`, sorted once:
         `(order, first of each slot, the slot, bit within its word)`."""
@@ -241,19 +249,25 @@ class ExplicitGame:
             out[pos >= 0] = acc
         return out
 
-    def enabled(self, z: Mask, among: Mask | None = None) -> "_Enabled | Mask":
-        """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')`; evaluated
-        at the entries of `among` (or when restricted later, `entries & enabled(z)`) only."""
+    def enabled(self, z: Mask, among: Mask | None = None, marked: Mask | None = None) -> "_Enabled | Mask":
+        """`(M, n_u)`: `forall N': exists p' in Post(p), |p'| = N': z(successor, p')` (from a
+        marked entry: `marked(successor, p')`); evaluated at the entries of `among` (or when
+        restricted later, `entries & enabled(z)`) only."""
+        if marked is not None:
+            return self._marks.enabled(z, among, marked)
         pairs = _Enabled(self, z.bits)
         return pairs if among is None else among & pairs
 
-    def cpre(self, z: Mask, among: Mask | None = None) -> Mask:
+    def cpre(self, z: Mask, among: Mask | None = None, marked: Mask | None = None) -> Mask:
         """The robust controllable predecessor of the entry set `z`, evaluated at the entries of
-        `among` only (all when None).
+        `among` only (all when None); with `marked`, that of `marked` at the marked entries
+        (`fixpoint.EntryMarks`).
 
         The input bits of the entries it finds are kept (`_memo`): the strategy asks for them
         again, at the same `z`.
         """
+        if marked is not None:
+            return self._marks.cpre(z, among, marked)
         rows = np.arange(self.product.size) if among is None else np.flatnonzero(among.bits)
         bits = self._input_bits(z.bits, None if among is None else rows)
         hit = (bits != 0).any(axis=1)

@@ -24,10 +24,12 @@ __all__ = ["Product", "build_product", "game_kind"]
 
 
 def game_kind(automaton) -> str:
-    """`"safety"`, `"final"` (reach a final state) or `"accept"` (Buchi)."""
-    if automaton.final and automaton.accept:
-        raise SpecError(f"spec {automaton.name!r}: give final states or accept states, not both")
-    return "final" if automaton.final else "accept" if automaton.accept else "safety"
+    """`"safety"`, `"final"` (reach a final state), `"accept"` (Buchi) or `"persist"` (co-Buchi:
+    end in persist states), the games of `fixpoint.KINDS`."""
+    kinds = [k for k in ("final", "accept", "persist") if getattr(automaton, k)]
+    if len(kinds) > 1:
+        raise SpecError(f"spec {automaton.name!r}: give one kind of {' and '.join(kinds)} states, not several")
+    return kinds[0] if kinds else "safety"
 
 
 def label_masks(problem: Problem, automaton, theta_s: float) -> np.ndarray:
@@ -59,6 +61,9 @@ class Product:
     initial: np.ndarray
     final: np.ndarray
     accept: np.ndarray
+    #: entries whose block the spec marks (`Automaton.marked`: Buchi's accepting, persistence's
+    #: staying blocks); the moves from them are the marked moves of `fixpoint`
+    marked: np.ndarray | None = None
 
     @property
     def size(self) -> int:
@@ -162,4 +167,5 @@ def build_product(problem: Problem, arrays: ConciseArrays, automaton, theta_s: f
         tube_end[sel] = arrays.tube_end_at(int(hold), xi[sel], a[sel], b[sel])
     return Product(arrays, paths, theta_s, a0, n, xi, a, b, p, key[order], xi_next, tube_end,
                    init.astype(bool),
-                   paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p])
+                   paths.contains_state(automaton.final)[p], paths.contains_state(automaton.accept)[p],
+                   marked=automaton.marked(paths.states)[p])
