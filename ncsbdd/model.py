@@ -9,16 +9,17 @@ give the successors with `N' = 1` (`xi' = F(x_N, u)`, DESIGN.md Sec. 4).
 
 from __future__ import annotations
 
-import json
+import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from . import store
 from .abstraction import ConciseArrays, compute_arrays, estimate_bytes, tubes_from_step
 from .bdd import BitVector, Manager
-from .errors import NcsbddError, ParameterError
+from .errors import ParameterError
 from .fingerprint import check_fingerprint, fingerprint
 from .memory import guard
 from .network import HeldCounts, HoldRange
@@ -31,8 +32,10 @@ BACKENDS = ("bdd", "explicit")
 #: "interleaved": each state dimension's current and next bits alternate; "blocked": all
 #: current bits above all next bits
 ORDERS = ("interleaved", "blocked")
-#: 2: a fingerprint of the problem is saved and checked (and the hold-count-1 successor rule)
-MODEL_FORMAT_VERSION = 2
+#: the format of a saved model (`ncsbdd.store`: 3, every file's sha256; 2, a problem fingerprint)
+MODEL_FORMAT_VERSION = store.FORMAT_VERSION
+#: what a saved concise model's manifest says it holds
+MODEL_ARTEFACT = "concise_model"
 #: rows handed to `Manager.from_tuples` per call
 ROWS_PER_CALL = 1 << 22
 
@@ -135,21 +138,19 @@ class ConciseModel(HeldCounts, SymbolicModel):
     # ---- persistence ---------------------------------------------------------------------------
 
     def save(self, path: str | Path) -> Path:
-        """Write the model to a folder: `model.json` (with the problem's fingerprint),
-        `arrays.npz` and, for BDDs, `bdds.npz`."""
-        path = Path(path)
-        path.mkdir(parents=True, exist_ok=True)
+        """Write the model to a folder (`ncsbdd.store`): the manifest `model.json` (the
+        problem's fingerprint, the counts, each file's sha256), `arrays.npz` (the step table
+        `F`) and, on the BDD backend, `bdds.npz`."""
         arr = self.arrays
-        meta = {"format_version": MODEL_FORMAT_VERSION, "backend": self.backend, "order": self.order,
+        meta = {"abstraction": "delta_gas", "backend": self.backend, "order": self.order,
                 "fingerprint": fingerprint(self.problem), "states": self.states,
                 "transitions": self.transitions, "flow_seconds": arr.flow_seconds, "seconds": arr.seconds}
-        (path / "model.json").write_text(json.dumps(meta, indent=1))
-        np.savez_compressed(path / "arrays.npz", step=arr.step)
-        self._save_backend(path)
-        return path
+        files = {"arrays.npz": store.npz_bytes(step=arr.step), **self._backend_files()}
+        return store.write(path, "model.json", MODEL_ARTEFACT, meta, files)
 
-    def _save_backend(self, path: Path) -> None:
-        """Files of the backend's own representation."""
+    def _backend_files(self) -> dict[str, bytes]:
+        """Files of the backend's own representation, by name."""
+        return {}
 
     @classmethod
     def load(cls, path: str | Path, problem: Problem) -> "ConciseModel":
@@ -157,33 +158,32 @@ class ConciseModel(HeldCounts, SymbolicModel):
 
         Raises
         ------
+        StoreError
+            When a file is missing, changed since it was saved, of another format version
+            (older ones are refused: re-run) or malformed; the message names the file.
         FingerprintError
-            When the problem differs from the saved one (the message names the field), or
-            the model was saved before fingerprints were kept.
+            When the problem differs from the saved one (the message names the field).
         """
-        path = Path(path)
-        try:
-            meta = json.loads((path / "model.json").read_text())
-        except (OSError, ValueError) as exc:
-            raise NcsbddError(f"{path}: not a saved model ({exc})") from None
-        check_fingerprint(meta.get("fingerprint"), problem, "model", path)
-        if meta.get("format_version") != MODEL_FORMAT_VERSION:
-            raise NcsbddError(f"{path}: model format {meta.get('format_version')}, "
-                              f"this ncsbdd reads {MODEL_FORMAT_VERSION}; re-run to make it again")
-        step = np.load(path / "arrays.npz")["step"]
-        arrays = tubes_from_step(problem, step, meta["flow_seconds"])
-        arrays.seconds = meta["seconds"]
-        kind = BddModel if meta["backend"] == "bdd" else ExplicitModel
+        stored = store.open_artefact(path, "model.json", MODEL_ARTEFACT, "model")
+        check_fingerprint(stored.field("fingerprint", dict), problem, "model", stored.manifest_path)
+        backend = stored.field("backend", str, choices=BACKENDS)
+        order = stored.field("order", str, choices=ORDERS)
+        flow_seconds, seconds = (stored.field(k, float, lo=0) for k in ("flow_seconds", "seconds"))
+        n_x, n_u = problem.grid_x.size, problem.grid_u.size
+        step = stored.arrays("arrays.npz", {"step": store.ArraySpec("i", (n_x, n_u), lo=-1, hi=n_x - 1)})["step"]
+        arrays = tubes_from_step(problem, step, flow_seconds)
+        arrays.seconds = seconds
+        kind = BddModel if backend == "bdd" else ExplicitModel
         model = object.__new__(kind)
-        model.problem, model.arrays, model.order = problem, arrays, meta["order"]
-        model.flow_seconds, model.abstraction_seconds = meta["flow_seconds"], meta["seconds"]
+        model.problem, model.arrays, model.order = problem, arrays, order
+        model.flow_seconds, model.abstraction_seconds = flow_seconds, seconds
         model._counts, model.count_seconds = None, None  # recounted from what was loaded
         model.backend_seconds = 0.0
-        model._load_backend(path)
+        model._load_backend(stored)
         return model
 
-    def _load_backend(self, path: Path) -> None:
-        """Read the files `_save_backend` wrote."""
+    def _load_backend(self, stored: store.Stored) -> None:
+        """Read the files `_backend_files` wrote."""
 
 
 class ExplicitModel(ConciseModel):
@@ -332,16 +332,25 @@ class BddModel(ConciseModel):
                 mgr.count(self.transition_bdd(), self.transition_vectors)
                 + mgr.count(self.one_transition_bdd(), (*v.state, v.b_next)))
 
-    def _save_backend(self, path: Path) -> None:
+    def _backend_files(self) -> dict[str, bytes]:
         roots = {"valid": self.valid, "relation": self.relation}
         if self.end is not None:
             roots.update(end=self.end, step=self.step)
-        self.manager.dump(path / "bdds.npz", roots)
+        buf = io.BytesIO()
+        self.manager.dump(buf, roots)
+        return {"bdds.npz": buf.getvalue()}
 
-    def _load_backend(self, path: Path) -> None:
-        self.manager = Manager()
-        self.vars = declare_model_vars(self.manager, self.problem, self.order)
-        roots = self.manager.load(path / "bdds.npz")
+    def _load_backend(self, stored: store.Stored) -> None:
+        # A fresh manager in the saved order (one `ite` per saved node), refused unless that
+        # order and the vectors are the ones this problem and order declare.
+        want = Manager()
+        self.vars = declare_model_vars(want, self.problem, self.order)
+        self.manager, roots = stored.parse("the BDD dump", Manager.from_file, io.BytesIO(stored.bytes("bdds.npz")),
+                                           file="bdds.npz")
+        stored.require(self.manager.var_order() == want.var_order() and self.manager.vectors == want.vectors,
+                       f"its variables are not those of the {self.order} order of this problem", "bdds.npz")
+        names = {"valid", "relation"} | ({"end", "step"} if 1 in self.holds else set())
+        stored.require(set(roots) == names, f"holds the BDDs {sorted(roots)}, expected {sorted(names)}", "bdds.npz")
         self.valid, self.relation = roots["valid"], roots["relation"]
         self.end, self.step = roots.get("end"), roots.get("step")
 

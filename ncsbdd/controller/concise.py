@@ -9,15 +9,17 @@ keys with their attractor rank, and what the next symbolic state needs: `G(s)` f
 
 from __future__ import annotations
 
-import json
+import io
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from .. import store
+from ..bdd import Manager
 from ..entries import decode_entry, encode_entry, find_sorted
-from ..errors import NcsbddError, ParameterError
+from ..errors import ParameterError
 from ..fingerprint import check_fingerprint
 from ..grid import Grid
 from .base import Controller, Step, automaton_from, automaton_meta, grid_from, grid_meta
@@ -27,8 +29,10 @@ __all__ = ["ConciseController", "TableController", "BddController", "ChoiceContr
 #: a BDD controller exports its table through one int64 index per (entry, input) up to this
 _INDEX_LIMIT = 2 ** 63 - 1
 
-#: 2: problem fingerprint; successor rows for hold count 1; table or BDD representation
-CONTROLLER_FORMAT_VERSION = 2
+#: the format of a saved controller (`ncsbdd.store`: 3, every file's sha256; 2, a problem fingerprint)
+CONTROLLER_FORMAT_VERSION = store.FORMAT_VERSION
+#: what a saved concise controller's manifest says it holds
+CONTROLLER_ARTEFACT = "concise_controller"
 
 
 #: arrays every controller saves, by name
@@ -90,7 +94,8 @@ class ConciseController(Controller):
         """`(W, n_u)` booleans: input `u` is enabled at winning entry `i`."""
         raise NotImplementedError
 
-    def _save_enabled(self, directory: Path) -> None:
+    def _save_enabled(self) -> dict:
+        """The representation's files by name (`ncsbdd.store.write`: archive bytes or JSON dicts)."""
         raise NotImplementedError
 
     # ---- decoding --------------------------------------------------------------------------
@@ -241,24 +246,21 @@ class ConciseController(Controller):
         return path
 
     def save(self, directory: str | Path) -> Path:
-        """Write the controller to a folder (`controller.json`, `controller.npz`, and the enabled
-        inputs as a packed table or a BDD)."""
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        meta = {"format_version": CONTROLLER_FORMAT_VERSION, "representation": self.representation,
+        """Write the controller to a folder (`ncsbdd.store`): the manifest `controller.json`
+        (grids, spec, the problem's fingerprint, each file's sha256), `controller.npz` and the
+        enabled inputs (`enabled.npz`, `enabled_bdd.npz` and `enabled_bdd.json`, or `choice.npz`)."""
+        meta = {"abstraction": "delta_gas", "representation": self.representation,
                 "fingerprint": self.fingerprint, "grid_x": grid_meta(self.grid_x),
                 "grid_u": grid_meta(self.grid_u), "n_min": self.n_min, "n_max": self.n_max,
                 "kind": self.kind, "spec_name": self.spec_name, "spec_states": list(self.spec_states),
                 "a0": self.a0, "theta_s": self.theta_s, "backend": self.backend,
-                "bdd_nodes": self.bdd_nodes, "info": self.info,
+                "bdd_nodes": self.bdd_nodes, "info": {k: v for k, v in self.info.items() if k != "saved_to"},
                 "spec": None if self.spec is None else automaton_meta(self.spec)}
-        (directory / "controller.json").write_text(json.dumps(meta, indent=1))
         arrays = {k: getattr(self, k) for k in _ARRAYS}
         if arrays["key"].dtype == object:  # keys past int64 (on-the-fly, paper grids): decimal text
             arrays["key"] = arrays["key"].astype(str)
-        np.savez_compressed(directory / "controller.npz", **arrays)
-        self._save_enabled(directory)
-        return directory
+        files = {"controller.npz": store.npz_bytes(**arrays), **self._save_enabled()}
+        return store.write(directory, "controller.json", CONTROLLER_ARTEFACT, meta, files)
 
     @classmethod
     def load(cls, directory: str | Path, problem=None) -> "ConciseController":
@@ -266,38 +268,65 @@ class ConciseController(Controller):
 
         Raises
         ------
+        StoreError
+            When a file is missing, changed since it was saved, of another format version
+            (older ones are refused: re-run) or malformed; the message names the file.
         FingerprintError
-            When it was saved before problems were fingerprinted, or (with `problem`) for
-            another problem: the message names the field that differs.
+            With `problem`, when it was saved for another problem: the message names the field
+            that differs.
         """
-        directory = Path(directory)
-        try:
-            meta = json.loads((directory / "controller.json").read_text())
-        except (OSError, ValueError) as exc:
-            raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        if meta.get("format_version") != CONTROLLER_FORMAT_VERSION or not meta.get("fingerprint"):
-            raise NcsbddError(f"{directory}: controller format {meta.get('format_version')} without a "
-                              f"record of its problem (this ncsbdd reads format {CONTROLLER_FORMAT_VERSION}); "
-                              "re-run the synthesis to make it again")
-        try:
-            data = np.load(directory / "controller.npz")
-            arrays = {k: data[k] for k in _ARRAYS}
-            if arrays["key"].dtype.kind == "U":
-                arrays["key"] = np.array([int(k) for k in arrays["key"]], dtype=object)
-        except (OSError, ValueError, KeyError) as exc:
-            raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        kind = {c.representation: c for c in (TableController, BddController, ChoiceController)}[meta["representation"]]
-        info = dict(meta["info"], saved_to=str(directory))
-        common = dict(grid_x=grid_from(meta["grid_x"]), grid_u=grid_from(meta["grid_u"]),
-                      n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"], spec_name=meta["spec_name"],
-                      spec_states=tuple(meta["spec_states"]), a0=meta["a0"], theta_s=meta["theta_s"],
-                      backend=meta["backend"], fingerprint=meta["fingerprint"], bdd_nodes=meta["bdd_nodes"],
-                      info=info, spec=None if meta.get("spec") is None else automaton_from(meta["spec"]),
-                      **arrays)
-        ctrl = kind._load_enabled(directory, common)
+        stored = store.open_artefact(directory, "controller.json", CONTROLLER_ARTEFACT, "controller")
+        f = stored.field
+        readers = {c.representation: c for c in (TableController, BddController, ChoiceController)}
+        kind = readers[f("representation", str, choices=tuple(readers))]
+        grid_x, grid_u = (stored.parse(g, grid_from, f(g, dict)) for g in ("grid_x", "grid_u"))
+        n_min = f("n_min", int, lo=1)
+        n_max = f("n_max", int, lo=n_min)
+        spec_states = tuple(f("spec_states", list))
+        stored.require(all(isinstance(s, str) for s in spec_states), "'spec_states' are not names")
+        spec = f("spec", (dict, type(None)))
+        common = dict(grid_x=grid_x, grid_u=grid_u, n_min=n_min, n_max=n_max,
+                      kind=f("kind", str, choices=("safety", "final", "accept", "persist")), spec_name=f("spec_name", str),
+                      spec_states=spec_states, a0=f("a0", int, lo=0, hi=grid_u.size - 1),
+                      theta_s=f("theta_s", float, lo=0), backend=f("backend", str),
+                      fingerprint=f("fingerprint", dict), bdd_nodes=f("bdd_nodes", (int, type(None)), lo=0),
+                      info=dict(f("info", dict), saved_to=str(directory)),
+                      spec=None if spec is None else stored.parse("spec", automaton_from, spec),
+                      **_read_arrays(stored, grid_x.size, grid_u.size, n_min, n_max, len(spec_states)))
+        ctrl = kind._load_enabled(stored, common)
         if problem is not None:
             ctrl.check_problem(problem)
         return ctrl
+
+
+def _read_arrays(stored, n_x: int, n_u: int, n_min: int, n_max: int, n_q: int) -> dict:
+    """The arrays of `controller.npz`, refused unless of the dtypes, shapes and ranges the
+    queries index with (keys sorted, every index inside what it indexes)."""
+    file, spec = "controller.npz", store.ArraySpec
+    a = stored.arrays(file, {"path_states": spec("i", (None, n_max), lo=-1, hi=n_q - 1),
+                             "path_length": spec("i", (None,), lo=1, hi=n_max), "post": spec("i", (None, 2), lo=0),
+                             "key": spec("iU", (None,)), "rank": spec("i", (None,), lo=0),
+                             "xi_next": spec("i", (None,), lo=-1, hi=n_x - 1), "one_row": spec("i", (None,), lo=0),
+                             "one_rows": spec("i", (None, n_u), lo=-1, hi=n_x - 1),
+                             "initial_entries": spec("i", (None,), lo=0)})
+    n_paths, w = a["path_states"].shape[0], a["key"].size
+    stored.require(a["path_length"].size == n_paths, "'path_length' and 'path_states' differ in length", file)
+    stored.require(a["post"].size == 0 or a["post"].max() < n_paths, "'post' names a path that is not saved", file)
+    if a["key"].dtype.kind == "U":  # decimal text of keys past int64
+        stored.require(all(k.isdigit() and len(k) < 400 for k in a["key"].tolist()), "'key' is not decimal text", file)
+        a["key"] = np.array([int(k) for k in a["key"].tolist()], dtype=object)
+    limit = (n_max + 1) * n_x * n_u * n_u * n_paths  # encode_entry's keys lie below
+    stored.require(w == 0 or (a["key"].min() >= 0 and a["key"].max() < limit), "'key' holds keys outside the entries", file)
+    stored.sorted_unique(file, "key", a["key"])
+    for name in ("rank", "xi_next"):
+        stored.require(a[name].size == w, f"{name!r} has {a[name].size} entries, 'key' {w}", file)
+    stored.require(a["one_row"].size == w or a["one_row"].size == 0 == a["one_rows"].shape[0],
+                   f"'one_row' has {a['one_row'].size} entries, 'key' {w}", file)
+    stored.require(a["one_row"].size == 0 or a["one_row"].max() < a["one_rows"].shape[0],
+                   "'one_row' names a row of 'one_rows' that is not saved", file)
+    stored.require(a["initial_entries"].size == 0 or a["initial_entries"].max() < w,
+                   "'initial_entries' names an entry that is not saved", file)
+    return a
 
 
 @dataclass(kw_only=True, repr=False)
@@ -314,13 +343,14 @@ class TableController(ConciseController):
     def enabled_table(self) -> np.ndarray:
         return self.table
 
-    def _save_enabled(self, directory: Path) -> None:
-        np.savez_compressed(directory / "enabled.npz", bits=np.packbits(self.table, axis=1))
+    def _save_enabled(self) -> dict:
+        return {"enabled.npz": store.npz_bytes(bits=np.packbits(self.table, axis=1))}
 
     @classmethod
-    def _load_enabled(cls, directory: Path, common: dict) -> "TableController":
-        n_u = common["grid_u"].size
-        bits = np.load(directory / "enabled.npz")["bits"]
+    def _load_enabled(cls, stored, common: dict) -> "TableController":
+        n_u, w = common["grid_u"].size, common["key"].size
+        bits = stored.arrays("enabled.npz", {"bits": store.ArraySpec("u", (w, (n_u + 7) // 8))})["bits"]
+        stored.require(bits.dtype == np.uint8, f"array 'bits' has dtype {bits.dtype}, expected uint8", "enabled.npz")
         return cls(table=np.unpackbits(bits, axis=1, count=n_u).astype(bool), **common)
 
 
@@ -373,20 +403,37 @@ class BddController(ConciseController):
         table[hit[hit >= 0], u[hit >= 0]] = True
         return table
 
-    def _save_enabled(self, directory: Path) -> None:
-        self.manager.dump(directory / "enabled_bdd.npz", {"enabled": self.enabled_bdd})
+    def _save_enabled(self) -> dict:
+        buf = io.BytesIO()
+        self.manager.dump(buf, {"enabled": self.enabled_bdd})
         names = {"entry_vectors": [v.name for v in self.entry_vectors], "input_vector": self.input_vector.name}
-        (directory / "enabled_bdd.json").write_text(json.dumps(names))
+        return {"enabled_bdd.npz": buf.getvalue(), "enabled_bdd.json": names}
 
     @classmethod
-    def _load_enabled(cls, directory: Path, common: dict) -> "BddController":
-        from ..bdd import Manager
-
-        names = json.loads((directory / "enabled_bdd.json").read_text())
-        mgr, roots = Manager.from_file(directory / "enabled_bdd.npz")
-        return cls(manager=mgr, enabled_bdd=roots["enabled"],
-                   entry_vectors=tuple(mgr.vector(n) for n in names["entry_vectors"]),
-                   input_vector=mgr.vector(names["input_vector"]), **common)
+    def _load_enabled(cls, stored, common: dict) -> "BddController":
+        file = "enabled_bdd.json"
+        names = stored.json(file)
+        entry = stored.field("entry_vectors", list, within=names, where=f"{file}: entry_vectors")
+        stored.field("input_vector", str, within=names, where=f"{file}: input_vector")
+        gx, n_u = common["grid_x"], common["grid_u"].size
+        stored.require(len(entry) == gx.dim + 4 and all(isinstance(s, str) for s in entry),
+                       f"expected {gx.dim + 4} vector names (x per dimension, a, b, N, p)", file)
+        mgr, roots = stored.parse("the BDD dump", Manager.from_file, io.BytesIO(stored.bytes("enabled_bdd.npz")),
+                                  file="enabled_bdd.npz")
+        stored.require(set(roots) == {"enabled"}, f"holds the BDDs {sorted(roots)}, expected ['enabled']",
+                       "enabled_bdd.npz")
+        have = {v.name: v for v in mgr.vectors}
+        stored.require(all(s in have for s in (*entry, names["input_vector"])),
+                       "names a vector the BDD dump does not declare", file)
+        vecs = [have[s] for s in entry]
+        sizes = [v.size for v in vecs]
+        n_paths = common["path_states"].shape[0]
+        least = [*gx.shape, n_u, n_u, common["n_max"] + 1, n_paths]
+        stored.require(sizes[:gx.dim + 2] == least[:gx.dim + 2] and sizes[-2] >= least[-2] and sizes[-1] >= least[-1]
+                       and have[names["input_vector"]].size == n_u,
+                       f"vector sizes {sizes} do not fit the grids (x, a, b: {least[:gx.dim + 2]})", file)
+        return cls(manager=mgr, enabled_bdd=roots["enabled"], entry_vectors=tuple(vecs),
+                   input_vector=have[names["input_vector"]], **common)
 
 
 @dataclass(kw_only=True, repr=False)
@@ -414,10 +461,12 @@ class ChoiceController(ConciseController):
             return int(self.one_next[i]) if u == self.choice[i] else -1
         return int(self.xi_next[i])
 
-    def _save_enabled(self, directory: Path) -> None:
-        np.savez_compressed(directory / "choice.npz", choice=self.choice, one_next=self.one_next)
+    def _save_enabled(self) -> dict:
+        return {"choice.npz": store.npz_bytes(choice=self.choice, one_next=self.one_next)}
 
     @classmethod
-    def _load_enabled(cls, directory: Path, common: dict) -> "ChoiceController":
-        data = np.load(directory / "choice.npz")
+    def _load_enabled(cls, stored, common: dict) -> "ChoiceController":
+        w, n_x, n_u = common["key"].size, common["grid_x"].size, common["grid_u"].size
+        data = stored.arrays("choice.npz", {"choice": store.ArraySpec("i", (w,), lo=-1, hi=n_u - 1),
+                                            "one_next": store.ArraySpec("i", (w,), lo=-1, hi=n_x - 1)})
         return cls(choice=data["choice"], one_next=data["one_next"], **common)

@@ -11,22 +11,24 @@ problem.
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import NcsbddError, ParameterError
-from ..fingerprint import FingerprintError, check_fingerprint
+from .. import store
+from ..errors import ParameterError
 from ..grid import Grid
 from ..growth.game import spec_paths
-from ..growth.model import growth_fingerprint
+from ..growth.model import check_growth_fingerprint
 from .base import Controller, Step, automaton_from, automaton_meta, grid_from, grid_meta
 
-__all__ = ["GrowthController", "FORMAT_VERSION"]
+__all__ = ["GrowthController", "FORMAT_VERSION", "CONTROLLER_ARTEFACT"]
 
-FORMAT_VERSION = 1
+#: the format of a saved controller (`ncsbdd.store`: 3, every file's sha256; 1, a problem fingerprint)
+FORMAT_VERSION = store.FORMAT_VERSION
+#: what a saved growth-bound controller's manifest says it holds
+CONTROLLER_ARTEFACT = "growth_controller"
 _ARRAYS = ("entries", "rank", "words", "path_bits")
 
 
@@ -196,14 +198,7 @@ class GrowthController(Controller):
 
     def check_problem(self, problem) -> None:
         """Refuse `problem` unless this controller was synthesized for it (`FingerprintError`)."""
-        where = self.info.get("saved_to", "controller")
-        check_fingerprint(self.fingerprint.get("base"), problem, "controller", where)
-        current = growth_fingerprint(problem)
-        for key in ("ideal", "growth"):
-            if not np.allclose(np.asarray(current[key], float), np.asarray(self.fingerprint.get(key), float),
-                               rtol=1e-9, atol=1e-12):
-                raise FingerprintError(f"{where}: this controller was saved for another problem: its "
-                                       f"{'network kind' if key == 'ideal' else 'growth bound L(u)'} differs")
+        check_growth_fingerprint(self.fingerprint, problem, "controller", self.info.get("saved_to", "controller"))
 
     # ---- persistence -------------------------------------------------------------------------
 
@@ -217,34 +212,50 @@ class GrowthController(Controller):
         return Path(path)
 
     def save(self, directory) -> Path:
-        directory = Path(directory)
-        directory.mkdir(parents=True, exist_ok=True)
-        meta = {"format_version": FORMAT_VERSION, "model": "growth_bound", "abstraction": self.abstraction,
-                "representation": self.representation, "fingerprint": self.fingerprint,
-                "grid_x": grid_meta(self.grid_x), "grid_u": grid_meta(self.grid_u), "ideal": self.ideal,
-                "n_min": self.n_min, "n_max": self.n_max, "kind": self.kind, "theta_s": self.theta_s,
-                "a0": self.a0, "spec": automaton_meta(self.spec), "info": self.info}
-        (directory / "controller.json").write_text(json.dumps(meta, indent=1, default=float))
-        np.savez_compressed(directory / "controller.npz", **{k: getattr(self, k) for k in _ARRAYS})
-        return directory
+        """Write the controller to a folder (`ncsbdd.store`): the manifest `controller.json`
+        (grids, spec, the fingerprints, each file's sha256) and `controller.npz` (the table)."""
+        meta = {"abstraction": "growth_bound", "representation": self.representation,
+                "fingerprint": self.fingerprint, "grid_x": grid_meta(self.grid_x), "grid_u": grid_meta(self.grid_u),
+                "ideal": self.ideal, "n_min": self.n_min, "n_max": self.n_max, "kind": self.kind,
+                "theta_s": self.theta_s, "a0": self.a0, "spec": automaton_meta(self.spec),
+                "info": {k: v for k, v in self.info.items() if k != "saved_to"}}
+        files = {"controller.npz": store.npz_bytes(**{k: getattr(self, k) for k in _ARRAYS})}
+        return store.write(directory, "controller.json", CONTROLLER_ARTEFACT, meta, files)
 
     @classmethod
     def load(cls, directory, problem=None) -> "GrowthController":
-        """Read a controller written by `save`; with `problem`, check it was made for it."""
-        directory = Path(directory)
-        try:
-            meta = json.loads((directory / "controller.json").read_text())
-            data = np.load(directory / "controller.npz")
-            arrays = {k: data[k] for k in _ARRAYS}
-        except (OSError, ValueError, KeyError) as exc:
-            raise NcsbddError(f"{directory}: not a saved growth-bound controller ({exc})") from None
-        if meta.get("format_version") != FORMAT_VERSION:
-            raise NcsbddError(f"{directory}: growth-bound controller format {meta.get('format_version')}, "
-                              f"this ncsbdd reads {FORMAT_VERSION}; re-run the synthesis")
-        ctrl = cls(grid_x=grid_from(meta["grid_x"]), grid_u=grid_from(meta["grid_u"]), ideal=meta["ideal"],
-                   n_min=meta["n_min"], n_max=meta["n_max"], kind=meta["kind"],
-                   spec=automaton_from(meta["spec"]), theta_s=meta["theta_s"], a0=meta["a0"],
-                   fingerprint=meta["fingerprint"], info=dict(meta["info"], saved_to=str(directory)), **arrays)
+        """Read a controller written by `save`; with `problem`, check it was made for it.
+
+        Raises
+        ------
+        StoreError
+            When a file is missing, changed since it was saved, of another format version or
+            malformed; the message names the file.
+        FingerprintError
+            With `problem`, when it was saved for another problem.
+        """
+        stored = store.open_artefact(directory, "controller.json", CONTROLLER_ARTEFACT, "growth-bound controller")
+        f = stored.field
+        grid_x, grid_u = (stored.parse(g, grid_from, f(g, dict)) for g in ("grid_x", "grid_u"))
+        ideal, n_min = f("ideal", bool), f("n_min", int, lo=1)
+        n_max = f("n_max", int, lo=n_min)
+        spec = stored.parse("spec", automaton_from, f("spec", dict))
+        n_s = grid_x.size if ideal else grid_x.size * grid_u.size
+        w, file, a = None, "controller.npz", store.ArraySpec
+        arrays = stored.arrays(file, {"entries": a("i", (None,), lo=0, hi=(len(spec.states) + 1) * n_s - 1),
+                                      "rank": a("i", (None,), lo=0), "words": a("u", (None, (grid_u.size + 63) // 64)),
+                                      "path_bits": a("u", (None, n_max - n_min + 1))})
+        w = arrays["entries"].size
+        stored.sorted_unique(file, "entries", arrays["entries"])
+        for name in ("rank", "words", "path_bits"):
+            stored.require(arrays[name].shape[0] == w, f"{name!r} has {arrays[name].shape[0]} rows, 'entries' {w}", file)
+            stored.require(name == "rank" or arrays[name].dtype == np.uint64,
+                           f"{name!r} has dtype {arrays[name].dtype}, expected uint64", file)
+        ctrl = stored.parse("the controller", lambda: cls(
+            grid_x=grid_x, grid_u=grid_u, ideal=ideal, n_min=n_min, n_max=n_max,
+            kind=f("kind", str, choices=("safety", "final", "accept", "persist")), spec=spec,
+            theta_s=f("theta_s", float, lo=0), a0=f("a0", int, lo=0, hi=grid_u.size - 1),
+            fingerprint=f("fingerprint", dict), info=dict(f("info", dict), saved_to=str(directory)), **arrays))
         if problem is not None:
             ctrl.check_problem(problem)
         return ctrl
