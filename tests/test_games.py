@@ -1,8 +1,26 @@
-"""The games of `synthesis/fixpoint.py` on literal tiny games solved by hand."""
+"""The games of `synthesis/fixpoint.py` on literal tiny games solved by hand, and every spec kind
+on the growth-bound model: Buchi and persistence, BDD against explicit, and against a
+brute-force turn-based game built from the cells."""
 
 from __future__ import annotations
 
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+import ncsbdd as nb
+from ncsbdd.growth.abstraction import compute_growth_arrays
+from ncsbdd.growth.bdd import BddGrowthGame
+from ncsbdd.growth.game import GrowthGame
+from ncsbdd.spec import Automaton, BoxLabel, persist
+from ncsbdd.spec.parser import parse_problem
 from ncsbdd.synthesis import fixpoint
+from ncsbdd.synthesis.product import game_kind
+from test_growth import tiny
+
+INF = math.inf
 
 
 # ---- a set algebra over a hand-written graph ------------------------------------------------
@@ -177,3 +195,147 @@ def test_entry_marks_give_the_sec6_formulas():
     win, layers = fixpoint.persist(Game)
     assert win.items == {"v"} and [layer.items for layer in layers] == [{"v"}]
 
+
+# ---- the growth-bound model: every spec kind, both backends, and a brute-force game -------------
+
+NCS = "network {\n    sampling = 0.3; bandwidth = 1e6; compute = [0, 0]\n    delay = [0.2, 0.4]\n}"
+EVERYWHERE = BoxLabel((-INF, -INF), (INF, INF))
+
+
+def visit(lo):
+    """Buchi: x1 >= lo infinitely often."""
+    return Automaton("visit", ("x1", "x2"), ("m", "a"), (EVERYWHERE, BoxLabel((lo, -1), (1, 1))),
+                     frozenset(["m"]), (("m", "m"), ("m", "a"), ("a", "a"), ("a", "m")),
+                     accept=frozenset(["a"]))
+
+
+def recurrence():
+    """Buchi, SCOTS's recurrence: the left half and the right half both infinitely often."""
+    left, right = BoxLabel((-1, -1), (0.2, 1)), BoxLabel((-0.2, -1), (1, 1))
+    return Automaton("rec", ("x1", "x2"), ("wl", "l", "wr", "r"), (EVERYWHERE, left, EVERYWHERE, right),
+                     frozenset(["wl", "l"]), (("wl", "wl"), ("wl", "l"), ("l", "wr"), ("l", "r"),
+                                              ("wr", "wr"), ("wr", "r"), ("r", "wl"), ("r", "l")),
+                     accept=frozenset(["r"]))
+
+
+#: (plant damping, network, spec): each wins somewhere, with several layers; `DEFAULT` the ones
+#: the default suite runs (a second each), the others `heavy`
+GROWTH_CASES = [
+    (0.0, None, visit(-0.2)),
+    (0.0, None, recurrence()),
+    (-1.5, None, persist(("x1", "x2"), (-0.6, -0.6), (0.6, 0.6))),
+    (-1.5, None, persist(("x1",), (-0.2,), (0.8,))),
+    (-1.5, NCS, persist(("x1", "x2"), (-0.8, -0.8), (0.8, 0.8))),
+    (-0.5, NCS, visit(-0.8)),
+]
+
+
+def cases(default, ideal_only=False):
+    """`GROWTH_CASES` as parameters, the ones not at positions `default` marked heavy."""
+    return [pytest.param(*c, marks=() if i in default else pytest.mark.heavy, id=f"{c[2].name}{i}")
+            for i, c in enumerate(GROWTH_CASES) if not ideal_only or c[1] is None]
+
+
+def _pairs_of(game, pairs, size, words):
+    """The explicit game's `(M, W)` input words of a BDD set of pairs."""
+    out = np.zeros((size, words), dtype=np.uint64)
+    for v in range(game.arrays.n_u):
+        out[game.entries_of_input(pairs, v), v // 64] |= np.uint64(1) << np.uint64(v % 64)
+    return out
+
+
+@pytest.mark.parametrize("a, network, spec", cases({1, 4}))
+def test_growth_buchi_and_persist_bdd_equals_explicit(a, network, spec):
+    """Layer by layer the same sets, and the same controller, on both backends."""
+    p = tiny(a, network)
+    arrays = compute_growth_arrays(p)
+    kind = game_kind(spec)
+    explicit = GrowthGame(arrays, p, spec, p.theta_s)
+    bdd = BddGrowthGame(arrays, p, spec, p.theta_s, "interleaved")
+    win_e, layers_e = fixpoint.solve(explicit, kind)
+    win_b, layers_b = fixpoint.solve(bdd, kind)
+    assert np.array_equal(np.flatnonzero(win_e.bits), bdd.dense(win_b))
+    assert len(layers_e) == len(layers_b) >= 2
+    for le, lb in zip(layers_e, layers_b):
+        assert np.array_equal(np.flatnonzero(le.bits), bdd.dense(lb))
+    words = fixpoint.strategy(explicit, layers_e, kind).words
+    assert np.array_equal(words, _pairs_of(bdd, bdd.strategy(fixpoint.rules(layers_b, kind)),
+                                           explicit.size, explicit.words))
+    won = np.flatnonzero(win_e.bits)
+    assert (words[won] != 0).any(axis=1).all()  # every winning entry has an input
+    assert not words[~win_e.bits].any()
+
+
+def _arena(p, spec):
+    """The ideal network's growth-bound game as a turn-based game, node by node: a controller
+    node `(q, xi)` picks an input and a spec state `q'` whose label holds the cell (from `q`'s
+    edges, `init` from `q_init`), an environment node `(q, xi, u, q')` picks a cell the
+    successor box meets, or `LOSE` where the box leaves the grid's cells."""
+    arrays = compute_growth_arrays(p)
+    gx, gu = p.grid_x, p.grid_u
+    n_q = len(spec.states)
+    cols = [p.plant.state_names.index(c) for c in spec.coords]
+    centre = gx.points(gx.all_k())[:, cols]
+    half = (gx.mu / 2)[cols]
+    holds = [[bool(np.all((centre[xi] - half >= np.asarray(lab.lo) - 1e-9)
+                          & (centre[xi] + half <= np.asarray(lab.hi) + 1e-9))) for lab in spec.labels]
+             for xi in range(gx.size)]
+    succ_q = {q: [spec.index(t) for s, t in spec.edges if spec.index(s) == q] for q in range(n_q)}
+    succ_q[n_q] = [spec.index(t) for t in spec.init]
+    marks = spec.accept or spec.persist
+    succ, marked = {"LOSE": ["LOSE"]}, set()
+    for q, xi in itertools.product(range(n_q + 1), range(gx.size)):
+        succ[q, xi] = []
+        for u, t in itertools.product(range(gu.size), succ_q[q]):
+            if not holds[xi][t]:
+                continue
+            node = (q, xi, u, t)
+            succ[q, xi].append(node)
+            if spec.states[t] in marks:
+                marked.add(node)
+            lo, hi, inside = arrays.box(1, xi, u)
+            cells = itertools.product(*(range(a, b + 1) for a, b in zip(lo, hi)))
+            succ[node] = [(t, int(gx.flat(np.array(k) + gx.k_lo)[0])) for k in cells] if inside else ["LOSE"]
+        succ[q, xi] = succ[q, xi] or ["LOSE"]
+    return succ, marked
+
+
+def _attractor(succ, ours, target, within):
+    """The nodes of `within` from which the owner of `ours` forces a visit to `target`."""
+    out = set(target) & within
+    while True:
+        new = {v for v in within - out
+               if (any if ours(v) else all)(w in out for w in succ[v] if w in within)}
+        if not new:
+            return out
+        out |= new
+
+
+def _buchi(succ, ours, target):
+    """McNaughton's algorithm: where the owner of `ours` visits `target` infinitely often."""
+    w = set(succ)
+    while True:
+        trap = w - _attractor(succ, ours, target, w)
+        if not trap:
+            return w
+        w -= _attractor(succ, lambda v: not ours(v), trap, w)
+
+
+@pytest.mark.parametrize("a, network, spec", cases({2}, ideal_only=True))
+def test_growth_buchi_and_persist_match_a_brute_force_game(a, network, spec):
+    """The winning entries of the growth game = the controller's region of the turn-based game
+    (Buchi: McNaughton's algorithm on the marked moves; persistence: the complement of the
+    environment's Buchi region on the unmarked ones), a different algorithm on a graph built
+    cell by cell."""
+    p = tiny(a, network)
+    succ, marked = _arena(p, spec)
+    ctrl = lambda v: v != "LOSE" and len(v) == 2
+    if spec.accept:
+        region = _buchi(succ, ctrl, marked)
+    else:
+        unmarked = {v for v in succ if not ctrl(v)} - marked
+        region = set(succ) - _buchi(succ, lambda v: not ctrl(v), unmarked)
+    game = GrowthGame(compute_growth_arrays(p), p, spec, p.theta_s)
+    win, _ = fixpoint.solve(game, game_kind(spec))
+    expected = sorted(q * game.n_s + xi for q, xi in (v for v in region if ctrl(v)))
+    assert np.array_equal(np.flatnonzero(win.bits), expected) and expected

@@ -190,14 +190,6 @@ def test_bdd_backend_counts_the_explicit_model():
     assert bdd.transitions == compute_growth_arrays(p).counts()[1] > 0
 
 
-def test_accept_specs_are_refused_clearly():
-    p = tiny()
-    spec = nb.Automaton("buchi", ("x1",), ("a",), (nb.BoxLabel((-1,), (1,)),), frozenset("a"),
-                        (("a", "a"),), accept=frozenset("a"))
-    with pytest.raises(nb.SpecError, match="not supported by the growth-bound model"):
-        nb.synthesize(nb.abstract(p, backend="explicit"), spec)
-
-
 @pytest.mark.slow
 def test_scots_vehicle_winning_domain_is_scots_size():
     """SCOTS v0.2's vehicle: 91,035 cells, 49 inputs, and 48,158 winning cells with the 140

@@ -173,12 +173,24 @@ class GrowthController(Controller):
         if xi_next < 0:
             return Step(-1, -1, False)
         s_next = int(self.state_of(xi_next, u))
-        best = (-1, -1)
+        best, best_key, here = (-1, -1), None, self._rank(i)
         for p in matched:
             e = self.entry(int(info["states"][p, -1]), s_next)
-            if e >= 0 and (best[0] < 0 or self._rank(e) < self._rank(best[0])):
-                best = (e, int(p))
+            key = None if e < 0 else self._choice(here, self._rank(e), bool(info["marked"][p]))
+            if key is not None and (best_key is None or key < best_key):
+                best, best_key = (e, int(p)), key
         return Step(best[0], best[1], False)
+
+    def _choice(self, here: int, there: int, marked: bool):
+        """How good a path is whose next entry has rank `there` (from rank `here`), as a sort
+        key, None where it breaks the strategy's promise (`fixpoint.rules`): Buchi moves below
+        its rank or by an accepting path; persistence below its layer or by a staying path
+        within it (the path names the spec's run, so a mark counts only on the path taken)."""
+        if self.kind == "accept":
+            return (not marked, there) if marked or there < here else None
+        if self.kind == "persist":
+            return (there, not marked) if there < here or (marked and there <= here) else None
+        return (there,)
 
     def _key(self, i: int) -> int:
         """`q * n_s + s` of winning entry `i`."""

@@ -34,13 +34,17 @@ from __future__ import annotations
 import numpy as np
 
 from ..bdd import BDD, Manager
-from ..errors import SpecError
 from ..spec.resolve import spec_columns
 from ..spec.automaton import TOLERANCE
 from .abstraction import GrowthArrays
 from .game import spec_paths
 
 __all__ = ["BddGrowthGame", "ORDERS"]
+
+
+def _same(a: BDD | None, b: BDD | None) -> bool:
+    """Two optional sets are the same (None only as None)."""
+    return a is None and b is None or a is not None and b is not None and a == b
 
 #: "factored" (the default): the inputs `b, u`, then the coordinates the flow reads, then the
 #: free ones (`x_d, x'_d` interleaved per dimension), then `q, q'`: the offsets of a box depend
@@ -76,9 +80,6 @@ class BddGrowthGame:
     """
 
     def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "factored"):
-        if automaton.accept:
-            raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
-                            "growth-bound model yet; use final states (reach) or a safety spec")
         cols = spec_columns(automaton, problem.plant.state_names)
         self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
         self.cols = list(cols)
@@ -111,10 +112,11 @@ class BddGrowthGame:
         self.axes = sorted(range(gx.dim), key=lambda d: mgr.level_of(self.x_next[d].bits[0]))
         self.w, self.f, self.matched = {}, {}, {}
         self._build_paths()
-        self._record = bool(automaton.final)  # a reach game: keep the joining entries' inputs
+        # a reach or Buchi game: keep the joining entries' inputs (an attractor's layers)
+        self._record = bool(automaton.final or automaton.accept)
         # the record of one attractor run: its layers and the union of their enabled pairs
         self._chain: dict | None = None
-        self._last = None  # (z, goods) of the last `cpre`
+        self._last = None  # (z, marked, goods) of the last `cpre`
         self._valid_in = {n: self.valid_u & inside for n, inside in self.inside.items()}
 
     # ---- variables ---------------------------------------------------------------------------
@@ -290,7 +292,8 @@ class BddGrowthGame:
         return self.matched[key]
 
     def _build_paths(self) -> None:
-        """`F_N(q, x, b)` and, per last spec state `q'`, `W_N^{q'}(q, x, b)`."""
+        """`F_N(q, x, b)` and, per last spec state `q'` and mark `m` of the path, `W_N^{q', m}(q, x, b)`
+        (keyed `(q', m)`: a marked path's successors may lie in `z | marked`, `cpre`)."""
         mgr = self.mgr
         for n in self.rel:
             info = self.paths[n]
@@ -302,8 +305,8 @@ class BddGrowthGame:
                     if info["final"][p]:
                         f |= m
                     else:
-                        last = int(info["states"][p, -1])
-                        w[last] = w.get(last, mgr.false) | m
+                        key = (int(info["states"][p, -1]), bool(info["marked"][p]))
+                        w[key] = w.get(key, mgr.false) | m
             self.w[n], self.f[n] = w, f
 
     # ---- the set protocol --------------------------------------------------------------------
@@ -327,6 +330,7 @@ class BddGrowthGame:
 
     @property
     def accept(self) -> BDD:
+        """No entry is accepting: a matched accepting path marks its move (Sec. 4b)."""
         return self.mgr.false
 
     def _bad(self, n: int, zq: BDD) -> BDD:
@@ -341,14 +345,18 @@ class BddGrowthGame:
             bad = mgr.and_exists(self.rel[n][d], bad, [self.x_next[d]])
         return bad
 
-    def _goods(self, z: BDD) -> dict:
-        """`_bad` for every hold count and every last spec state of a path (not yet `Good`)."""
+    def _goods(self, z: BDD, marked: BDD | None = None) -> dict:
+        """`_bad` for every hold count and every (last spec state, mark) of a path (not yet
+        `Good`): a marked path's target is `z | marked`."""
         mgr, out, at = self.mgr, {}, {}
+        zm = z if marked is None else z | marked
         for n, w in self.w.items():
-            for last in w:
-                if last not in at:
-                    at[last] = mgr.and_exists(z, mgr.equal_const(self.q, last), [self.q])
-                out[n, last] = self._bad(n, at[last])
+            for key in w:
+                last, m = key
+                target = (last, m and marked is not None)
+                if target not in at:
+                    at[target] = mgr.and_exists(zm if target[1] else z, mgr.equal_const(self.q, last), [self.q])
+                out[n, key] = self._bad(n, at[target])
         return out
 
     def _enabled_from(self, goods: dict, entries: BDD | None = None) -> BDD:
@@ -358,16 +366,19 @@ class BddGrowthGame:
         for n, w in self.w.items():
             f = self.f[n] if entries is None else self.f[n] & entries
             per_n = f
-            for last, wl in w.items():
+            for key, wl in w.items():
                 wl = wl if entries is None else wl & entries
-                per_n |= (wl & self.inside[n]) & ~goods[n, last]
+                per_n |= (wl & self.inside[n]) & ~goods[n, key]
             out &= per_n
         return out
 
-    def enabled(self, z: BDD, among: BDD | None = None) -> BDD:
-        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z`, at the
-        entries of `among` only (all when None)."""
-        goods = self._last[1] if self._last is not None and self._last[0] == z else self._goods(z)
+    def enabled(self, z: BDD, among: BDD | None = None, marked: BDD | None = None) -> BDD:
+        """`(q, x, b, u)`: the inputs `u` whose every hold count keeps the play in `z` (by a
+        marked path, in `z | marked`), at the entries of `among` only (all when None)."""
+        last = self._last
+        same = last is not None and last[0] == z and (last[1] is None) == (marked is None) \
+            and (marked is None or last[1] == marked)
+        goods = last[2] if same else self._goods(z, marked)
         return self._enabled_from(goods, among)
 
     def _joining(self, goods: dict, fresh: BDD) -> tuple[BDD, BDD | None]:
@@ -381,23 +392,23 @@ class BddGrowthGame:
         (n, w), = self.w.items()
         joined = self.f[n] & fresh
         pairs = joined & self.valid_u if self._record else None
-        for last, wl in w.items():
+        for key, wl in w.items():
             wl = wl & fresh
             care = self._valid_in[n] & mgr.exist([self.q], wl)  # (x, b) that may join, u valid
             if pairs is None:
-                joined |= wl & mgr.and_exists(care, ~goods[n, last], [self.u])
+                joined |= wl & mgr.and_exists(care, ~goods[n, key], [self.u])
                 continue
-            ok = care & ~goods[n, last]  # (x, b, u); q, the lowest vector, joins after
+            ok = care & ~goods[n, key]  # (x, b, u); q, the lowest vector, joins after
             joined |= wl & mgr.exist([self.u], ok)
             pairs |= wl & ok
         return joined, pairs
 
-    def cpre(self, z: BDD, among: BDD | None = None) -> BDD:
-        """`exists u. enabled(z)` (within `among` when given); with one hold count without
+    def cpre(self, z: BDD, among: BDD | None = None, marked: BDD | None = None) -> BDD:
+        """`exists u. enabled(z, marked)` (within `among` when given); with one hold count without
         forming `enabled(z)`, and for an `among` outside `z` (an attractor's step) only there."""
         mgr = self.mgr
-        goods = self._goods(z)
-        self._last = (z, goods)
+        goods = self._goods(z, marked)
+        self._last = (z, marked, goods)
         if among is not None and (among & z) == mgr.false:
             out, pairs = self._joining(goods, self._close & among)
             joined = out
@@ -405,44 +416,47 @@ class BddGrowthGame:
             if len(self.w) == 1:
                 (n, w), = self.w.items()
                 out = self.f[n]
-                for last, wl in w.items():  # exists u. valid and In and not bad
-                    out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, last], [self.u])
+                for key, wl in w.items():  # exists u. valid and In and not bad
+                    out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, key], [self.u])
             else:
                 out = mgr.exist([self.u], self._enabled_from(goods))
             joined = self._close & out & ~z
             pairs = self._enabled_from(goods, joined) if self._record else None
             out = out if among is None else out & among
         if self._record:
-            self._keep(z, joined, pairs)
+            self._keep(z, marked, joined, pairs)
         return out
 
-    def _keep(self, z: BDD, joined: BDD, pairs: BDD) -> None:
-        """Record the entries that join at `z` and their enabled pairs at `z` (the strategy's
-        layer) into one union; a `z` that does not continue the record starts a new one."""
+    def _keep(self, z: BDD, marked: BDD | None, joined: BDD, pairs: BDD) -> None:
+        """Record the entries that join at `z` (and `marked`) and their enabled pairs there (the
+        strategy's layer) into one union; a `z` that does not continue the record starts a new
+        one."""
         mgr, chain = self.mgr, self._chain
-        if chain is None or chain["top"] != z:
-            chain = self._chain = {"start": z, "layers": [], "pairs": mgr.false, "top": z}
+        if chain is None or chain["top"] != z or not _same(chain["marked"], marked):
+            chain = self._chain = {"start": z, "layers": [], "pairs": mgr.false, "top": z, "marked": marked}
         if joined != mgr.false:
             chain["layers"].append(joined)
             chain["pairs"] |= pairs
             chain["top"] = z | joined
 
-    def strategy(self, layers: list) -> BDD:
-        """The maximal controller as pairs `(q, x, b, u)`, as `fixpoint.strategy` defines it
-        (`layers[k] & enabled(layers[0] | ... | layers[k - 1])`), from what `cpre` kept."""
+    def strategy(self, rules: list) -> BDD:
+        """The maximal controller as pairs `(q, x, b, u)`, as `fixpoint.strategy` defines it:
+        the union of `layer & enabled(target, marked)` over the `(target, layer, marked)` of
+        `rules` (`fixpoint.rules` of the solved game), the layers an attractor's steps found
+        read from what `cpre` kept."""
         mgr = self.mgr
-        win = mgr.false
-        for layer in layers:
-            win |= layer
-        controller = self.enabled(win, layers[0]) if layers[0] != mgr.false else mgr.false
+        todo = list(rules)
+        controller = mgr.false
         chain = self._chain
-        if chain is not None and chain["start"] == layers[0] and len(chain["layers"]) == len(layers) - 1 \
-                and all(a == b for a, b in zip(chain["layers"], layers[1:])):
-            return controller | chain["pairs"]
-        below = layers[0]
-        for layer in layers[1:]:
-            controller |= self.enabled(below, layer)
-            below |= layer
+        if chain is not None and chain["layers"]:
+            tail = todo[len(todo) - len(chain["layers"]):]
+            if len(tail) == len(chain["layers"]) and tail[0][0] == chain["start"] \
+                    and all(a == layer and _same(m, chain["marked"])
+                            for a, (_, layer, m) in zip(chain["layers"], tail)):
+                todo, controller = todo[:len(todo) - len(tail)], chain["pairs"]
+        for target, layer, marked in todo:
+            if layer != mgr.false:
+                controller |= self.enabled(target, layer, marked)
         return controller
 
     def entries_of_input(self, controller: BDD, v: int) -> np.ndarray:

@@ -59,7 +59,8 @@ def _walks(automaton, length: int) -> np.ndarray:
 
 def spec_paths(automaton, n_range) -> dict:
     """Per hold count `N`: the paths (P, N), their final flags, the index of each one's first
-    final state (`N` if none), and per entry state `q` (`n_q` = `q_init`) the indices of
+    final state (`N` if none), their marks (`Automaton.marked`: the block is accepting, or
+    stays in persist states), and per entry state `q` (`n_q` = `q_init`) the indices of
     `Paths_N(q)`."""
     n_q = len(automaton.states)
     index = {q: i for i, q in enumerate(automaton.states)}
@@ -77,6 +78,7 @@ def spec_paths(automaton, n_range) -> dict:
                             "state's successors; the growth-bound controller keeps them in one word")
         hits = final[walks]
         out[n] = {"states": walks, "final": hits.any(axis=1), "starts": starts,
+                  "marked": automaton.marked(walks),
                   "first_final": np.where(hits.any(axis=1), hits.argmax(axis=1), n)}
     return out
 
@@ -125,9 +127,6 @@ class GrowthGame:
     """
 
     def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float):
-        if automaton.accept:
-            raise SpecError(f"spec {automaton.name!r}: accept (Buchi) specs are not supported by the "
-                            "growth-bound model yet; use final states (reach) or a safety spec")
         self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
         cols = spec_columns(automaton, problem.plant.state_names)
         self.cols = cols
@@ -211,31 +210,42 @@ class GrowthGame:
 
     @property
     def accept(self) -> EntrySet:
+        """No entry is accepting: a matched path that is accepting marks its move (Sec. 4b), the
+        `marked` of `cpre`."""
         return self.false
 
-    def enabled(self, z: EntrySet, among: EntrySet | None = None) -> "LazyPairs":
-        """The pairs `(entry, u)` of the formula before `exists u`, for `z`: evaluated only for
-        the entries of `among`, or that a set of entries keeps (`entries & enabled(z)`), or
-        all by `.words`."""
-        pairs = LazyPairs(self, z.bits.copy())
+    def enabled(self, z: EntrySet, among: EntrySet | None = None,
+                marked: EntrySet | None = None) -> "LazyPairs":
+        """The pairs `(entry, u)` of the formula before `exists u`, for `z` (and a marked path's
+        successors in `z | marked`): evaluated only for the entries of `among`, or that a set
+        of entries keeps (`entries & enabled(z)`), or all by `.words`."""
+        zm = None if marked is None else z.bits | marked.bits
+        pairs = LazyPairs(self, z.bits.copy(), zm)
         return pairs if among is None else among & pairs
 
-    def cpre(self, z: EntrySet, among: EntrySet | None = None) -> EntrySet:
+    def memo_key(self, z: np.ndarray, zm: np.ndarray | None) -> np.ndarray:
+        """The mask the memo of joined entries knows a `cpre` by: `z`, with `zm` beside it."""
+        return z if zm is None else np.concatenate([z, zm])
+
+    def cpre(self, z: EntrySet, among: EntrySet | None = None, marked: EntrySet | None = None) -> EntrySet:
         """The robust controllable predecessor of `z` (the module's formula), within `among`
-        when given.
+        when given; with `marked`, a marked path's successors may lie in `z | marked`.
 
         Evaluated in full once; then, for the next `z`, only at states near the cells where
-        `z` lost an entry, and at states near new entries that are not yet in it (adding to `z`
-        never disables an input).
+        `z` (or `z | marked`) lost an entry, and at states near new entries that are not yet in
+        it (adding to either never disables an input).
         """
         z = z.bits
+        zm = None if marked is None else z | marked.bits
         if self._cpre is None:
-            result = (self.words_at(z, np.arange(self.n_s)) != 0).any(axis=-1).ravel()
+            result = (self.words_at(z, np.arange(self.n_s), zm) != 0).any(axis=-1).ravel()
         else:
-            z_old, result = self._cpre
+            z_old, zm_old, result = self._cpre
             result = result.copy()
             states = lambda m: m.reshape(self.n_q + 1, self.n_s).any(axis=0)
-            removed, added = states(z_old & ~z), states(z & ~z_old)
+            zm_new = z if zm is None else zm
+            removed = states(z_old & ~z) | states(zm_old & ~zm_new)
+            added = states(z & ~z_old) | states(zm_new & ~zm_old)
             todo = self._near_states(removed) if removed.any() else np.zeros(self.n_s, dtype=bool)
             if added.any():
                 unsatisfied = (~result.reshape(self.n_q + 1, self.n_s) & self.possible).any(axis=0)
@@ -244,14 +254,14 @@ class GrowthGame:
             if s.size and not self.arrays.ideal:  # NCS: the window is loose; test each state's boxes
                 s = s[self._touches(s, self._cells(removed | added))]
             if s.size:
-                words = self.words_at(z, s)
+                words = self.words_at(z, s, zm)
                 hit = (words != 0).any(axis=-1)  # (n_q + 1, |s|)
                 view = result.reshape(self.n_q + 1, self.n_s)
                 new_q, new_s = np.nonzero(hit & ~view[:, s])
                 view[:, s] = hit
                 # the entries that join: the strategy asks for their inputs at this same z
-                self._memo.keep(z, new_q * self.n_s + s[new_s], words[new_q, new_s])
-        self._cpre = (z.copy(), result)
+                self._memo.keep(self.memo_key(z, zm), new_q * self.n_s + s[new_s], words[new_q, new_s])
+        self._cpre = (z.copy(), (z if zm is None else zm).copy(), result)
         return EntrySet(result.copy() if among is None else result & among.bits)
 
     # ---- evaluation --------------------------------------------------------------------------
@@ -372,20 +382,23 @@ class GrowthGame:
             out = acc
         return out.ravel()
 
-    def words_at(self, z: np.ndarray, s_all: np.ndarray) -> np.ndarray:
-        """Input words (n_q + 1, len(s_all), W) of the entries `(q, s)`, `s` in `s_all`, for `z`."""
+    def words_at(self, z: np.ndarray, s_all: np.ndarray, zm: np.ndarray | None = None) -> np.ndarray:
+        """Input words (n_q + 1, len(s_all), W) of the entries `(q, s)`, `s` in `s_all`, for `z`
+        (a marked path's successors in `zm` when given)."""
         s_all = np.asarray(s_all, dtype=np.int64)
         out = np.empty((self.n_q + 1, s_all.size, self.words), dtype=np.uint64)
         step = max(1, CHUNK // (self.n_u if self.arrays.ideal else 1))
         cache: dict = {}
         for start in range(0, s_all.size, step):
             s = s_all[start:start + step]
-            out[:, start:start + s.size] = self._evaluate(z, s, cache)
+            out[:, start:start + s.size] = self._evaluate(z, s, cache, zm)
         return out
 
-    def _evaluate(self, z: np.ndarray, s: np.ndarray, cache: dict) -> np.ndarray:
-        """Input words (n_q + 1, len(s), W) for states `s`; `cache` keeps per-`z` tables."""
+    def _evaluate(self, z: np.ndarray, s: np.ndarray, cache: dict, zm: np.ndarray | None = None) -> np.ndarray:
+        """Input words (n_q + 1, len(s), W) for states `s`; `cache` keeps per-`z` tables (a
+        marked path's target `zm` is known by `q + n_q + 1`)."""
         zq = z.reshape(self.n_q + 1, self.n_s)
+        zmq = None if zm is None else zm.reshape(self.n_q + 1, self.n_s)
         acc = np.full((self.n_q + 1, s.size, self.words), ALL, dtype=np.uint64)
         for n in self.arrays.n_range:
             info, matched = self.paths[n], self._matched[n][:, s]
@@ -397,9 +410,10 @@ class GrowthGame:
                         bits = self.valid_u[None, :]
                     else:
                         last = int(info["states"][p, -1])
-                        if last not in ok:
-                            ok[last] = self._successors_in(zq[last], s, n, cache, last)
-                        bits = ok[last]
+                        at, key = (zq, last) if zmq is None or not info["marked"][p] else (zmq, last + self.n_q + 1)
+                        if key not in ok:
+                            ok[key] = self._successors_in(at[last], s, n, cache, key)
+                        bits = ok[key]
                     hold[q] |= np.where(matched[p][:, None], bits, np.uint64(0))
             acc &= hold
         return acc

@@ -63,29 +63,30 @@ class PairSet:
 
 
 class LazyPairs:
-    """`enabled(z)` not yet evaluated: `entries & it` evaluates it at those entries only."""
+    """`enabled(z)` not yet evaluated: `entries & it` evaluates it at those entries only (`zm`:
+    the target of the marked paths, None when they have none of their own)."""
 
-    __slots__ = ("game", "z")
+    __slots__ = ("game", "z", "zm")
 
-    def __init__(self, game, z: np.ndarray):
-        self.game, self.z = game, z
+    def __init__(self, game, z: np.ndarray, zm: np.ndarray | None = None):
+        self.game, self.z, self.zm = game, z, zm
 
     @property
     def words(self) -> np.ndarray:
         """Every entry's input words (M, W)."""
         g = self.game
-        return g.words_at(self.z, np.arange(g.n_s)).reshape(g.size, g.words)
+        return g.words_at(self.z, np.arange(g.n_s), self.zm).reshape(g.size, g.words)
 
     def at(self, entries: np.ndarray) -> np.ndarray:
         """Input words (len(entries), W) of the entries of flat indices `entries`."""
         g = self.game
         entries = np.asarray(entries, dtype=np.int64)
-        words = g._memo.get(self.z, entries)
+        words = g._memo.get(g.memo_key(self.z, self.zm), entries)
         if words is not None:  # the attractor's layer: computed by cpre already
             return words
         q, s = np.divmod(entries, g.n_s)
         states, inverse = np.unique(s, return_inverse=True)
-        return g.words_at(self.z, states)[q, inverse]
+        return g.words_at(self.z, states, self.zm)[q, inverse]
 
     def __and__(self, other):
         if isinstance(other, EntrySet):

@@ -13,8 +13,8 @@ inverse is `label_from_dict` (the format controllers are saved with).
 Labels are tested with an absolute tolerance of `TOLERANCE` (1e-9), so that a grid point
 computed as `8*0.1 = 0.8000000000000002` lies in `[-0.8, 0.8]`.
 
-The builders `trajectory`, `safe` and `reach` make the automata of the problem file's
-patterns; `Automaton` takes any other.
+The builders `trajectory`, `safe`, `reach` and `persist` make the automata of the problem
+file's patterns; `Automaton` takes any other.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ if TYPE_CHECKING:
 
 __all__ = [
     "TOLERANCE", "Label", "PointLabel", "BoxLabel", "label_from_dict", "Automaton", "SpecWarning",
-    "trajectory", "safe", "reach",
+    "trajectory", "safe", "reach", "persist",
 ]
 
 #: absolute tolerance of every label test
@@ -584,3 +584,37 @@ def reach(coords: Union[str, Sequence[str]], target_lo, target_hi,
                      frozenset(["go", "target"]),
                      (("go", "go"), ("go", "target"), ("target", "target")),
                      final=frozenset(["target"]))
+
+def persist(coords: Union[str, Sequence[str]], lo, hi, avoid: Iterable = (), *,
+            name: str = "persist") -> Automaton:
+    """The persistence pattern (reach and stay, FG S): from some time on, stay in ``[lo, hi]``
+    (and never enter an avoid box, before or after).
+
+    Parameters
+    ----------
+    coords : str or sequence of str
+        The plant states the boxes are on.
+    lo, hi : float or sequence of float
+        Corners of the box `S` to end in.
+    avoid : iterable of (lo, hi)
+        Boxes to keep out of, always.
+    name : str
+        The automaton's name.
+
+    Returns
+    -------
+    Automaton
+        States ``go`` (everywhere but the avoid boxes) and ``stay`` (`S`), every edge between
+        them, init both, persist ``{stay}``: a run persists when it ends in ``stay``. The edge
+        ``stay -> go`` matters: the controller may name ``stay`` at a block it is not yet sure
+        to keep in `S` and go back when the plant leaves (Sec. 4b: the path is chosen before the
+        successor is known).
+    """
+    coords = _coords(coords)
+    avoid = tuple(avoid)
+    n = len(coords)
+    everywhere = BoxLabel((-math.inf,) * n, (math.inf,) * n, avoid)
+    inside = BoxLabel(lo, hi, avoid)
+    return Automaton(name, coords, ("go", "stay"), (everywhere, inside), frozenset(["go", "stay"]),
+                     (("go", "go"), ("go", "stay"), ("stay", "stay"), ("stay", "go")),
+                     persist=frozenset(["stay"]))
