@@ -21,7 +21,7 @@ from .controller import (BddController, BddGrowthController, ChoiceController, C
                          GrowthController, Step, TableController)
 from .api import abstract, simulate, synthesize
 from .stability import Certificate, certify
-from .simulate import (Draws, FeedbackReport, SharedReport, SimulationReport, SimulationWarning, hops,
+from .simulate import (Draws, FeedbackReport, Report, SharedReport, SimulationReport, SimulationWarning, hops,
                        simulate_shared)
 from .plot import plot_report
 
@@ -36,5 +36,5 @@ __all__ = [
     "ChoiceController", "GrowthController", "BddGrowthController", "Step", "synthesize",
     "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
     "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
-    "FeedbackReport",
+    "FeedbackReport", "Report",
 ]

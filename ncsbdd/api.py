@@ -135,12 +135,13 @@ def synthesize(model, spec=None, spec_precision: float | None = None, quiet: boo
         _refuse("synthesize", "on-the-fly", order=order)
         return synthesize_lazy(problem, automaton, theta_s, quiet, x0, time_limit)
     _refuse("synthesize", "whole", x0=x0, time_limit=time_limit)  # both say where to start a search
+    if not growth:
+        _refuse("synthesize", "concise", order=order)  # its BDD order is the model's (abstract)
     if not isinstance(model, SymbolicModel):
         raise ParameterError("synthesize", "model", "expected a SymbolicModel (ncsbdd.abstract), or a "
                              f"Problem with lazy=True; got {type(model).__name__}")
     if model.abstraction == GROWTH:
         return synthesize_growth(model, automaton, theta_s, quiet, order)
-    _refuse("synthesize", "concise", order=order)
     return synthesize_concise(model, automaton, theta_s, quiet)
 
 

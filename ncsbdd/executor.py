@@ -33,8 +33,6 @@ import logging
 import multiprocessing
 import os
 import pickle
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from numbers import Integral
 from typing import Any, Callable, Iterable
 
@@ -206,6 +204,10 @@ class Executor:
         return self._map_processes(fn, chunks, done)
 
     def _map_processes(self, fn, chunks: list, done) -> list:
+        # here, not at import: `concurrent.futures.process` is a tenth of `import ncsbdd`
+        from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+        from concurrent.futures.process import BrokenProcessPool
+
         if "fork" in multiprocessing.get_all_start_methods():
             # the forked workers inherit fn: nothing of it is pickled, closures work
             context, initializer, initargs, task, args = multiprocessing.get_context("fork"), _install, (fn,), \

@@ -19,10 +19,10 @@ from .closed_loop import DEFAULT_HORIZON
 from .driver import PARALLEL_MIN_RUNS, simulate_concise, simulate_shared
 from .feedback import FeedbackReport, FeedbackRun, simulate_feedback
 from .network import DISTRIBUTIONS, Draws, hops
-from .report import TOLERANCE, RunResult, SharedReport, SimulationReport, SimulationWarning
+from .report import ENDS, TOLERANCE, Report, RunResult, SharedReport, SimulationReport, SimulationWarning
 
 __all__ = [
-    "simulate_concise", "simulate_shared", "Draws", "hops", "SimulationReport", "SharedReport",
+    "simulate_concise", "simulate_shared", "Draws", "hops", "Report", "ENDS", "SimulationReport", "SharedReport",
     "RunResult", "SimulationWarning", "DISTRIBUTIONS", "DEFAULT_HORIZON", "TOLERANCE",
     "PARALLEL_MIN_RUNS", "simulate_feedback", "FeedbackReport", "FeedbackRun",
 ]

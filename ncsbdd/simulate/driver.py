@@ -19,13 +19,13 @@ import multiprocessing
 import os
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor
 from typing import Sequence
 
 import numpy as np
 
 from ..controller import Controller
 from ..errors import ParameterError
+from ..executor import Executor
 from ..network import Network
 from ..problem import Problem
 from ..progress import progress
@@ -34,10 +34,7 @@ from .closed_loop import _Loop, _simulate_chunk
 from .network import Draws, shared_timelines
 from .report import RunResult, SharedReport, SimulationReport, SimulationWarning
 
-__all__ = ["simulate", "simulate_shared", "PARALLEL_MIN_RUNS"]
-
-_CONTEXT: dict = {}
-
+__all__ = ["simulate_concise", "simulate_shared", "PARALLEL_MIN_RUNS"]
 
 def _prepare(loops: Sequence[_Loop], run_ids: Sequence[int], seed: int, x0s, jitter: bool,
              bandwidth: float | None):
@@ -56,14 +53,6 @@ def _prepare(loops: Sequence[_Loop], run_ids: Sequence[int], seed: int, x0s, jit
             per_loop[i][1].append(starts[i][1])
             per_loop[i][2].append(tls[i])
     return per_loop
-
-
-def _work(run_ids: Sequence[int]) -> list[list[RunResult]]:
-    ctx = _CONTEXT
-    loops = ctx["loops"]
-    per_loop = _prepare(loops, run_ids, ctx["seed"], ctx["x0"], ctx["jitter"], ctx["bandwidth"])
-    return [_simulate_chunk(lp, run_ids, np.array(x0), idx, tl)
-            for lp, (x0, idx, tl) in zip(loops, per_loop)]
 
 
 def _auto_workers(runs: int) -> int:
@@ -94,26 +83,22 @@ def _run_all(loops: Sequence[_Loop], runs: int, seed: int, x0s, jitter: bool, ba
         workers = 1
     chunk = max(16, min(250, math.ceil(runs / (4 * workers))))
     chunks = [list(range(s, min(s + chunk, runs))) for s in range(0, runs, chunk)]
-    _CONTEXT.clear()
-    _CONTEXT.update(loops=loops, seed=seed, x0=x0s, jitter=jitter, bandwidth=bandwidth)
+
+    def work(run_ids: Sequence[int]) -> list[list[RunResult]]:
+        per_loop = _prepare(loops, run_ids, seed, x0s, jitter, bandwidth)
+        return [_simulate_chunk(lp, run_ids, np.array(x0), idx, tl)
+                for lp, (x0, idx, tl) in zip(loops, per_loop)]
+
+    # forked workers inherit `work` and the loops it closes over: nothing is pickled on the way in
+    executor = Executor.serial() if workers == 1 else Executor.processes(workers)
     results: list[list[RunResult]] = [[] for _ in loops]
     bar = progress(total=runs, desc="simulate", quiet=quiet, unit="run")
     try:
-        if workers == 1:
-            parts = map(_work, chunks)
-            for ids, part in zip(chunks, parts):
-                for i, res in enumerate(part):
-                    results[i].extend(res)
-                bar.update(len(ids))
-        else:
-            with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
-                for ids, part in zip(chunks, pool.map(_work, chunks)):
-                    for i, res in enumerate(part):
-                        results[i].extend(res)
-                    bar.update(len(ids))
+        for part in executor.map(work, chunks, done=lambda i: bar.update(len(chunks[i]))):
+            for i, res in enumerate(part):
+                results[i].extend(res)
     finally:
         bar.close()
-        _CONTEXT.clear()
     return results, workers
 
 

@@ -47,15 +47,14 @@ from ..problem import Problem
 from ..progress import progress
 from .closed_loop import DEFAULT_HORIZON, _integrate, initial_point
 from .network import Draws, Link
+from .report import ENDS, Report
 
-__all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL", "FEEDBACK_ENDS"]
+__all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL"]
 
 #: a sample is inside its box within `BOX_TOL * (1 + |centre|)`: the integrator's tolerance
 BOX_TOL = 1e-8
 #: runs stacked in one `solve_ivp` system
 CHUNK_RUNS = 1000
-#: how a run can end, in the order the summaries count them
-FEEDBACK_ENDS = ("reached", "horizon", "no_input", "lost", "outside_model")
 
 
 @dataclass
@@ -69,7 +68,7 @@ class FeedbackRun:
     x0 : ndarray (n,)
         The real initial state.
     end : str
-        One of `FEEDBACK_ENDS`.
+        One of `report.ENDS`.
     x : ndarray (S, n)
         Real samples at `0, tau, ..., (S - 1) tau`.
     box_c, box_r : ndarray (S, n)
@@ -128,7 +127,7 @@ class FeedbackRun:
 
 
 @dataclass
-class FeedbackReport:
+class FeedbackReport(Report):
     """Monte Carlo runs of a growth-bound controller; `summary()` gives the JSON-ready figures."""
 
     name: str
@@ -155,7 +154,10 @@ class FeedbackReport:
     seconds: float = 0.0
     extra: dict = field(default_factory=dict)
 
-    guarantee = "exact"  # alternating simulation: no theta (DESIGN.md Sec. 4b)
+    # an alternating simulation (DESIGN.md Sec. 4b): the labels hold at the samples, exactly up to
+    # the point labels' theta_s; no theta, no certificate
+    theta = None
+    certified = None
     mode = "feedback"
 
     def violated(self, run: FeedbackRun) -> bool:
@@ -192,14 +194,15 @@ class FeedbackReport:
     def summary(self, per_run: bool = False) -> dict:
         runs = self.runs
         holds = self.holds
-        ends = {e: sum(r.end == e for r in runs) for e in FEEDBACK_ENDS}
+        ends = {e: sum(r.end == e for r in runs) for e in ENDS}
         ratio = np.concatenate([r.box_ratio[1:] for r in runs]) if runs else np.zeros(0)
         reach = np.array([r.reached_at for r in runs if r.reached_at is not None], dtype=float) * self.tau
         final = self.game == "final"
         data = {
             "loop": self.name, "mode": self.mode, "abstraction": "growth_bound", "ideal_network": self.ideal,
             "runs": len(runs), "seed": self.seed, "horizon": self.horizon, "spec": self.spec_name,
-            "game": self.game, "guarantee": self.guarantee,
+            "game": self.game, "guarantee": self.theta_s, "guarantee_kind": "exact (alternating simulation)",
+            "theta": self.theta, "theta_s": self.theta_s, "certified": self.certified,
             "violations": self.violations,
             "label_violations": int(sum(not r.label_ok.all() for r in runs)),
             "not_reached": int(sum(r.end != "reached" for r in runs)) if final else None,
@@ -217,6 +220,7 @@ class FeedbackReport:
             "n_realized_max": int(holds.max()) if holds.size else None,
             "hold_counts": {int(k): int(v) for k, v in zip(*np.unique(holds, return_counts=True))},
             "runs_outside_hold_range": len(self.outside_hold_runs()),
+            "model_mismatch": bool(self.outside_hold_runs()),
             "runs_left_x": int(sum(not _in_box(r.x, self.state_box).all() for r in runs)),
             "draws": self.draws, "network_overridden": self.network_overridden,
             "seconds": self.seconds,

@@ -20,6 +20,7 @@ that leaves that range is reported as outside the model (`SimulationWarning`).
 
 from __future__ import annotations
 
+import abc
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -129,8 +130,37 @@ def _range(values) -> list:
     return [float(values.min()), float(values.max())] if values.size else [None, None]
 
 
+class Report(abc.ABC):
+    """What every closed-loop report offers, whichever model the controller came from.
+
+    `summary()` holds at least `COMMON_KEYS`, with one meaning for both models: `guarantee` is
+    the distance within which the real samples must meet the spec labels (`theta + theta_s` on
+    the concise model, None where no certificate establishes one; `theta_s` on the growth-bound
+    model, exact at the samples: `guarantee_kind` says which), `violations` the runs that broke
+    it (None without a guarantee), `ends` how the runs ended (`ENDS`), and the hold-count keys
+    what the simulated network realized against the model's `[N_min, N_max]`.
+    """
+
+    COMMON_KEYS = ("loop", "abstraction", "mode", "runs", "seed", "horizon", "spec", "game", "guarantee",
+                   "guarantee_kind", "theta", "theta_s", "certified", "violations", "n_min", "n_max",
+                   "n_realized_min", "n_realized_max", "hold_counts", "runs_outside_hold_range",
+                   "model_mismatch", "controller_lost", "ends", "runs_left_x", "network_overridden", "draws",
+                   "seconds", "note")
+
+    runs: list
+
+    @property
+    @abc.abstractmethod
+    def violations(self) -> int | None:
+        """Runs that broke the spec within the guarantee (None where there is no guarantee)."""
+
+    @abc.abstractmethod
+    def summary(self, per_run: bool = False) -> dict:
+        """The JSON-ready figures (`COMMON_KEYS` and the model's own), and every run's with `per_run`."""
+
+
 @dataclass
-class SimulationReport:
+class SimulationReport(Report):
     """Monte Carlo runs of one loop, against the guarantee and the timing model.
 
     Attributes
@@ -287,9 +317,10 @@ class SimulationReport:
         q = lambda arr, p: float(np.percentile(arr, p)) if arr.size else None
         worst = sorted(runs, key=lambda r: -r.max_deviation)[:5]
         data = {
-            "loop": self.name, "mode": self.mode, "runs": len(runs), "seed": self.seed,
-            "horizon": self.horizon, "spec": self.spec_name, "game": self.game,
-            "guarantee": self.guarantee, "theta": self.theta, "theta_s": self.theta_s,
+            "loop": self.name, "abstraction": "delta_gas", "mode": self.mode, "runs": len(runs),
+            "seed": self.seed, "horizon": self.horizon, "spec": self.spec_name, "game": self.game,
+            "guarantee": self.guarantee, "guarantee_kind": "theta + theta_s (Thm 5.4)",
+            "theta": self.theta, "theta_s": self.theta_s,
             "certified": self.certified,
             "violations": self.violations,
             "max_deviation": float(dev.max()) if dev.size else None,

@@ -1,0 +1,136 @@
+"""One front door for both models (DESIGN.md Sec. 9): the import graph has no cycle, every option
+is honoured or refused by name on each model, both models' controllers are `Controller`s and both
+closed loops return a `Report` with the same common keys."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ncsbdd as nb
+from ncsbdd.errors import ParameterError
+from ncsbdd.simulate import Report
+from ncsbdd.simulate.report import ENDS
+from conftest import LOOPS
+from test_growth_simulate import problem as growth_problem
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKAGE = ROOT / "ncsbdd"
+
+
+def _room(module: str) -> str:
+    """A top-level module or first-level package of ncsbdd: `ncsbdd.spec.parser` -> `spec`."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def _edges() -> dict[str, set[str]]:
+    """room -> rooms it imports, every import statement counted (function bodies too)."""
+    edges: dict[str, set[str]] = {}
+    for path in PACKAGE.rglob("*.py"):
+        rel = path.relative_to(ROOT).with_suffix("").parts
+        module = ".".join(rel[:-1] if rel[-1] == "__init__" else rel)
+        package = module.split(".") if rel[-1] == "__init__" else module.split(".")[:-1]
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                targets = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                base = package[: len(package) - node.level + 1] if node.level else []
+                head = ".".join(base + ([node.module] if node.module else []))
+                targets = [head] + [f"{head}.{a.name}" for a in node.names]
+            else:
+                continue
+            for target in targets:
+                a, b = _room(module), _room(target)
+                if target.startswith("ncsbdd") and a and b and a != b and (PACKAGE / b).exists() | (
+                        PACKAGE / f"{b}.py").exists():
+                    edges.setdefault(a, set()).add(b)
+    return edges
+
+
+def test_the_import_graph_between_rooms_has_no_cycle():
+    edges = _edges()
+    assert "synthesis" in edges["api"] and "growth" in edges["api"]  # the graph was read
+    state: dict[str, int] = {}  # 1 on the stack, 2 done
+
+    def visit(room: str, path: list[str]) -> None:
+        state[room] = 1
+        for nxt in sorted(edges.get(room, ())):
+            assert state.get(nxt) != 1, f"import cycle: {' -> '.join(path + [room, nxt])}"
+            if nxt not in state:
+                visit(nxt, path + [room])
+        state[room] = 2
+
+    for room in sorted(edges):
+        if room not in state:
+            visit(room, [])
+    # the models are siblings: neither imports the front door or the other's callers
+    for low in ("growth", "model", "abstraction", "symbolic", "plant", "problem", "spec"):
+        assert not edges.get(low, set()) & {"api", "cli", "synthesis", "controller", "simulate"}, low
+
+
+@pytest.fixture(scope="module")
+def growth():
+    p = growth_problem(ideal=True)
+    model = nb.abstract(p)
+    return p, model, nb.synthesize(model, "box")
+
+
+def test_growth_options_that_do_not_apply_are_refused_by_name(growth):
+    p, model, ctrl = growth
+    for option, value in (("order", "blocked"), ("reordering", True), ("workers", 2), ("dask_local", 1)):
+        with pytest.raises(ParameterError, match=f"{option}: does not apply"):
+            nb.abstract(p, **{option: value})
+    with pytest.raises(ParameterError, match="lazy"):
+        nb.synthesize(p, "box", lazy=True, x0=[0.0, 0.0])
+    with pytest.raises(ParameterError, match="x0"):
+        nb.synthesize(model, "box", x0=[0.0, 0.0])
+    for option, value in (("mode", "requantize"), ("certificate", False), ("workers", 2),
+                          ("spec", p.specs["home"])):
+        with pytest.raises(ParameterError, match=f"{option}: does not apply"):
+            nb.simulate(p, ctrl, runs=2, **{option: value})
+    with pytest.raises(ParameterError, match="inputs: n: does not apply"):
+        ctrl.inputs([0.0, 0.0], n=2)
+
+
+@LOOPS
+def test_concise_options_that_do_not_apply_are_refused_by_name(coarse_b):
+    problem, ctrl = coarse_b
+    for option, value in (("order", "factored"), ("time_limit", 1.0), ("x0", [0.5, 0.5])):
+        with pytest.raises(ParameterError, match=f"{option}: does not apply"):
+            nb.synthesize(problem, **{option: value})  # refused before any model is built
+    with pytest.raises(ParameterError, match="u_next: a concise controller's entry"):
+        ctrl.inputs([0.5, 0.5], u_prev=[0.0], n=2, spec_path="q0")
+
+
+@LOOPS
+def test_both_models_give_controllers_and_reports_of_one_kind(growth, coarse_b):
+    p, model, gctrl = growth
+    problem, cctrl = coarse_b
+    assert isinstance(model, nb.SymbolicModel) and isinstance(gctrl, nb.Controller)
+    assert isinstance(cctrl, nb.Controller) and not isinstance(gctrl, nb.ConciseController)
+    for ctrl in (gctrl, cctrl):
+        i = ctrl.initial_entry(int(np.ravel_multi_index(tuple(ctrl.initial_points()[0] - ctrl.grid_x.k_lo),
+                                                        ctrl.grid_x.shape)))
+        assert i >= 0 and ctrl.choose(i) in ctrl.enabled_inputs(i)
+        assert ctrl.enabled_table.shape[1] == ctrl.grid_u.size
+        assert repr(ctrl).startswith(type(ctrl).__name__) and "\n" not in repr(ctrl)
+    g = nb.simulate(p, gctrl, runs=5, seed=1)
+    c = nb.simulate(problem, cctrl, runs=5, seed=1, certificate=False)
+    assert isinstance(g, Report) and isinstance(c, Report)
+    gs, cs = g.summary(), c.summary()
+    assert not set(Report.COMMON_KEYS) - set(gs) and not set(Report.COMMON_KEYS) - set(cs)
+    assert gs["abstraction"] == "growth_bound" and cs["abstraction"] == "delta_gas"
+    assert gs["certified"] is None and gs["theta"] is None and gs["guarantee"] == gctrl.theta_s
+    assert cs["certified"] is False and cs["guarantee"] is None  # certificate=False: no guarantee
+    assert set(gs["ends"]) | set(cs["ends"]) <= set(ENDS)
+
+
+def test_a_growth_controller_reloads_as_a_controller(growth, tmp_path):
+    p, _, ctrl = growth
+    back = nb.Controller.load(ctrl.save(tmp_path / "c"), p)
+    assert type(back) is type(ctrl)
+    np.testing.assert_array_equal(back.enabled_table, ctrl.enabled_table)
