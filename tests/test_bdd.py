@@ -138,7 +138,8 @@ def test_from_tuples_column_order_and_subsets(problem):
     u = mgr.from_tuples([vecs[i] for i in perm], rows[:, perm])
     assert u == mgr.from_tuples(vecs, rows)
     assert not (mgr.support(u) & set(extra.bits))
-    assert mgr.count(u, [*vecs, extra]) == len(np.unique(rows, axis=0)) * 4 if len(rows) else True
+    distinct = len(np.unique(rows, axis=0)) if len(rows) else 0
+    assert mgr.count(u, [*vecs, extra]) == distinct * 4  # `extra` free: its 4 values each
 
 
 def test_from_tuples_empty_and_errors():

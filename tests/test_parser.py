@@ -326,7 +326,8 @@ def test_non_finite_values_are_refused_naming_the_key(value, says):
     with pytest.raises(ProblemFileError) as caught:
         parse_problem(text, "test.ncs")
     assert says in caught.value.message
-    assert caught.value.message.startswith("network: sampling: ") or "unknown name" in says
+    # a value the file computes is refused under its key; a name the format lacks, where it stands
+    assert caught.value.message.startswith("network: sampling: ") is ("unknown name" not in says)
     assert caught.value.line == 9
 
 
