@@ -18,7 +18,7 @@ import numpy as np
 
 from .errors import NcsbddError, ParameterError
 
-__all__ = ["plot_report"]
+__all__ = ["plot_report", "plot_inputs"]
 
 
 def _figure(width: float, height: float, dpi: int):
@@ -253,4 +253,71 @@ def _plot_feedback(report, highlight: int, others: int, dpi: int):
     reached = f", reached {s['reached']}" if s["reached"] is not None else ""
     ax.set_title(f"{report.name}: {s['runs']} runs, {net}; {s['violations']} violations{reached}, "
                  f"{s['soundness_failures']} samples outside their boxes", fontsize=8)
+    return fig
+
+
+def plot_inputs(tab, choice=None, path=None, *, dims=(0, 1), fixed: dict | None = None, dpi: int = 120):
+    """A 2-D slice of the winning domain, each state coloured by its chosen input.
+
+    Parameters
+    ----------
+    tab : ncsbdd.controller.export.Table
+        The controller's export table (`export.table(ctrl)`).
+    choice : ndarray (rows,), optional
+        The input of each row (`export.choose(tab, rule)`); default the smallest enabled one.
+    path : str or Path, optional
+        Save the figure there (PNG).
+    dims : pair of int
+        The two state dimensions on the axes.
+    fixed : dict, optional
+        Values (grid integers from 0, by coordinate name of `tab.names`) of the other
+        coordinates; default, each the value most rows have.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    names = list(tab.names)
+    axes_names = [f"x{d}" for d in dims]
+    if len(set(dims)) != 2 or any(a not in names for a in axes_names):
+        raise ParameterError("plot_inputs", "dims", f"expected two state dimensions of {names}, got {dims}")
+    cols = [names.index(a) for a in axes_names]
+    choice = np.argmax(tab.enabled, axis=1) if choice is None else np.asarray(choice)
+    keep = np.ones(tab.rows, dtype=bool)
+    fixed = dict(fixed or {})
+    for j, name in enumerate(names):
+        if j in cols:
+            continue
+        if name not in fixed:
+            vals, counts = np.unique(tab.x[keep, j], return_counts=True)
+            fixed[name] = int(vals[np.argmax(counts)]) if vals.size else 0
+        keep &= tab.x[:, j] == int(fixed[name])
+    if not keep.any():
+        raise ParameterError("plot_inputs", "fixed", f"no winning state in the slice {fixed}")
+    gx, gu = tab.grid_x, tab.grid_u
+    k = tab.x[keep][:, cols] + gx.k_lo[list(dims)]
+    pts = k * gx.mu[list(dims)]
+    used, colour = np.unique(choice[keep], return_inverse=True)
+    fig = _figure(6.5, 5.0, dpi)  # imports matplotlib, or says how to install it
+    from matplotlib import colormaps
+
+    ax = fig.add_subplot(1, 1, 1)
+    cmap = colormaps["tab20" if used.size <= 20 else "viridis"]
+    w, h = gx.mu[dims[0]], gx.mu[dims[1]]
+    for c, u in enumerate(used):
+        sel = colour == c
+        value = gu.points(gu.unflat(np.array([u])))[0]
+        ax.scatter(pts[sel, 0], pts[sel, 1], s=max(4.0, 900.0 / max(gx.shape[dims[0]], gx.shape[dims[1]])),
+                   marker="s", color=cmap(c / max(used.size - 1, 1)), label=", ".join(f"{v:g}" for v in value))
+    ax.set_xlim(gx.box.lo[dims[0]] - w, gx.box.hi[dims[0]] + w)
+    ax.set_ylim(gx.box.lo[dims[1]] - h, gx.box.hi[dims[1]] + h)
+    ax.set_xlabel(axes_names[0])
+    ax.set_ylabel(axes_names[1])
+    rest = ", ".join(f"{n}={v}" for n, v in fixed.items())
+    ax.set_title(f"chosen input over {int(keep.sum())} winning states" + (f" ({rest})" if rest else ""), fontsize=9)
+    if used.size <= 20:
+        ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0), title="input", title_fontsize=7)
+        fig.subplots_adjust(right=0.78)
+    if path is not None:
+        fig.savefig(path)
     return fig

@@ -39,7 +39,7 @@ quantize {
     state = 0.2
     input = 0.5
 }
-reach home over x1, x2 { target [-0.2, 0.2] x [-0.2, 0.2] }
+reach home over x1, x2 { target [-0.5, 0.5] x [-0.5, 0.5] }
 synthesize { spec = home }
 """
 IDEAL = "network {\n    ideal\n    sampling = 0.3\n}"
@@ -98,7 +98,7 @@ def test_table_rows_are_the_entries_with_their_inputs(concise, ideal):
     # a reach game's inputs do not depend on the spec state: one row per cell, the inputs
     # enabled at every entry of the cell
     assert gt.dropped_q and gt.names == ("x0", "x1") and gt.entries == g.entries.size
-    assert gt.rows == np.unique(g.entries % g.n_s).size
+    assert gt.rows == np.unique(g.entries % g.n_s).size > 100
     for e in range(0, g.entries.size, 7):
         assert set(np.flatnonzero(gt.enabled[gt.row_of[e]])) <= set(g.enabled_inputs(e))
 
@@ -346,3 +346,18 @@ def test_cli_export_json(ideal, tmp_path, capsys):
     assert "exists" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "ctrl"), "--format", "bdd", "--determinize", "min-norm", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["determinize"] == "min-norm"
+
+
+def test_plot_inputs_draws_every_state_of_the_slice_by_its_input(ideal, tmp_path):
+    from ncsbdd.plot import plot_inputs
+    tab = table(ideal[1])
+    pick = choose(tab, "min-norm")
+    fig = plot_inputs(tab, pick, tmp_path / "slice.png")
+    groups = fig.axes[0].collections
+    assert (tmp_path / "slice.png").stat().st_size > 0
+    assert len(groups) == np.unique(pick).size and sum(len(g.get_offsets()) for g in groups) == tab.rows
+    pts = np.concatenate([g.get_offsets() for g in groups])
+    want = tab.grid_x.points(tab.x + tab.grid_x.k_lo)
+    assert np.allclose(np.unique(pts, axis=0), np.unique(want, axis=0))
+    with pytest.raises(ParameterError, match="dims"):
+        plot_inputs(tab, pick, dims=(0, 5))

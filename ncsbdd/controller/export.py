@@ -30,7 +30,8 @@ from . import codegen, scots
 from .determinize import RULES, determinize
 from .tree import DecisionTree, build_tree
 
-__all__ = ["Table", "table", "choose", "determinized_bdd", "maximal_bdd", "export", "ExportResult", "FORMATS"]
+__all__ = ["Table", "table", "choose", "determinized_bdd", "maximal_bdd", "export", "ExportResult", "FORMATS",
+           "in_the_loop"]
 
 FORMATS = ("c", "python", "scs", "tree", "bdd")
 _SUFFIX = {"c": ".c", "python": ".py", "scs": ".scs", "tree": ".json", "bdd": ".npz"}
@@ -138,7 +139,7 @@ def table(ctrl) -> Table:
     cols = [gx.unflat(xi) - gx.k_lo] + ([] if ctrl.ideal else [ux[b]])
     names = (*_dims("x", gx.dim), *([] if ctrl.ideal else _dims("b", gu.dim)))
     radix = [*gx.shape, *([] if ctrl.ideal else gu.shape)]
-    meta = {"n_min": ctrl.n_min, "n_max": ctrl.n_max, "a0": int(ctrl.a0), "kind": ctrl.kind}
+    meta = {"n_min": ctrl.n_min, "n_max": ctrl.n_max, "a0": int(ctrl.a0), "kind": ctrl.kind, "entries": entries}
     # one row per state where the entries sharing it have an input in common
     states, row_of = np.unique(s, return_inverse=True)
     order = np.argsort(row_of, kind="stable")
@@ -261,7 +262,7 @@ def _import(path: Path):
 
 
 def export(ctrl, fmt: str, out: str | Path, *, rule: str | None = None, force: bool = False,
-           name: str = "ncs_controller", check: bool = True) -> ExportResult:
+           name: str = "ncs_controller", check: bool = True, tree: DecisionTree | None = None) -> ExportResult:
     """Write `ctrl` in format `fmt` to `out` and check it on every winning entry.
 
     Parameters
@@ -285,6 +286,9 @@ def export(ctrl, fmt: str, out: str | Path, *, rule: str | None = None, force: b
         The C identifier prefix and header name.
     check : bool
         Read back and count mismatches (always done by the CLI).
+    tree : DecisionTree, optional
+        The tree of `build_tree(table(ctrl).x, ...)` under `rule`, if already grown (c,
+        python, tree); it is checked like a fresh one.
 
     Returns
     -------
@@ -329,7 +333,8 @@ def export(ctrl, fmt: str, out: str | Path, *, rule: str | None = None, force: b
         if check:
             answer = _answer_from_scs(tab, scots.read_scs(out), choice)
     else:
-        tree = build_tree(tab.x, _allowed(tab, choice), tab.names, keep_options=fmt == "tree")
+        if tree is None:
+            tree = build_tree(tab.x, _allowed(tab, choice), tab.names, keep_options=fmt == "tree")
         nodes = tree.nodes
         info.update(depth=tree.depth, leaves=tree.leaves, tree_bytes=tree.nbytes)
         answer = None
@@ -408,3 +413,97 @@ def _answer_from_scs(tab: Table, sc: "scots.ScotsController", choice) -> np.ndar
     same = ok & np.all(got == tab.enabled, axis=1)
     answer[same] = np.argmax(tab.enabled[same], axis=1)
     return answer
+
+
+# ---- an exported controller in the closed loop ---------------------------------------------
+
+class _Exported:
+    """Mixin over a library controller's class: `choose` (and, on the concise model,
+    `next_entry`) answered by an exported artefact; everything else (grids, spec, entry keys: the
+    simulation's bookkeeping) is the library controller's. Made by `in_the_loop`."""
+
+    representation = "exported"
+
+    def choose(self, i: int, held: int | None = None) -> int:
+        ex = self.__dict__["_exported"]
+        tab = self.__dict__["_table"]
+        if tab.model == "growth":  # entry ids: row numbers of the table, or keys (BDD controller)
+            row = int(tab.row_of[np.searchsorted(tab.meta["entries"], self._key(i))])
+        else:
+            row = int(i)
+        if isinstance(ex, scots.ScotsController):
+            options = ex.inputs_at(int(tab.grid_x.flat(tab.x[row: row + 1] + tab.grid_x.k_lo)[0]))
+            if not options.size:
+                return -1
+            held = self.held_input(i) if held is None else int(held)
+            if held < 0:
+                return int(options[0])
+            k = tab.u_k()
+            return int(options[np.argmin(np.abs(k[options] - k[held]).max(axis=1))])
+        return int(ex.control(tab.x[row]))
+
+    def initial_points(self) -> np.ndarray:
+        """The controller's winning initial points; a SCOTS file's only where it has inputs."""
+        pts = super().initial_points()
+        ex = self.__dict__["_exported"]
+        if isinstance(ex, scots.ScotsController):
+            pts = pts[np.isin(self.grid_x.flat(pts), ex.cells)]
+        return pts
+
+    def initial_entry(self, x0_index: int) -> int:
+        ex = self.__dict__["_exported"]
+        if isinstance(ex, scots.ScotsController) and not ex.inputs_at(int(x0_index)).size:
+            return -1  # outside SCOTS's domain (it leaves the target out)
+        return super().initial_entry(x0_index)
+
+    def next_entry(self, i: int, u: int, n_next: int, xi: int | None = None) -> int:
+        ex, tab = self.__dict__["_exported"], self.__dict__["_table"]
+        if not isinstance(ex, codegen.CompiledController):
+            return super().next_entry(i, u, n_next, xi)
+        if xi is None:  # the sample the symbolic model predicts (the simulation's symbolic mode)
+            if n_next not in self.holds:
+                return -1
+            xi = self.next_sample(i, u, n_next)
+        if xi < 0:
+            return -1
+        gx, gu = tab.grid_x, tab.grid_u
+        nxt = ex.next(tab.x[i], gx.unflat(np.array([xi]))[0] - gx.k_lo, int(u), int(n_next))
+        if nxt is None:
+            return -1
+        lay = codegen._layout(tab)
+        d, m = gx.dim, gu.dim
+        v = np.array(nxt, dtype=np.int64)
+        a = gu.flat(v[lay["a"]: lay["a"] + m][None] + gu.k_lo)[0]
+        b = gu.flat(v[lay["b"]: lay["b"] + m][None] + gu.k_lo)[0]
+        x = gx.flat(v[1: 1 + d][None] + gx.k_lo)[0]
+        return int(self.lookup(self.encode(v[0], x, a, b, v[lay["p"]])))
+
+
+def in_the_loop(ctrl, exported, tab: Table | None = None):
+    """`ctrl` with its choices (and concise state updates) made by `exported`, for `simulate`.
+
+    Parameters
+    ----------
+    ctrl : controller
+        The library controller the artefact was exported from (or, for a `.scs` read back, the
+        one of the same problem: its entries and spec drive the simulation's bookkeeping).
+    exported : codegen.CompiledController or scots.ScotsController
+        The compiled C (`codegen.compile_c`), or a SCOTS controller (`scots.read_scs`): then the
+        input is, among SCOTS's valid inputs at the cell, the one nearest the input held.
+    tab : Table, optional
+        `table(ctrl)`, if already made.
+
+    Returns
+    -------
+    controller
+        An instance of a subclass of `type(ctrl)` sharing `ctrl`'s state: `simulate` takes it
+        as it takes `ctrl`; every choice it makes is the artefact's.
+    """
+    tab = table(ctrl) if tab is None else tab
+    if isinstance(exported, scots.ScotsController) and not (tab.model == "growth" and tab.ideal):
+        raise ParameterError("in_the_loop", "exported", "a SCOTS controller serves an ideal-network growth-bound problem")
+    cls = type(f"Exported{type(ctrl).__name__}", (_Exported, type(ctrl)), {})
+    out = object.__new__(cls)
+    out.__dict__.update(ctrl.__dict__)
+    out.__dict__["_exported"], out.__dict__["_table"] = exported, tab
+    return out
