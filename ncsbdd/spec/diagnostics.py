@@ -24,7 +24,7 @@ __all__ = ["Reporter", "Where", "TOP_LEVEL", "KEYED_BLOCKS", "utf8_error", "acce
 
 #: the words that start a top-level item (the parser reserves them everywhere)
 TOP_LEVEL = frozenset(["param", "plant", "network", "quantize", "trajectory", "automaton",
-                       "safe", "reach", "synthesize"])
+                       "safe", "reach", "persist", "synthesize"])
 
 #: the blocks with ``key = value`` lines, each with the dataclass whose ``KEYS`` are its keys
 KEYED_BLOCKS = {"plant": PlantDef, "network": NetworkDef, "quantize": QuantizeDef,

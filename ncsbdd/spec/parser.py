@@ -273,7 +273,7 @@ class _Compiler(SpecBlocks, Reporter):
         quantize = self.quantize(blocks["quantize"][0], params, plant)
         specs: dict[str, Automaton] = {}
         spec_items = [item for item in tree.children
-                      if item.data in ("trajectory", "automaton", "safe", "reach")]
+                      if item.data in ("trajectory", "automaton", "safe", "reach", "persist")]
         spec_tokens: dict[str, Token] = {}
         for item in spec_items:
             name = item.children[0]

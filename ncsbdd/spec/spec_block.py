@@ -1,5 +1,5 @@
-"""The spec blocks of a problem file (DESIGN.md section 8): ``trajectory``, ``safe``, ``reach``
-and ``automaton``, compiled into `Automaton` values.
+"""The spec blocks of a problem file (DESIGN.md section 8): ``trajectory``, ``safe``, ``reach``,
+``persist`` and ``automaton``, compiled into `Automaton` values.
 
 `SpecBlocks` is a mixin of the parser's compiler (`parser._Compiler`): it reads labels with the
 compiler's numbers and intervals (`numbers`, `interval`) and reports every mistake through its
@@ -13,7 +13,7 @@ import warnings
 from lark import Token, Tree
 
 from ..errors import SpecError
-from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, persist, reach, safe, trajectory
 from .problem_file import PlantDef
 from .scope import Scope
 
@@ -81,6 +81,11 @@ class SpecBlocks:
                 return trajectory(coords, points, name=name)
             if item.data == "safe":
                 return safe(coords, *self.box(body[0], scope, coords, f"safe {name}"), name=name)
+            if item.data == "persist":
+                target, *avoid = body
+                return persist(coords, *self.box(target, scope, coords, f"persist {name}"),
+                               avoid=[self.box(box, scope, coords, f"persist {name}: avoid")
+                                      for box in avoid], name=name)
             if item.data == "reach":
                 target, *avoid = body
                 return reach(coords, *self.box(target, scope, coords, f"reach {name}: target"),
@@ -97,6 +102,7 @@ class SpecBlocks:
         init: list[str] = []
         final: list[str] = []
         accept: list[str] = []
+        persists: list[str] = []  # the persist line's states
         edges: list[tuple[str, str]] = []
         references: list[Token] = []
         for statement in body:
@@ -112,10 +118,11 @@ class SpecBlocks:
                 else:
                     labels[str(token)] = BoxLabel(*self.box(label, scope, coords, what))
                 tokens[str(token)] = token
-            elif kind in ("init", "final", "accept"):
+            elif kind in ("init", "final", "accept", "aut_persist"):
                 group = statement.children[0].children
                 references.extend(group)
-                {"init": init, "final": final, "accept": accept}[kind].extend(map(str, group))
+                {"init": init, "final": final, "accept": accept,
+                 "aut_persist": persists}[kind].extend(map(str, group))
             else:  # edge
                 source, targets = statement.children
                 references.append(source)
@@ -130,13 +137,15 @@ class SpecBlocks:
                                  f"one of {', '.join(labels)}")
         if not init:
             self.fail(item, f"automaton {name} has no init line; expected 'init NAME, ...'")
-        if final and accept:
-            second = max((s for s in body if s.data in ("final", "accept")),
-                         key=lambda s: (s.meta.line, s.meta.column))
-            self.fail(second, f"automaton {name} has final and accept states; expected one "
-                              f"kind: final (reach) or accept (visit infinitely often)")
+        kinds = [k for k, given in (("final", final), ("accept", accept), ("aut_persist", persists)) if given]
+        if len(kinds) > 1:
+            second = max((s for s in body if s.data in kinds), key=lambda s: (s.meta.line, s.meta.column))
+            words = " and ".join(k.replace("aut_", "") for k in kinds)
+            self.fail(second, f"automaton {name} has {words} states; expected one kind: final "
+                              f"(reach), accept (visit infinitely often) or persist (end in them)")
         automaton = Automaton(name, coords, tuple(labels), tuple(labels.values()),
-                              frozenset(init), tuple(edges), frozenset(final), frozenset(accept))
+                              frozenset(init), tuple(edges), frozenset(final), frozenset(accept),
+                              frozenset(persists))
         for message in automaton.check():
             warnings.warn(f"{self.filename}:{item.meta.line}:{item.meta.column}: {message}",
                           SpecWarning, stacklevel=5)
