@@ -1,40 +1,81 @@
 """ncsbdd: symbolic controllers for nonlinear networked control systems, held in BDDs.
 
 Borri, Pola, Di Benedetto (HSCC 2012), with the semantics of DESIGN.md. The modules, in the
-order the work flows: grid, network, plant, problem (and spec for files and automata),
-abstraction and model (S*(Sigma) on the BDD or explicit backend), synthesis and controller
-(C*), stability (the Thm 5.4 certificate), simulate and plot (the closed loop).
+order the work flows: grid, network, plant, problem (and spec for files and automata), the
+symbolic models (`model` for the concise one, `growth` for the growth-bound one, both
+`SymbolicModel`s), synthesis and controller (C*), stability (the Thm 5.4 certificate), simulate
+and plot (the closed loop); `api` is the front door that chooses the model.
+
+Every name below is importable from here; each loads its module on first use, so that
+`import ncsbdd` and `ncsbdd --help` start in a blink (benchmarks/bench_startup.py).
 """
 
-from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError
-from .grid import Box, Grid
-from .network import HoldRange, Network, Timing, timing
-from .plant import FlowAccuracy, Plant
-from .problem import Problem, load
-from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
-from .abstraction import ConciseArrays, FlowWarning, compute_arrays
-from .executor import Executor, ExecutorError
-from .symbolic import SymbolicModel
-from .model import BddModel, ConciseModel, ExplicitModel
-from .growth import GrowthModel
-from .controller import (BddController, BddGrowthController, ChoiceController, ConciseController, Controller,
-                         GrowthController, Step, TableController)
-from .api import abstract, simulate, synthesize
-from .stability import Certificate, certify
-from .simulate import (Draws, FeedbackReport, Report, SharedReport, SimulationReport, SimulationWarning, hops,
-                       simulate_shared)
-from .plot import plot_report
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError",
-    "Box", "Grid", "HoldRange", "Network", "Timing", "timing", "Plant", "FlowAccuracy", "Problem", "load",
-    "Automaton", "BoxLabel", "PointLabel", "trajectory", "safe", "reach",
-    "ConciseArrays", "compute_arrays", "SymbolicModel", "ConciseModel", "ExplicitModel", "BddModel",
-    "GrowthModel", "abstract", "Controller", "ConciseController", "TableController", "BddController",
-    "ChoiceController", "GrowthController", "BddGrowthController", "Step", "synthesize",
-    "Certificate", "certify", "Draws", "simulate", "simulate_shared", "SimulationReport", "SharedReport",
-    "hops", "plot_report", "SimulationWarning", "SpecWarning", "FlowWarning", "Executor", "ExecutorError",
-    "FeedbackReport", "Report",
-]
+#: public name -> the module that defines it
+_EXPORTS = {
+    **dict.fromkeys(("NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError"),
+                    "errors"),
+    **dict.fromkeys(("Box", "Grid"), "grid"),
+    **dict.fromkeys(("HoldRange", "Network", "Timing", "timing"), "network"),
+    **dict.fromkeys(("FlowAccuracy", "Plant"), "plant"),
+    **dict.fromkeys(("Problem", "load"), "problem"),
+    **dict.fromkeys(("Automaton", "BoxLabel", "PointLabel", "SpecWarning", "reach", "safe", "trajectory"), "spec"),
+    **dict.fromkeys(("ConciseArrays", "FlowWarning", "compute_arrays"), "abstraction"),
+    **dict.fromkeys(("Executor", "ExecutorError"), "executor"),
+    "SymbolicModel": "api",  # through the front door, which loads every kind `SymbolicModel.load` reads
+    **dict.fromkeys(("BddModel", "ConciseModel", "ExplicitModel"), "model"),
+    "GrowthModel": "growth",
+    **dict.fromkeys(("BddController", "BddGrowthController", "ChoiceController", "ConciseController", "Controller",
+                     "GrowthController", "Step", "TableController"), "controller"),
+    **dict.fromkeys(("abstract", "simulate", "synthesize"), "api"),
+    **dict.fromkeys(("Certificate", "certify"), "stability"),
+    **dict.fromkeys(("Draws", "FeedbackReport", "Report", "SharedReport", "SimulationReport", "SimulationWarning",
+                     "hops", "simulate_shared"), "simulate"),
+    "plot_report": "plot",
+}
+
+__all__ = list(_EXPORTS)
+
+if TYPE_CHECKING:  # what a type checker and an editor see; at run time `__getattr__` loads them
+    from .abstraction import ConciseArrays, FlowWarning, compute_arrays
+    from .api import abstract, simulate, synthesize
+    from .controller import (BddController, BddGrowthController, ChoiceController, ConciseController, Controller,
+                             GrowthController, Step, TableController)
+    from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError
+    from .executor import Executor, ExecutorError
+    from .grid import Box, Grid
+    from .growth import GrowthModel
+    from .model import BddModel, ConciseModel, ExplicitModel
+    from .network import HoldRange, Network, Timing, timing
+    from .plant import FlowAccuracy, Plant
+    from .plot import plot_report
+    from .problem import Problem, load
+    from .simulate import (Draws, FeedbackReport, Report, SharedReport, SimulationReport, SimulationWarning, hops,
+                           simulate_shared)
+    from .spec import Automaton, BoxLabel, PointLabel, SpecWarning, reach, safe, trajectory
+    from .stability import Certificate, certify
+    from .symbolic import SymbolicModel
+
+
+def __getattr__(name: str):
+    module = _EXPORTS.get(name)
+    if module is None:  # a submodule, e.g. `ncsbdd.problem` after `import ncsbdd`
+        try:
+            return importlib.import_module(f".{name}", __name__)
+        except ModuleNotFoundError as exc:
+            if exc.name != f"{__name__}.{name}":  # a dependency of the submodule is missing: say so
+                raise
+            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(importlib.import_module(f".{module}", __name__), name)
+    globals()[name] = value  # once: the next lookup does not come here
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*__all__, "__version__"])
