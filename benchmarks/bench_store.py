@@ -188,8 +188,8 @@ def _edit_leaf(value, rng):
         return not value
     if isinstance(value, int):
         return value + int(rng.choice([-1, 1, 2]))
-    if isinstance(value, float):
-        return value * 1.5 + 0.25 if np.isfinite(value) else 0.0
+    if isinstance(value, float):  # a move without a fixed point (x * 1.5 + 0.25 keeps -0.5)
+        return value + 0.5 if np.isfinite(value) else 0.0
     if isinstance(value, str):
         return value + "x" if not value or rng.random() < 0.5 else value[:-1]
     return 1 if value is None else None
@@ -317,7 +317,7 @@ def fuzz(copies: int, seed: int = 0, timeout: float = 20.0, workdir: Path | None
     -------
     dict
         ``totals`` (outcome -> copies), ``by_kind`` (corruption -> outcome -> copies), ``raw``
-        (exception -> copies), ``examples`` (a few copies per bad outcome), ``artefacts``,
+        (exception -> copies), ``refused_as`` (error class -> copies), ``examples`` (a few copies per bad outcome), ``artefacts``,
         ``seconds``.
     """
     rng = np.random.default_rng(seed)
@@ -330,7 +330,8 @@ def fuzz(copies: int, seed: int = 0, timeout: float = 20.0, workdir: Path | None
                 got = loader.load(i, item["path"])
                 if got[0] != "same":
                     raise RuntimeError(f"{item['name']}: a clean copy gives {got}")
-            totals, by_kind, raw, examples = Counter(), {k: Counter() for k in CORRUPTIONS}, Counter(), []
+            totals, by_kind, raw, refused_as, examples = (Counter(), {k: Counter() for k in CORRUPTIONS}, Counter(),
+                                                          Counter(), [])
             t0 = time.perf_counter()
             for c in range(copies):
                 i = int(rng.integers(len(items)))
@@ -343,6 +344,8 @@ def fuzz(copies: int, seed: int = 0, timeout: float = 20.0, workdir: Path | None
                 by_kind[how][result] += 1
                 if result == "raw":
                     raw[detail.split(":")[0]] += 1
+                if result == "refused":
+                    refused_as[detail] += 1
                 if result in ("raw", "hang", "different") and len(examples) < 20:
                     examples.append({"copy": c, "artefact": items[i]["name"], "corruption": how, "outcome": result,
                                      "detail": detail})
@@ -351,6 +354,7 @@ def fuzz(copies: int, seed: int = 0, timeout: float = 20.0, workdir: Path | None
         finally:
             loader.close()
     return {"totals": dict(totals), "by_kind": {k: dict(v) for k, v in by_kind.items()}, "raw": dict(raw),
+            "refused_as": dict(refused_as),
             "examples": examples, "artefacts": [it["name"] for it in items], "seconds": seconds}
 
 
@@ -367,7 +371,8 @@ def main(argv=None) -> int:
     for how in CORRUPTIONS:
         print(f"{how:>14} " + " ".join(f"{r['by_kind'][how].get(o, 0):>9,}" for o in OUTCOMES))
     print(f"{'total':>14} " + " ".join(f"{r['totals'].get(o, 0):>9,}" for o in OUTCOMES))
-    print(f"\nraw exceptions: {sum(r['raw'].values())} {r['raw'] or ''}; hangs: {r['totals'].get('hang', 0)}; "
+    print(f"\nrefused as: {', '.join(f'{k} {v:,}' for k, v in sorted(r['refused_as'].items()))}")
+    print(f"raw exceptions: {sum(r['raw'].values())} {r['raw'] or ''}; hangs: {r['totals'].get('hang', 0)}; "
           f"loads that answer differently: {r['totals'].get('different', 0)}")
     for e in r["examples"]:
         print("  ", e)

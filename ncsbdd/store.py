@@ -35,7 +35,7 @@ import numpy as np
 from .errors import StoreError
 
 __all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "npz_bytes", "json_bytes",
-           "peek_artefact"]
+           "peek"]
 
 #: 3: every file's sha256 and size and the manifest's own sha256 (2: a problem fingerprint; 1: none)
 FORMAT_VERSION = 3
@@ -174,22 +174,22 @@ def _read_bounded(path: Path, limit: int, saved: bool = False) -> bytes:
     return data
 
 
-def peek_artefact(directory: str | os.PathLike, manifest: str) -> str:
-    """What the folder's manifest says it holds (``artefact``), read as JSON without the checks
-    of `open_artefact` (which the reader that is chosen by it then makes).
+def peek(directory: str | os.PathLike, manifest: str) -> dict:
+    """The folder's manifest, read as a JSON object without the checks of `open_artefact`: to
+    choose the reader to hand the folder to (which then checks everything).
 
     Raises
     ------
     StoreError
-        When the manifest is missing or not a JSON object; the manifest of an older format
-        (no ``artefact``) gives ``""``.
+        When the folder or the manifest is missing, or the manifest is not a JSON object.
     """
     path = Path(directory) / manifest
+    if not Path(directory).is_dir():
+        raise StoreError(directory, "not a folder holding a saved artefact")
     meta = _parse_json(path, _read_bounded(path, MANIFEST_LIMIT))
     if not isinstance(meta, dict):
         raise StoreError(path, "not a JSON object")
-    artefact = meta.get("artefact", "")
-    return artefact if isinstance(artefact, str) else ""
+    return meta
 
 
 @dataclass(frozen=True)

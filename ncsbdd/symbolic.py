@@ -10,11 +10,11 @@ front door (`api.py`) builds them, the synthesis reads `problem`, `arrays` and `
 from __future__ import annotations
 
 import abc
-import json
 import time
 from pathlib import Path
 
-from .errors import NcsbddError
+from . import store
+from .errors import StoreError
 
 __all__ = ["SymbolicModel", "MODEL_FILE"]
 
@@ -102,17 +102,13 @@ class SymbolicModel(abc.ABC):
 
         Raises
         ------
-        NcsbddError
+        StoreError
             When the folder holds no saved model, or (`FingerprintError`) one of another problem.
         """
         path = Path(path)
-        try:
-            meta = json.loads((path / MODEL_FILE).read_text())
-            abstraction = meta.get("abstraction", "delta_gas") if isinstance(meta, dict) else None
-        except (OSError, ValueError) as exc:
-            raise NcsbddError(f"{path}: not a saved model ({exc})") from None
-        kind = SymbolicModel._kinds.get(abstraction)
+        abstraction = store.peek(path, MODEL_FILE).get("abstraction", "delta_gas")
+        kind = SymbolicModel._kinds.get(abstraction) if isinstance(abstraction, str) else None
         if kind is None:
-            raise NcsbddError(f"{path / MODEL_FILE}: unknown model kind {abstraction!r} "
-                              f"(known: {', '.join(sorted(SymbolicModel._kinds))})")
+            raise StoreError(path / MODEL_FILE, f"unknown model kind {abstraction!r} "
+                                                f"(known: {', '.join(sorted(SymbolicModel._kinds))})")
         return kind.load(path, problem)  # each kind overrides `load` with its own reader

@@ -10,12 +10,12 @@ reads back whichever kind a folder holds (each kind registers itself by its `abs
 from __future__ import annotations
 
 import abc
-import json
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import NcsbddError, ParameterError
+from .. import store
+from ..errors import ParameterError, StoreError
 from ..grid import Box, Grid
 from ..network import HoldRange
 from ..spec import Automaton, label_from_dict
@@ -188,21 +188,17 @@ class Controller(abc.ABC):
 
         Raises
         ------
-        NcsbddError
+        StoreError
             When the folder holds no saved controller, or (`FingerprintError`) one of another problem.
         """
         directory = Path(directory)
-        try:
-            meta = json.loads((directory / CONTROLLER_FILE).read_text())
-            # saves before the growth-bound model named it "model"
-            abstraction = (meta.get("abstraction", meta.get("model", "delta_gas"))
-                           if isinstance(meta, dict) else None)
-        except (OSError, ValueError) as exc:
-            raise NcsbddError(f"{directory}: not a saved controller ({exc})") from None
-        kind = Controller._kinds.get(abstraction)
+        # saves before the growth-bound model named it "model" (refused by that kind's reader)
+        meta = store.peek(directory, CONTROLLER_FILE)
+        abstraction = meta.get("abstraction", meta.get("model", "delta_gas"))
+        kind = Controller._kinds.get(abstraction) if isinstance(abstraction, str) else None
         if kind is None:
-            raise NcsbddError(f"{directory / CONTROLLER_FILE}: unknown controller kind {abstraction!r} "
-                              f"(known: {', '.join(sorted(Controller._kinds))})")
+            raise StoreError(directory / CONTROLLER_FILE, f"unknown controller kind {abstraction!r} "
+                                                          f"(known: {', '.join(sorted(Controller._kinds))})")
         return kind.load(directory, problem)  # each kind overrides `load` with its own reader
 
 
