@@ -13,6 +13,7 @@ import pytest
 
 import ncsbdd as nb
 from ncsbdd import store
+from ncsbdd.cli import main
 from ncsbdd.errors import StoreError
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -234,6 +235,23 @@ def test_growth_model_round_trip_and_refused_for_another_problem(saved, tmp_path
     (tmp_path / "other.ncs").write_text(other_text)
     with pytest.raises(nb.NcsbddError, match="saved for another problem: flow_at_probes"):
         item["loader"](item["path"], nb.load(tmp_path / "other.ncs"))
+
+
+def test_cli_saves_a_growth_bound_model_and_synthesizes_from_it(saved, tmp_path, capsys):
+    item = saved["growth_model_ncs_explicit"]
+    spec = item["path"].parent / "growth_ncs.ncs"
+    assert main(["abstract", str(spec), "--save", str(tmp_path / "m"), "--quiet", "--json"]) == 0
+    made = json.loads(capsys.readouterr().out)
+    assert (made["abstraction"], made["states"]) == ("growth_bound", item["answer"]["counts"][0])
+    assert main(["synth", str(spec), "--model", str(tmp_path / "m"), "--out", str(tmp_path / "c"), "--quiet",
+                 "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)
+    ctrl = saved["growth_controller_ncs_explicit"]["answer"]
+    assert (again["winning"], again["initial_winning"]) == ctrl["counts"]
+    (tmp_path / "m" / "arrays.npz").write_bytes(b"")
+    assert main(["synth", str(spec), "--model", str(tmp_path / "m"), "--out", str(tmp_path / "d"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "arrays.npz" in err and "truncated or emptied" in err and "Traceback" not in err
 
 
 # ---- the fuzz measurement, small -----------------------------------------------------------------
