@@ -361,3 +361,56 @@ def test_plot_inputs_draws_every_state_of_the_slice_by_its_input(ideal, tmp_path
     assert np.allclose(np.unique(pts, axis=0), np.unique(want, axis=0))
     with pytest.raises(ParameterError, match="dims"):
         plot_inputs(tab, pick, dims=(0, 5))
+
+
+# ---- the issue's figures (heavy: python -m pytest -m heavy tests/test_export.py) --------------
+
+SCOTS_FILE = Path("/work/shared/anchors/scots/vehicle.scs")
+
+
+@pytest.mark.heavy
+def test_scots_vehicle_tree_and_scots_own_file(tmp_path):
+    """SCOTS's vehicle: the exact tree on all 48,158 winning cells, half of dtControl's 13,235
+    nodes or less (measured: 7,269, 0.55x); SCOTS's own file: its 48,018 cells are ours less the
+    140 target cells, each of its inputs one our maximal controller enables; our .scs reads back."""
+    from ncsbdd.api import simulate
+    from ncsbdd.controller.export import in_the_loop
+    problem = nb.load(ROOT / "specs/scots_vehicle.ncs")
+    ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"))
+    tab = table(ctrl)
+    r = export(ctrl, "c", tmp_path / "vehicle.c")
+    assert r.mismatches == 0 and r.rows == 48_158 and r.nodes < 13_235 * 0.56
+    assert export(ctrl, "scs", tmp_path / "vehicle.scs").mismatches == 0
+    if not SCOTS_FILE.exists():
+        pytest.skip("SCOTS's vehicle.scs is not on this machine")
+    sc = scots.read_scs(SCOTS_FILE)
+    ours = tab.grid_x.flat(tab.x + tab.grid_x.k_lo)
+    pts = tab.grid_x.points(tab.x + tab.grid_x.k_lo)[:, :2]
+    target = np.all((pts - 0.1 >= [9 - 1e-9, -1e-9]) & (pts + 0.1 <= [9.5 + 1e-9, 0.5 + 1e-9]), axis=1)
+    assert target.sum() == 140 and sc.cells.size == 48_018
+    assert np.array_equal(np.sort(ours[~target]), sc.cells)
+    order = np.argsort(ours)
+    rows = order[np.searchsorted(ours[order], sc.cells)]
+    assert np.all((sc.inputs & tab.enabled[rows]).any(axis=1))
+    looped = in_the_loop(ctrl, sc, tab)
+    s = simulate(problem, looped, runs=200, seed=0).summary()
+    assert s["violations"] == 0 and s["reached"] == 200
+    assert np.isin(list(looped.__dict__.get("_fallback_cells", ())), ours[target]).all()
+
+
+@pytest.mark.heavy
+def test_generated_c_of_the_coarse_loop_a_in_the_closed_loop(tmp_path):
+    """The coarse loop a's generated C (the tree of the maximal controller: it chooses other
+    inputs than the library) decides every block of 1000 simulated runs: 0 violations."""
+    from ncsbdd.api import simulate
+    from ncsbdd.controller.export import in_the_loop
+    problem = nb.load(ROOT / "specs/borri2012_loop_a_coarse.ncs")
+    ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"))
+    r = export(ctrl, "c", tmp_path / "loop_a.c")
+    assert r.mismatches == 0
+    lib = codegen.compile_c(tmp_path / "loop_a.c", tmp_path / "loop_a.so")
+    tab = table(ctrl)
+    differs = np.sum(lib.control_all(tab.x) != choose(tab, "nearest-held"))
+    assert differs > 0  # a controller of its own, not the library's choice replayed
+    s = simulate(problem, in_the_loop(ctrl, lib, tab), runs=1000, seed=0).summary()
+    assert s["runs"] == 1000 and s["violations"] == 0
