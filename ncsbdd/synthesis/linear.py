@@ -101,51 +101,67 @@ class GrowthIdealSolver:
     def _grid(self) -> None:
         """The move space: cells on a grid padded along the free coordinates, so that a source
         `target - offset` is never off the grid (padding moves never qualify); per (read point,
-        input) whether the box can lie in the grid at all, its corner offsets and its volume."""
+        input) whether the box can lie in the grid at all, and its volume."""
         a = self.arrays
         shape = np.asarray(a.grid_x.shape, dtype=np.int64)
         lo, hi = a.lo_off[:, :, 0], a.hi_off[:, :, 0]  # (n_r, n_u, n) int32
         read = ~np.asarray(a.free, dtype=bool)
-        k_read = np.zeros((lo.shape[0], shape.size), dtype=np.int32)
-        k_read[a.r_index] = a.k_cells  # each read point's read coordinates (free ones unused)
+        if read.all():  # every cell is its own read point
+            k_read = a.k_cells
+        else:
+            k_read = np.zeros((lo.shape[0], shape.size), dtype=np.int32)
+            k_read[a.r_index] = a.k_cells  # each read point's read coordinates (free ones unused)
         ok = np.ones(lo.shape[:2], dtype=bool)
+        volume = np.ones(lo.shape[:2], dtype=np.int64)
         for d in range(shape.size):  # a flow that is not finite has corners far out (abstraction)
             lo_d, hi_d = lo[:, :, d], hi[:, :, d]
             ok &= (lo_d > -_BIG) & (hi_d < _BIG) & (lo_d <= hi_d)
             if read[d]:  # off the grid along a read coordinate: so for every cell of the read point
                 ok &= (k_read[:, d:d + 1] + lo_d >= 0) & (k_read[:, d:d + 1] + hi_d <= shape[d] - 1)
+            volume *= hi_d - lo_d + 1
         margin = np.zeros((2, shape.size), dtype=np.int64)  # padding before and after, per dimension
-        if ok.any():
-            margin[0] = np.where(read, 0, np.maximum(hi[ok].max(axis=0), 0))
-            margin[1] = np.where(read, 0, np.maximum(-lo[ok].min(axis=0), 0))
+        for d in np.flatnonzero(~read):
+            if ok.any():
+                margin[0, d] = max(int(np.where(ok, hi[:, :, d], 0).max()), 0)
+                margin[1, d] = max(int(-np.where(ok, lo[:, :, d], 0).min()), 0)
         padded = shape + margin.sum(axis=0)
         self.strides = np.cumprod((1,) + tuple(padded[:0:-1]))[::-1].astype(np.int64)
         self.n_p = int(np.prod(padded))
-        self.pad = (a.k_cells + margin[0].astype(np.int32)) @ self.strides  # (n_x,) padded index
-        self.unpad = np.full(self.n_p, -1, dtype=np.int64)
-        self.unpad[self.pad] = np.arange(a.n_x)
+        if read.all():  # no padding: the padded index is the cell's own
+            self.pad = self.unpad = np.arange(a.n_x, dtype=np.int64)
+        else:
+            self.pad = (a.k_cells + margin[0].astype(np.int32)) @ self.strides  # (n_x,) padded index
+            self.unpad = np.full(self.n_p, -1, dtype=np.int64)
+            self.unpad[self.pad] = np.arange(a.n_x)
         self.lo, self.hi, self.ok, self.k_read, self.read, self.shape = lo, hi, ok, k_read, read, shape
-        self.volume = np.where(ok, np.prod(hi.astype(np.int64) - lo + 1, axis=-1), 0)  # (n_r, n_u)
+        self.volume = np.where(ok, volume, 0)  # (n_r, n_u)
 
     def _stencil(self) -> None:
         """Per read point of a target, the moves whose box holds it, as `move - target * n_u`
         (`rel`, CSR by `indptr`): from every (read point, input, offset in its box), listed per
         box shape and offset, so that each numpy call is a whole array of pairs."""
-        a, ok = self.arrays, self.ok
+        a, n = self.arrays, self.shape.size
         read_shape = tuple(int(s) for s in self.shape[self.read]) or (1,)
-        read_strides = np.zeros(self.shape.size, dtype=np.int64)
+        read_strides = np.zeros(n, dtype=np.int64)
         read_strides[self.read] = np.cumprod((1,) + read_shape[:0:-1])[::-1]
-        r, u = np.nonzero(ok)
-        lo = self.lo[r, u].astype(np.int64)  # (pairs, n)
-        ext = self.hi[r, u].astype(np.int64) - lo + 1
-        base_key = (self.k_read[r] + lo) @ read_strides  # the target read point of the box's first cell
-        base_rel = -(lo @ self.strides) * self.n_u + u
-        dims = ext.max(axis=0, initial=1)
-        shape_key = np.ravel_multi_index(tuple((ext - 1).T), tuple(dims)) if r.size else r
+        pairs = np.flatnonzero(self.ok.ravel())
+        r, u = np.divmod(pairs, self.n_u)
+        lo = self.lo.reshape(-1, n)[pairs]  # (pairs, n) int32
+        ext = self.hi.reshape(-1, n)[pairs] - lo
+        base_key = np.zeros(pairs.size, dtype=np.int64)  # the target read point of the box's first cell
+        base_rel = u.copy()  # and the move relative to it
+        shape_key = np.zeros(pairs.size, dtype=np.int64)
+        dims = ext.max(axis=0, initial=0).astype(np.int64) + 1
+        for d in range(n):
+            if self.read[d]:
+                base_key += (self.k_read[r, d] + lo[:, d]) * read_strides[d]
+            base_rel -= lo[:, d] * (self.strides[d] * self.n_u)
+            shape_key = shape_key * dims[d] + ext[:, d]
+        order = np.argsort(shape_key.astype(np.uint16) if dims.prod() < 1 << 16 else shape_key, kind="stable")
+        cuts = np.flatnonzero(np.diff(shape_key[order])) + 1
         packed = []
-        for sk in np.unique(shape_key):  # a few box shapes, each a block of pairs
-            rows = np.flatnonzero(shape_key == sk)
-            e = np.array(np.unravel_index(int(sk), tuple(dims))) + 1
+        for rows in np.split(order, cuts) if order.size else []:  # a few box shapes
+            e = np.array(np.unravel_index(int(shape_key[rows[0]]), tuple(dims))) + 1
             bk, br = base_key[rows], base_rel[rows]
             for off in np.ndindex(*e):
                 off = np.asarray(off, dtype=np.int64)
@@ -158,7 +174,6 @@ class GrowthIdealSolver:
         self.indptr = np.zeros(int(np.prod(read_shape)) + 1, dtype=np.int64)
         np.cumsum(np.bincount(packed >> 32, minlength=self.indptr.size - 1), out=self.indptr[1:])
         self.key = a.r_index  # a cell's read point is its stencil's key
-        self.transitions = int(self.volume.sum())
 
     def _counters(self) -> None:
         """`start[x_p, u]`: the box's cell count, or past any count where the move never
@@ -195,6 +210,15 @@ class GrowthIdealSolver:
     def preimage(self, cells: np.ndarray) -> np.ndarray:
         """Padded moves `x_p * n_u + u` whose box holds one of `cells`, once per (cell, move)."""
         key = self.key[cells]
+        if cells.size > 4 * self.indptr.size:  # few stencils, many cells: one broadcast sum per stencil
+            order = np.argsort(key, kind="stable")
+            bounds = np.flatnonzero(np.diff(key[order])) + 1
+            base = self.pad[cells] * self.n_u
+            parts = []
+            for rows in np.split(order, bounds):
+                k = int(key[rows[0]])
+                parts.append((base[rows, None] + self.rel[self.indptr[k]:self.indptr[k + 1]]).ravel())
+            return np.concatenate(parts)
         start, lengths = self.indptr[key], self.indptr[key + 1] - self.indptr[key]
         base = np.repeat(self.pad[cells] * self.n_u, lengths)
         return base + self.rel[_ranges(start, lengths)]
@@ -361,31 +385,33 @@ class GrowthNcsSolver:
         self.shape = tuple(int(x) for x in a.grid_x.shape)
         self.n_range = list(a.n_range)
         self.all_u = game.valid_u[None, :]
-        xi = np.repeat(np.arange(a.n_x), self.n_u)
-        b = np.tile(np.arange(self.n_u), a.n_x)
-        r, k = a.r_index[xi], a.k_cells[xi]
+        shape = np.asarray(self.shape, dtype=np.int64)
         strides = np.cumprod((1,) + self.shape[:0:-1])[::-1].astype(np.int64)
-        self.first, self.at, self.inside = {}, {}, {}
-        extents = []
-        for n in self.n_range:  # the successor box B_{n+1} of every state
-            lo, hi = a.lo_off[r, b, n - 1], a.hi_off[r, b, n - 1]
-            inside = np.all((k + lo >= 0) & (k + hi <= np.asarray(self.shape) - 1), axis=-1)
-            ext = np.where(inside[:, None], hi - lo + 1, 1)
+        xi = np.repeat(np.arange(a.n_x), self.n_u)
+        rb = a.r_index.astype(np.int64)[xi] * self.n_u + np.tile(np.arange(self.n_u), a.n_x)  # (r, b) per state
+        k = a.k_cells
+        lo_all, hi_all = a.lo_off.astype(np.int64), a.hi_off.astype(np.int64)  # (n_r, n_u, steps, n)
+        ext_all = np.where((lo_all <= hi_all) & (hi_all < _BIG), hi_all - lo_all, 0)
+        dims = tuple(int(x) + 1 for x in ext_all.reshape(-1, shape.size).max(axis=0))
+        shape_keys, self.inside, first = [], {}, {}
+        for n in self.n_range:  # the successor box B_{n+1} of every state, from (r, b) tables
+            lo, hi = lo_all[:, :, n - 1].reshape(-1, shape.size), hi_all[:, :, n - 1].reshape(-1, shape.size)
+            inside = np.ones(self.n_s, dtype=bool)
+            for d in range(shape.size):  # k + lo >= 0 and k + hi <= shape - 1
+                kd = np.repeat(k[:, d], self.n_u)
+                inside &= (kd >= -lo[:, d][rb]) & (kd <= (shape[d] - 1 - hi[:, d])[rb])
             self.inside[n] = inside
-            self.first[n] = np.where(inside, (k + lo) @ strides, 0)
-            extents.append(ext)
-        every = np.concatenate(extents) - 1
-        dims = tuple(int(x) + 1 for x in every.max(axis=0))
-        keys = np.ravel_multi_index(tuple(every.T), dims)
-        used = np.flatnonzero(np.bincount(keys, minlength=int(np.prod(dims))))  # no sort of rows
+            first[n] = np.where(inside, xi + (lo @ strides)[rb], 0)
+            key = np.ravel_multi_index(tuple(ext_all[:, :, n - 1].reshape(-1, shape.size).T), dims)
+            shape_keys.append(key[rb])
+        keys = np.concatenate(shape_keys)
+        used = np.flatnonzero(np.bincount(keys, minlength=int(np.prod(dims))))  # the box shapes in use
         self.box_shapes = np.stack(np.unravel_index(used, dims), axis=-1) + 1
         lookup = np.zeros(int(np.prod(dims)), dtype=np.int64)
         lookup[used] = np.arange(used.size)
-        inverse = lookup[keys]
-        zero_row = len(self.box_shapes) * a.n_x  # the tables end with a row of zeros
-        for i, n in enumerate(self.n_range):  # where each state's box AND is read in the tables
-            key = inverse[i * self.n_s:(i + 1) * self.n_s]
-            self.at[n] = np.where(self.inside[n], key * a.n_x + self.first[n], zero_row)
+        zero_row = used.size * a.n_x  # the tables end with a row of zeros
+        self.at = {n: np.where(self.inside[n], lookup[shape_keys[i]] * a.n_x + first[n], zero_row)
+                   for i, n in enumerate(self.n_range)}  # where each state's box AND is read
         paths = game.paths
         self.counted = sorted({int(paths[n]["states"][p, -1]) for n in self.n_range
                                for p in range(len(paths[n]["final"])) if not paths[n]["final"][p]})
@@ -401,95 +427,105 @@ class GrowthNcsSolver:
             table = np.concatenate([_box_and(words, tuple(e)).reshape(-1, self.words)
                                     for e in self.box_shapes] + [np.zeros((1, self.words), np.uint64)])
             for n in self.n_range:
-                out[qc, n] = table[self.at[n] if states is None else self.at[n][states]]
+                out[qc, n] = table[self.at[n] if states is None else states[n]]
         return out
 
-    def evaluate(self, q: np.ndarray, s: np.ndarray, ands: dict) -> np.ndarray:
-        """Input words `(K, W)` of entries `(q, s)` from the boxes' ANDs `ands`."""
+    def evaluate(self, q: np.ndarray, s: np.ndarray, ands: dict, rows: np.ndarray | None = None) -> np.ndarray:
+        """Input words `(K, W)` of entries `(q, s)` from the boxes' ANDs `ands` (their rows
+        `rows` there; default `s`)."""
         g = self.game
+        rows = s if rows is None else rows
         acc = np.full((q.size, self.words), np.uint64(0xFFFFFFFFFFFFFFFF), dtype=np.uint64)
         for n in self.n_range:
             info, matched = g.paths[n], g._matched[n]
             hold = np.zeros_like(acc)
             for qq in range(self.n_q + 1):
-                rows = np.flatnonzero(q == qq)
-                if not rows.size:
+                at = np.flatnonzero(q == qq)
+                if not at.size:
                     continue
                 for p in info["starts"][qq]:
-                    m = matched[p][s[rows]]
+                    m = matched[p][s[at]]
                     if not m.any():
                         continue
-                    bits = self.all_u if info["final"][p] else ands[int(info["states"][p, -1]), n][s[rows]]
-                    hold[rows] |= np.where(m[:, None], bits, np.uint64(0))
+                    bits = self.all_u if info["final"][p] else ands[int(info["states"][p, -1]), n][rows[at]]
+                    hold[at] |= np.where(m[:, None], bits, np.uint64(0))
             acc &= hold
         return acc
 
-    def _refresh(self, z: np.ndarray, ands: dict, open_: np.ndarray) -> np.ndarray:
-        """Recompute the boxes' ANDs of `z` (in place in `ands`) at the states with an entry in
-        `open_`, and return those entries of `open_` at which an AND changed (sorted)."""
-        states = np.flatnonzero(open_.reshape(self.n_q + 1, self.n_s).any(axis=0))
-        fresh = self._ands(z, states)
-        changed = np.zeros(states.size, dtype=bool)
-        for key, got in fresh.items():
-            changed |= np.any(ands[key][states] != got, axis=1)
-            ands[key][states] = got
-        states = states[changed]
-        cand = (np.arange(self.n_q + 1)[:, None] * self.n_s + states).ravel()
-        return np.sort(cand[open_[cand]])
-
-    def attractor(self, base: np.ndarray, close: np.ndarray, step: Callable[[], None] = _noop):
-        """`mu Y. Close and (base or CPre(Y))`: `(rank, words, iterations)` as
-        `GrowthIdealSolver.attractor`."""
+    def _layers(self, z: np.ndarray, open_: np.ndarray, step: Callable[[], None], attract: bool):
+        """The loop of both games over `z` (Y growing, or Z shrinking) and the entries `open_`
+        that can still join (leave): each iteration evaluates the open entries at which a box's
+        AND changed, on a compact list of the states that still have one (whose `at` indices
+        and ANDs are kept aligned with it). Returns `(rank, words, iterations)`."""
         size = (self.n_q + 1) * self.n_s
-        rank = np.where(close & base, 0, -1).astype(np.int64)
+        rank = np.where(z, 0, -1).astype(np.int64)
         words = np.zeros((size, self.words), dtype=np.uint64)
-        y = close & base
-        ands = self._ands(y)
-        cand = np.flatnonzero(close & ~y)
+        cand = np.flatnonzero(open_)
+        states = np.arange(self.n_s)
+        left = np.bincount(cand % self.n_s, minlength=self.n_s)  # open entries per state
+        ands = self._ands(z)
+        pos = cand % self.n_s  # rows of the candidates' states in `states`
         k = iterations = 0
         while True:
             step()
             iterations += 1
-            new = cand[:0]
-            if cand.size:
-                q, s = np.divmod(cand, self.n_s)
-                w = self.evaluate(q, s, ands)
-                joins = np.any(w != 0, axis=1)
-                new = cand[joins]
+            if not cand.size:
+                break
+            q, s = np.divmod(cand, self.n_s)
+            w = self.evaluate(q, s, ands, pos)
+            moved = _any_bit(w) if attract else ~_any_bit(w)
+            words[cand] = w
+            new = cand[moved]
             if not new.size:
-                return rank, words, iterations
+                break
             k += 1
-            rank[new], words[new] = k, w[joins]
-            y[new] = True
-            cand = self._refresh(y, ands, close & (rank < 0))
+            z[new] = attract
+            open_[new] = False
+            if attract:
+                rank[new] = k
+            # the states that keep an open entry, their box indices and ANDs, compacted
+            left -= np.bincount(new % self.n_s, minlength=self.n_s)
+            keep = left[states] > 0
+            states = states[keep]
+            at = {n: self.at[n][states] for n in self.n_range}
+            old = {key: v[keep] for key, v in ands.items()}
+            ands = self._ands(z, at)
+            changed = np.zeros(states.size, dtype=bool)
+            for key, v in ands.items():
+                changed |= _any_bit(v ^ old[key])
+            rows = np.flatnonzero(changed)
+            cand = (np.arange(self.n_q + 1)[:, None] * self.n_s + states[rows]).ravel()
+            pos = np.tile(rows, self.n_q + 1)
+            hit = open_[cand]
+            cand, pos = cand[hit], pos[hit]
+            order = np.argsort(cand, kind="stable")
+            cand, pos = cand[order], pos[order]
+        if not attract:
+            rank = np.where(z, 0, -1).astype(np.int64)
+            words[~z] = 0
+        return rank, words, iterations
+
+    def attractor(self, base: np.ndarray, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`mu Y. Close and (base or CPre(Y))`: `(rank, words, iterations)` as
+        `GrowthIdealSolver.attractor` (only the entries some hold count's paths all can match
+        are open: `GrowthGame.possible`)."""
+        y = close & base
+        open_ = close & ~y & self.game.possible.ravel()
+        return self._layers(y.copy(), open_, step, attract=True)
 
     def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
         """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)` as `GrowthIdealSolver.safety`."""
-        size = (self.n_q + 1) * self.n_s
-        z = close.copy()
-        ands = self._ands(z)
-        words = np.zeros((size, self.words), dtype=np.uint64)
-        cand = np.flatnonzero(z)
-        iterations = 0
-        while True:
-            step()
-            iterations += 1
-            if cand.size:
-                q, s = np.divmod(cand, self.n_s)
-                words[cand] = self.evaluate(q, s, ands)
-            lost = cand[~np.any(words[cand] != 0, axis=1)] if cand.size else cand
-            if not lost.size:
-                break
-            z[lost] = False
-            cand = self._refresh(z, ands, z)
-        rank = np.where(z, 0, -1).astype(np.int64)
-        words[~z] = 0
-        return rank, words, iterations
+        return self._layers(close.copy(), close.copy(), step, attract=False)
 
     def enabled(self, entries: np.ndarray, rank: np.ndarray) -> np.ndarray:
         """Input words of `entries` keeping every successor winning (rank >= 0)."""
         q, s = np.divmod(entries, self.n_s)
         return self.evaluate(q, s, self._ands(rank >= 0))
+
+
+def _any_bit(words: np.ndarray) -> np.ndarray:
+    """Rows `(K, W)` of input words with some bit set (one compare when `W = 1`)."""
+    return words[:, 0] != 0 if words.shape[1] == 1 else np.any(words != 0, axis=1)
 
 
 def _box_and(words: np.ndarray, extent: tuple) -> np.ndarray:
