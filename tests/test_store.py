@@ -79,6 +79,16 @@ def _edit_json(path: Path, **changes) -> None:
     path.write_text(json.dumps({**json.loads(path.read_text()), **changes}, indent=1))
 
 
+def _drop(path: Path, key: str) -> None:
+    """Remove `key` from a JSON object file or an archive."""
+    if path.suffix == ".json":
+        path.write_text(json.dumps({k: v for k, v in json.loads(path.read_text()).items() if k != key}))
+        return
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files if k != key}
+    np.savez_compressed(path, **arrays)
+
+
 @pytest.mark.parametrize("damage, file, says", [
     (lambda d: (d / "arrays.npz").unlink(), "arrays.npz", "missing"),
     (lambda d: (d / "thing.json").unlink(), "thing.json", "missing"),
@@ -122,6 +132,8 @@ def test_an_extra_file_is_ignored_and_a_missing_folder_refused(tmp_path):
     (lambda d: _rezip(d / "arrays.npz", save_id=np.array("0" * 32)), "arrays.npz", "another saved artefact"),
     (lambda d: (d / "arrays.npz").write_bytes(b"PK\x03\x04 not a zip"), "arrays.npz", "not a readable .npz"),
     (lambda d: (d / "names.json").write_text('{"list": 1, "list": 2}'), "names.json", "appears twice"),
+    (lambda d: _drop(d / "thing.json", "n"), "thing.json", "no 'n'"),
+    (lambda d: _drop(d / "arrays.npz", "f"), "arrays.npz", "no array 'f'"),
     (lambda d: _edit_json(d / "thing.json", n=True), "thing.json", "expected int"),
     (lambda d: _edit_json(d / "thing.json", n=float("nan")), "thing.json", "expected int"),
 ])
@@ -265,3 +277,19 @@ def test_corrupted_copies_of_every_kind_never_lie(saved):
     # the corruptions took effect: most copies are refused, and a junk file beside the files is not
     assert r["totals"]["refused"] > 100 and r["by_kind"]["junk_file"].get("same", 0) > 0
     assert r["by_kind"]["junk_file"].get("refused", 0) == 0
+
+
+def test_keys_past_int64_round_trip_as_decimal_text(saved, tmp_path):
+    # what `save` writes for a controller on the paper's grids (object keys): here the same
+    # keys as text, read back as Python ints
+    item = saved["concise_choice_controller_b"]
+    folder = _copy(item, tmp_path)
+    arrays = _arrays(folder / "controller.npz")
+    np.savez_compressed(folder / "controller.npz", **{**arrays, "key": arrays["key"].astype(str)})
+    resign(folder, "controller.json")
+    back = item["loader"](folder, item["problem"])
+    assert back.key.dtype == object and back.key.tolist() == item["answer"]["key"].tolist()
+    np.savez_compressed(folder / "controller.npz", **{**arrays, "key": np.array(["12", "x3"])})
+    resign(folder, "controller.json")
+    with pytest.raises(StoreError, match="'key' is not decimal text"):
+        item["loader"](folder, item["problem"])
