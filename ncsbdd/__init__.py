@@ -19,8 +19,8 @@ __version__ = "0.1.0"
 
 #: public name -> the module that defines it
 _EXPORTS = {
-    **dict.fromkeys(("NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError"),
-                    "errors"),
+    **dict.fromkeys(("NcsbddError", "ParameterError", "ProblemFileError", "SpecError", "ModelTooLargeError",
+                     "StoreError"), "errors"),
     **dict.fromkeys(("Box", "Grid"), "grid"),
     **dict.fromkeys(("HoldRange", "Network", "Timing", "timing"), "network"),
     **dict.fromkeys(("FlowAccuracy", "Plant"), "plant"),
@@ -47,7 +47,7 @@ if TYPE_CHECKING:  # what a type checker and an editor see; at run time `__getat
     from .api import abstract, simulate, synthesize
     from .controller import (BddController, BddGrowthController, ChoiceController, ConciseController, Controller,
                              GrowthController, Step, TableController)
-    from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError
+    from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError, StoreError
     from .executor import Executor, ExecutorError
     from .grid import Box, Grid
     from .growth import GrowthModel
