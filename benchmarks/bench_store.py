@@ -317,8 +317,8 @@ def fuzz(copies: int, seed: int = 0, timeout: float = 20.0, workdir: Path | None
     -------
     dict
         ``totals`` (outcome -> copies), ``by_kind`` (corruption -> outcome -> copies), ``raw``
-        (exception -> copies), ``refused_as`` (error class -> copies), ``examples`` (a few copies per bad outcome), ``artefacts``,
-        ``seconds``.
+        (exception -> copies), ``refused_as`` (error class -> copies), ``examples`` (a few copies
+        per bad outcome), ``artefacts``, ``seconds``.
     """
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="bench_store_") as tmp:

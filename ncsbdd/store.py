@@ -327,7 +327,8 @@ class Stored:
                 self.fail(f"array {name!r} holds a value that is not finite", file)
         if arr.size and arr.dtype.kind in "iuf" and (spec.lo is not None or spec.hi is not None):
             vals = arr[~np.isnan(arr)] if arr.dtype.kind == "f" else arr
-            if vals.size and (spec.lo is not None and vals.min() < spec.lo or spec.hi is not None and vals.max() > spec.hi):
+            low = spec.lo is not None and vals.size and vals.min() < spec.lo
+            if low or spec.hi is not None and vals.size and vals.max() > spec.hi:
                 self.fail(f"array {name!r} holds values in [{vals.min()}, {vals.max()}], outside "
                           f"[{spec.lo}, {spec.hi}]", file)
 

@@ -106,7 +106,8 @@ def _drop(path: Path, key: str) -> None:
     (lambda d: _edit_json(d / "thing.json", format_version=2), "thing.json", "format 2.*re-run"),
     (lambda d: _edit_json(d / "thing.json", format_version=store.FORMAT_VERSION + 1), "thing.json",
      f"format {store.FORMAT_VERSION + 1}"),
-    (lambda d: (_edit_json(d / "thing.json", artefact="other"), resign(d, "thing.json")), "thing.json", "holds a 'other'"),
+    (lambda d: (_edit_json(d / "thing.json", artefact="other"), resign(d, "thing.json")), "thing.json",
+     "holds a 'other'"),
 ])
 def test_each_failure_is_a_store_error_naming_the_file(tmp_path, damage, file, says):
     folder = toy(tmp_path / "t")

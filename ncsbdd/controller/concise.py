@@ -286,7 +286,8 @@ class ConciseController(Controller):
         stored.require(all(isinstance(s, str) for s in spec_states), "'spec_states' are not names")
         spec = f("spec", (dict, type(None)))
         common = dict(grid_x=grid_x, grid_u=grid_u, n_min=n_min, n_max=n_max,
-                      kind=f("kind", str, choices=("safety", "final", "accept", "persist")), spec_name=f("spec_name", str),
+                      kind=f("kind", str, choices=("safety", "final", "accept", "persist")),
+                      spec_name=f("spec_name", str),
                       spec_states=spec_states, a0=f("a0", int, lo=0, hi=grid_u.size - 1),
                       theta_s=f("theta_s", float, lo=0), backend=f("backend", str),
                       fingerprint=f("fingerprint", dict), bdd_nodes=f("bdd_nodes", (int, type(None)), lo=0),
@@ -316,7 +317,8 @@ def _read_arrays(stored, n_x: int, n_u: int, n_min: int, n_max: int, n_q: int) -
         stored.require(all(k.isdigit() and len(k) < 400 for k in a["key"].tolist()), "'key' is not decimal text", file)
         a["key"] = np.array([int(k) for k in a["key"].tolist()], dtype=object)
     limit = (n_max + 1) * n_x * n_u * n_u * n_paths  # encode_entry's keys lie below
-    stored.require(w == 0 or (a["key"].min() >= 0 and a["key"].max() < limit), "'key' holds keys outside the entries", file)
+    stored.require(w == 0 or (a["key"].min() >= 0 and a["key"].max() < limit),
+                   "'key' holds keys outside the entries", file)
     stored.sorted_unique(file, "key", a["key"])
     for name in ("rank", "xi_next"):
         stored.require(a[name].size == w, f"{name!r} has {a[name].size} entries, 'key' {w}", file)
