@@ -13,6 +13,8 @@ Every name below is importable from here; each loads its module on first use, so
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
@@ -79,3 +81,24 @@ def __getattr__(name: str):
 
 def __dir__() -> list[str]:
     return sorted([*__all__, "__version__"])
+
+
+class _Package(types.ModuleType):
+    """`ncsbdd` itself: `ncsbdd.simulate` is the function, though a subpackage has that name too.
+
+    Loading a subpackage binds it on its parent (`ncsbdd.simulate = <module>`), which would
+    shadow the function whenever the closed loop loads after the first `nb.simulate`; this
+    property keeps the name for the function (`from ncsbdd.simulate import ...` reads
+    `sys.modules` and is not affected).
+    """
+
+    @property
+    def simulate(self):
+        return importlib.import_module(".api", __name__).simulate
+
+    @simulate.setter
+    def simulate(self, value) -> None:
+        pass  # the import system binding the subpackage: the function keeps the name
+
+
+sys.modules[__name__].__class__ = _Package

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .tolerance import RECORD_ATOL, RECORD_RTOL
 from .errors import NcsbddError
 
 __all__ = ["SEMANTICS_VERSION", "FingerprintError", "fingerprint", "check_fingerprint"]
@@ -55,7 +56,7 @@ def _differs(saved, current) -> bool:
     if isinstance(saved, float) or isinstance(current, float):
         if not (_number(saved) and _number(current)):  # None (a flow that is not finite), text, ...
             return saved is not current
-        return not np.isclose(saved, current, rtol=1e-9, atol=1e-12)
+        return not np.isclose(saved, current, rtol=RECORD_RTOL, atol=RECORD_ATOL)
     return type(saved) is not type(current) or saved != current
 
 

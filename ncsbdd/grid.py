@@ -8,11 +8,10 @@ from typing import Sequence
 import numpy as np
 
 from .errors import ParameterError
+from .tolerance import GRID_RTOL
 
 __all__ = ["Box", "Grid"]
 
-#: relative tolerance on grid bounds, so that 1/2e-4 counts as exactly 5000
-GRID_RTOL = 1e-9
 #: the largest integer coordinate a grid may have; a point quantized beyond it is outside
 K_MAX = 2 ** 62
 #: the integer coordinate `Grid.quantize` gives a point that is not finite or beyond `K_MAX`:

@@ -9,10 +9,10 @@ import numpy as np
 
 from .errors import ParameterError, require_finite
 
+from .tolerance import RATIO_TOL
+
 __all__ = ["HoldRange", "HeldCounts", "Network", "Timing", "timing", "hold_count"]
 
-#: a quotient Delta/tau within this of an integer counts as that integer
-RATIO_TOL = 1e-9
 
 
 @dataclass(frozen=True)

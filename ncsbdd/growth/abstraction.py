@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..tolerance import MEET_TOL
 from ..errors import ParameterError
 from ..grid import Grid
 from ..memory import guard
@@ -35,8 +36,6 @@ __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_tab
 
 #: (read-grid point, input) pairs integrated per numpy call
 CHUNK_PAIRS = 1 << 17
-#: a box meets a (closed) cell it touches within this fraction of mu_x
-MEET_TOL = 1e-9
 #: points per input on which the flow error is estimated by step doubling
 ERROR_SAMPLES = 2048
 

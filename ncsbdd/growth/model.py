@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import store
+from ..tolerance import RECORD_ATOL, RECORD_RTOL
 from ..errors import ParameterError
 from ..fingerprint import FingerprintError, check_fingerprint, fingerprint
 from ..symbolic import SymbolicModel
@@ -44,7 +45,7 @@ def check_growth_fingerprint(saved, problem, what: str, where) -> None:
             theirs = np.asarray(saved.get(key), float)
         except (TypeError, ValueError):
             theirs = None
-        if theirs is None or theirs.shape != mine.shape or not np.allclose(theirs, mine, rtol=1e-9, atol=1e-12):
+        if theirs is None or theirs.shape != mine.shape or not np.allclose(theirs, mine, rtol=RECORD_RTOL, atol=RECORD_ATOL):
             raise FingerprintError(f"{where}: this {what} was saved for another problem: its {name} differs")
 
 

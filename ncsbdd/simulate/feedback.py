@@ -44,6 +44,7 @@ from ..errors import ParameterError
 from ..growth.abstraction import box_table, growth_parameters
 from ..network import Network
 from ..problem import Problem
+from ..tolerance import BOX_RTOL, LABEL_TOL
 from ..progress import progress
 from .closed_loop import DEFAULT_HORIZON, _integrate, initial_point
 from .network import Draws, Link
@@ -51,8 +52,8 @@ from .report import ENDS, Report
 
 __all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL"]
 
-#: a sample is inside its box within `BOX_TOL * (1 + |centre|)`: the integrator's tolerance
-BOX_TOL = 1e-8
+#: a sample is inside its box within `BOX_TOL * (1 + |centre|)` (`tolerance.BOX_RTOL`)
+BOX_TOL = BOX_RTOL
 #: runs stacked in one `solve_ivp` system
 CHUNK_RUNS = 1000
 
@@ -256,7 +257,7 @@ class FeedbackReport(Report):
 
 def _in_box(x: np.ndarray, box: tuple) -> np.ndarray:
     lo, hi = box
-    return np.all((x >= np.asarray(lo) - 1e-9) & (x <= np.asarray(hi) + 1e-9), axis=1)
+    return np.all((x >= np.asarray(lo) - LABEL_TOL) & (x <= np.asarray(hi) + LABEL_TOL), axis=1)
 
 
 # --------------------------------------------------------------------------------------------

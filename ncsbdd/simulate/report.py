@@ -26,12 +26,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..network import Network
+from ..tolerance import REPORT_TOL
 from .network import Bounds
 
 __all__ = ["RunResult", "SimulationReport", "SharedReport", "SimulationWarning", "TOLERANCE", "ENDS"]
 
-#: absolute slack of every bound check (deviation vs guarantee, timing vs modeled bounds)
-TOLERANCE = 1e-9
+#: absolute slack of every bound check (`tolerance.REPORT_TOL`)
+TOLERANCE = REPORT_TOL
 #: how a run can end (`RunResult.end`), in the order the summaries count them
 ENDS = ("horizon", "reached", "no_input", "lost", "outside_model")
 

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING, Iterable, Sequence, Union
 
 import numpy as np
 
+from ..tolerance import LABEL_TOL
 from ..errors import SpecError
 
 if TYPE_CHECKING:
@@ -36,8 +37,8 @@ __all__ = [
     "trajectory", "safe", "reach", "persist",
 ]
 
-#: absolute tolerance of every label test
-TOLERANCE = 1e-9
+#: absolute tolerance of every label test (`tolerance.LABEL_TOL`)
+TOLERANCE = LABEL_TOL
 
 
 class SpecWarning(UserWarning):

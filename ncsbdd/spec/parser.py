@@ -19,6 +19,7 @@ from lark.exceptions import UnexpectedInput
 from lark.lark import PostLex
 
 from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
+from ..tolerance import LABEL_TOL
 from .automaton import Automaton
 from .growth_block import compile_growth
 from .spec_block import SpecBlocks, counted
@@ -513,7 +514,7 @@ class _Compiler(SpecBlocks, Reporter):
                                  f"one, or one per input ({', '.join(plant.input_names)})")
             for i in range(n):
                 v, lo, hi = a0[min(i, len(a0) - 1)], plant.input_lo[i], plant.input_hi[i]
-                if not lo - 1e-9 <= v <= hi + 1e-9:
+                if not lo - LABEL_TOL <= v <= hi + LABEL_TOL:
                     self.fail(value, f"synthesize: initial_input {v:g} lies outside the input "
                                      f"{plant.input_names[i]} in [{lo:g}, {hi:g}]")
             values["initial_input"] = a0
@@ -525,7 +526,7 @@ class _Compiler(SpecBlocks, Reporter):
                                  f"({', '.join(plant.state_names)})")
             for i, v in enumerate(x0):
                 lo, hi = plant.state_lo[i], plant.state_hi[i]
-                if not lo - 1e-9 <= v <= hi + 1e-9:
+                if not lo - LABEL_TOL <= v <= hi + LABEL_TOL:
                     self.fail(value, f"synthesize: x0 {v:g} lies outside the state "
                                      f"{plant.state_names[i]} in [{lo:g}, {hi:g}]")
             values["x0"] = x0
