@@ -29,6 +29,7 @@ from ..errors import ParameterError
 from ..grid import Grid
 from ..memory import guard
 from ..progress import progress
+from .affine import affine_flow
 from .bound import flow_error, growth_matrix, radii
 
 __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_table", "growth_parameters",
@@ -222,8 +223,10 @@ def box_table(problem, points: np.ndarray, v: np.ndarray, steps: int, L: np.ndar
         r[:, j + 1] = radii(L, r[:, j], tau, plant.substeps) + error
     c = np.array(points, dtype=float)
     delta = np.empty((c.shape[0], steps, plant.n))
+    affine = affine_flow(plant, tau, u_pts)  # a field affine in the state: one map per input
     for j in range(steps):
-        c = plant.flow(tau, c, u_pts[v])
+        c = plant.flow(tau, c, u_pts[v]) if affine is None else \
+            np.einsum("kij,kj->ki", affine[0][v], c) + affine[1][v]
         delta[:, j] = c - points
     return delta, r[v]
 
@@ -274,8 +277,8 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     for start in range(0, pairs, chunk):
         idx = np.arange(start, min(start + chunk, pairs))
         d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
-        delta.reshape(pairs, steps, plant.n)[idx] = d
-        radius[idx % n_u] = rad
+        delta.reshape(pairs, steps, plant.n)[idx[0]:idx[-1] + 1] = d  # a chunk is a run of pairs
+        radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
         bar.update(idx.size)
     bar.close()
     flow_seconds = time.perf_counter() - t0
