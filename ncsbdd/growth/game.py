@@ -164,21 +164,28 @@ class GrowthGame:
         a, paths = self.arrays, self.paths[n]["states"]
         labels = _box_labels(self.automaton, self.theta_s)
         out = np.ones((paths.shape[0], self.n_s), dtype=bool)
-        s_all = np.arange(self.n_s)
-        for start in range(0, self.n_s, CHUNK):
-            s = s_all[start:start + CHUNK]
-            xi, b = self._states(s)
+        per = 1 if a.ideal else self.n_u  # states per cell: s = xi * n_u + b
+        step = max(1, CHUNK // per)
+        shape, d = np.asarray(a.grid_x.shape), a.grid_x.dim
+        for first in range(0, a.n_x, step):  # a block of cells and all their states, by (cell, b)
+            xi = np.arange(first, min(first + step, a.n_x))
+            span = slice(first * per, (first + xi.size) * per)
+            point, k, rr = a.centres(1, xi, 0), a.k_cells[xi], a.r_index[xi]
             for i in range(n):  # tube box B_{i+1}
-                if i == 0:
-                    c, r = a.centres(1, xi, 0), np.broadcast_to(0.5 * a.grid_x.mu, (s.size, a.grid_x.dim))
-                    inside = np.ones(s.size, dtype=bool)
+                if i == 0:  # the cell itself: the same for every b
+                    c = np.asfortranarray(point[:, self.cols])
+                    r = np.broadcast_to(0.5 * a.grid_x.mu[self.cols], (xi.size, self.cols.size))
+                    ok = {q: np.repeat(_inside_label(c, r, labels[q]), per) for q in np.unique(paths[:, i])}
                 else:
-                    c, r = a.centres(i + 1, xi, b), a.radius[b, i]
-                    inside = a.box(i, xi, b)[2]
-                c, r = c[:, self.cols], r[:, self.cols]
-                ok = {q: _inside_label(c, r, labels[q]) & inside for q in np.unique(paths[:, i])}
+                    # column-major: the label tests reduce over the coordinates, as whole columns
+                    c = np.asfortranarray((point[:, None, :] + a.delta[rr, :, i - 1]).reshape(-1, d)[:, self.cols])
+                    r = np.broadcast_to(a.radius[:, i][:, self.cols], (xi.size, self.n_u, self.cols.size))
+                    r = np.asfortranarray(r.reshape(-1, self.cols.size))
+                    inside = np.all((k[:, None] + a.lo_off[rr, :, i - 1] >= 0) &
+                                    (k[:, None] + a.hi_off[rr, :, i - 1] < shape), axis=-1).ravel()
+                    ok = {q: _inside_label(c, r, labels[q]) & inside for q in np.unique(paths[:, i])}
                 for p in range(paths.shape[0]):
-                    out[p, start:start + s.size] &= ok[paths[p, i]]
+                    out[p, span] &= ok[paths[p, i]]
         return out
 
     def _window(self) -> None:
