@@ -134,3 +134,21 @@ def test_a_growth_controller_reloads_as_a_controller(growth, tmp_path):
     back = nb.Controller.load(ctrl.save(tmp_path / "c"), p)
     assert type(back) is type(ctrl)
     np.testing.assert_array_equal(back.enabled_table, ctrl.enabled_table)
+
+
+def test_the_four_games_offer_the_written_protocol(growth, tiny_b):
+    from ncsbdd.growth.bdd import BddGrowthGame
+    from ncsbdd.growth.game import GrowthGame
+    from ncsbdd.synthesis import BddGame, ExplicitGame, build_product
+    from ncsbdd.synthesis.protocol import EntrySet, Game
+
+    p, model, _ = growth
+    spec = p.specs["box"]
+    games = [GrowthGame(model.arrays, p, spec, 0.1), BddGrowthGame(model.arrays, p, spec, 0.1)]
+    auto = nb.safe(tiny_b.plant.state_names, [-0.8, -0.8], [0.8, 0.8])
+    games.append(ExplicitGame.build(build_product(tiny_b, nb.abstract(tiny_b, backend="explicit").arrays, auto, 0.25)))
+    games.append(BddGame.build(nb.abstract(tiny_b, backend="bdd"), auto, 0.25))
+    for game in games:
+        assert isinstance(game, Game) and isinstance(game.close, EntrySet), type(game).__name__
+        z = game.cpre(game.close, game.close)  # a safety step, restricted to `among`
+        assert (z & ~game.close) == game.false  # nothing outside `among`
