@@ -139,7 +139,6 @@ class GrowthGame:
         for u in range(self.n_u):
             self.valid_u[u // 64] |= np.uint64(1) << np.uint64(u % 64)
         self._matched = {n: self._match(n) for n in a.n_range}  # n -> (P, n_s) bool
-        self._window()
         self._cpre = None
         self._tables: dict = {}  # (kind, q) -> (digest of z_q, its table), see `_table`
         self._memo = InputMemo(self.size)  # the entries that joined a cpre, their input words
@@ -187,6 +186,12 @@ class GrowthGame:
                 for p in range(paths.shape[0]):
                     out[p, span] &= ok[paths[p, i]]
         return out
+
+    def _bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """`(dlo, dhi)` of `_window`, made on first use: only the sweeping CPre reads them."""
+        if "dlo" not in self.__dict__:
+            self._window()
+        return self.dlo, self.dhi
 
     def _window(self) -> None:
         """Offsets `[dlo, dhi]` that hold every successor box of a cell (the reverse window)."""
@@ -294,7 +299,8 @@ class GrowthGame:
             return self._pre
         a = self.arrays
         self._pre = None
-        if int(np.prod(self.dhi - self.dlo + 1)) <= PREIMAGE_WINDOW:
+        dlo, dhi = self._bounds()
+        if int(np.prod(dhi - dlo + 1)) <= PREIMAGE_WINDOW:
             return None
         t = self._ideal_static()
         shape = np.asarray(a.grid_x.shape, dtype=np.int64)
@@ -367,7 +373,7 @@ class GrowthGame:
         so a dilation one dimension at a time (a shifted OR per offset, or prefix sums when the
         window is wide)."""
         out = cells.reshape(self.arrays.grid_x.shape)
-        for d, (lo, hi) in enumerate(zip(self.dlo, self.dhi)):
+        for d, (lo, hi) in enumerate(zip(*self._bounds())):
             lo, hi, size = int(lo), int(hi), out.shape[d]
             if hi - lo > 8:  # acc[k] = any(out[k + lo .. k + hi]) from prefix sums along d
                 c = np.concatenate([np.zeros_like(out.take([0], axis=d), dtype=np.int32),
