@@ -94,9 +94,9 @@ def artefacts(workdir: Path, quick: bool = False) -> list[dict]:
     for problem, spec, tag in ((loop_b, box_b, "b"), (loop_a, home_a, "a"))[quick:]:
         for backend in ("explicit", "bdd"):
             model = nb.abstract(problem, backend=backend)
+            ctrl = nb.synthesize(model, spec)  # first: the BDD game declares its vectors in the model's manager
             add(f"concise_model_{tag}_{backend}", model, problem, model_load)
-            add(f"concise_{'table' if backend == 'explicit' else 'bdd'}_controller_{tag}",
-                nb.synthesize(model, spec), problem, ctrl_load)
+            add(f"concise_{'table' if backend == 'explicit' else 'bdd'}_controller_{tag}", ctrl, problem, ctrl_load)
     lazy_b = nb.load(ROOT / "specs/borri2012_loop_b_coarse.ncs")
     add("concise_choice_controller_b", nb.synthesize(lazy_b, lazy=True, x0=[0.5, 0.5]), lazy_b, ctrl_load)
     workdir.mkdir(parents=True, exist_ok=True)
@@ -108,8 +108,9 @@ def artefacts(workdir: Path, quick: bool = False) -> list[dict]:
             model = nb.abstract(problem, backend=backend)
             # the growth-bound model's own reader where `SymbolicModel.load` reads the concise one only
             loader = model_load if isinstance(model, nb.SymbolicModel) else type(model).load
+            ctrl = nb.synthesize(model)
             add(f"growth_model_{net}_{backend}", model, problem, loader)
-            add(f"growth_controller_{net}_{backend}", nb.synthesize(model), problem, ctrl_load)
+            add(f"growth_controller_{net}_{backend}", ctrl, problem, ctrl_load)
     return out
 
 

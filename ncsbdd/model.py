@@ -341,14 +341,15 @@ class BddModel(ConciseModel):
         return {"bdds.npz": buf.getvalue()}
 
     def _load_backend(self, stored: store.Stored) -> None:
-        # A fresh manager in the saved order (one `ite` per saved node), refused unless that
-        # order and the vectors are the ones this problem and order declare.
-        want = Manager()
-        self.vars = declare_model_vars(want, self.problem, self.order)
+        # A fresh manager in the saved order (one `ite` per saved node; the order may have been
+        # reordered, and a synthesis may have declared its own vectors beside the model's),
+        # refused unless it declares the model's vectors at this problem's sizes.
+        self.vars = declare_model_vars(Manager(), self.problem, self.order)
         self.manager, roots = stored.parse("the BDD dump", Manager.from_file, io.BytesIO(stored.bytes("bdds.npz")),
                                            file="bdds.npz")
-        stored.require(self.manager.var_order() == want.var_order() and self.manager.vectors == want.vectors,
-                       f"its variables are not those of the {self.order} order of this problem", "bdds.npz")
+        have = {v.name: v for v in self.manager.vectors}
+        wrong = [v.name for v in (*self.vars.state, *self.vars.state_next) if have.get(v.name) != v]
+        stored.require(not wrong, f"its vectors {wrong} are not those of this problem's model", "bdds.npz")
         names = {"valid", "relation"} | ({"end", "step"} if 1 in self.holds else set())
         stored.require(set(roots) == names, f"holds the BDDs {sorted(roots)}, expected {sorted(names)}", "bdds.npz")
         self.valid, self.relation = roots["valid"], roots["relation"]
