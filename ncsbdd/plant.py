@@ -45,6 +45,15 @@ class Plant:
     abstraction : {"delta_gas", "growth_bound"}
         The symbolic model `ncsbdd.abstract` builds by default: the concise model of Sec. 4
         (delta-GAS plants) or the growth-bound model of Sec. 4b.
+    disturbance, measurement_error : sequence of float, optional
+        The growth-bound model's `w` (`r' = L(u) r + w`) and `z` (a sensed state within `z`
+        of the true one), one entry >= 0 per state (DESIGN.md Sec. 4c); default zeros.
+    integrator : tuple, optional
+        ``("rk4",)`` (default: `substeps` fixed steps) or ``("dopri5", rtol, atol)``: the flow
+        by scipy's adaptive Dormand-Prince (`solve_ivp`, method RK45) at those tolerances.
+    flow_error : sequence of float, optional
+        A bound on the flow's own error per state, added to every growth-bound radius in
+        place of the step-doubling estimate (zeros: SCOTS's semantics); default estimated.
 
     Raises
     ------
@@ -58,7 +67,8 @@ class Plant:
                  state_names: Sequence[str] | None = None, input_names: Sequence[str] | None = None,
                  substeps: int = 10, exprs: Sequence[Expr] | None = None,
                  params: Mapping[str, float] | None = None, growth=None,
-                 abstraction: str = "delta_gas"):
+                 abstraction: str = "delta_gas", disturbance=None, measurement_error=None,
+                 integrator=("rk4",), flow_error=None):
         self.f, self.states, self.inputs = f, states, inputs
         self.state_names = tuple(state_names or (f"x{i + 1}" for i in range(states.dim)))
         self.input_names = tuple(input_names or (f"u{i + 1}" for i in range(inputs.dim)))
@@ -79,12 +89,14 @@ class Plant:
             raise ParameterError("Plant", "abstraction", f"expected one of {ABSTRACTIONS}, got {abstraction!r}")
         self.abstraction = abstraction
         self.growth = check_growth(growth, states.dim, self.input_names, self.params)
+        self.disturbance, self.measurement_error, self.integrator, self.flow_error = _check_uncertainty(
+            states.dim, disturbance, measurement_error, integrator, flow_error)
 
     @classmethod
     def from_exprs(cls, exprs: Sequence[Expr], states: Box, inputs: Box, state_names: Sequence[str],
                    input_names: Sequence[str], substeps: int = 10,
                    params: dict[str, float] | None = None, growth=None,
-                   abstraction: str = "delta_gas") -> "Plant":
+                   abstraction: str = "delta_gas", **uncertainty) -> "Plant":
         """Plant whose derivatives are expression trees over the named states, inputs and params.
 
         Parameters
@@ -99,8 +111,8 @@ class Plant:
         params : mapping of str to float, optional
             The names `exprs` read as constants; kept as `plant.params`, so that
             `ncsbdd.certify` differentiates `exprs` with them.
-        growth, abstraction
-            As for `Plant`.
+        growth, abstraction, **uncertainty
+            As for `Plant` (`disturbance`, `measurement_error`, `integrator`, `flow_error`).
 
         Returns
         -------
@@ -121,7 +133,8 @@ class Plant:
                 out[:, i] = fn(cols)
             return out
 
-        return cls(f, states, inputs, names_x, names_u, substeps, exprs, params, growth, abstraction)
+        return cls(f, states, inputs, names_x, names_u, substeps, exprs, params, growth, abstraction,
+                   **uncertainty)
 
     def check_field(self, samples: int = 64, seed: int = 0) -> None:
         """Raise `ParameterError` when `f` is not finite, or of the wrong shape, on a sample of X x U."""
@@ -162,7 +175,8 @@ class Plant:
         x : ndarray (M, n)
         u : ndarray (M, m) or (m,)
         substeps : int, optional
-            Overrides the plant's RK4 steps.
+            Overrides the plant's RK4 steps (with ``integrator = dopri5``, `substeps / self.substeps`
+            times as many steps: the tolerances divided by its fifth power).
 
         Returns
         -------
@@ -171,6 +185,10 @@ class Plant:
         """
         x = np.array(x, dtype=float, ndmin=2)
         u = np.broadcast_to(np.asarray(u, dtype=float), (x.shape[0], self.m))
+        if self.integrator[0] == "dopri5":  # finer: the tolerances of a 5th-order method at that many steps
+            finer = (substeps or self.substeps) / self.substeps
+            rtol, atol = (t / finer ** 5 for t in self.integrator[1:])
+            return _dopri5_flow(self.f, tau, x, u, rtol, atol)
         k = substeps or self.substeps
         h = tau / k
         with np.errstate(all="ignore"):
@@ -212,6 +230,70 @@ class Plant:
             warnings.warn(f"RK4 flow error {error:.3g} is {100 * ratio:.2g}% of mu_x; "
                           f"raise substeps (now {self.substeps})", stacklevel=2)
         return FlowAccuracy(error, ratio, samples, self.substeps, int(samples - both.sum()))
+
+
+#: points integrated together by `_dopri5_flow`: its error control is scipy's RMS norm over the
+#: chunk, so the tolerances are divided by sqrt(points x n) to hold per component
+DOPRI5_CHUNK = 256
+
+
+def _check_uncertainty(n: int, disturbance, measurement_error, integrator, flow_error):
+    """`(w, z, integrator, flow_error)` checked: vectors of `n` finite entries >= 0 (None for an
+    estimated flow error), the integrator ``("rk4",)`` or ``("dopri5", rtol, atol)``."""
+    def vector(name, value, default):
+        if value is None:
+            return default
+        v = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy() if np.ndim(value) == 0 or \
+            np.size(value) == 1 else np.asarray(value, dtype=float)
+        if v.shape != (n,) or not np.all(np.isfinite(v)) or np.any(v < 0):
+            raise ParameterError("Plant", name, f"expected one finite number >= 0 per state ({n}), got {value!r}")
+        return v
+    w = vector("disturbance", disturbance, np.zeros(n))
+    z = vector("measurement_error", measurement_error, np.zeros(n))
+    e = vector("flow_error", flow_error, None)
+    integrator = tuple(integrator) if not isinstance(integrator, str) else (integrator,)
+    if integrator == ("rk4",):
+        return w, z, integrator, e
+    if len(integrator) == 3 and integrator[0] == "dopri5":
+        rtol, atol = (float(t) for t in integrator[1:])
+        if rtol > 0 and atol > 0 and np.isfinite(rtol) and np.isfinite(atol):
+            return w, z, ("dopri5", rtol, atol), e
+    raise ParameterError("Plant", "integrator", f"expected ('rk4',) or ('dopri5', rtol, atol) with "
+                         f"positive tolerances, got {integrator!r}")
+
+
+def _dopri5_flow(f: VectorField, tau: float, x: np.ndarray, u: np.ndarray, rtol: float,
+                 atol: float) -> np.ndarray:
+    """`phi(tau, x, u)` by scipy's adaptive Dormand-Prince 5(4), `DOPRI5_CHUNK` points per call as
+    one system (each point's error within the tolerances); rows of nan where it fails."""
+    from scipy.integrate import solve_ivp  # here, not at import: half of `import ncsbdd`
+
+    out = np.full_like(x, np.nan)
+    todo = [(start, min(start + DOPRI5_CHUNK, x.shape[0])) for start in range(0, x.shape[0], DOPRI5_CHUNK)]
+    while todo:
+        lo, hi = todo.pop()
+        shape, uu = x[lo:hi].shape, u[lo:hi]
+        scale = np.sqrt(x[lo:hi].size)
+
+        def rhs(t, y):
+            dy = np.asarray(f(y.reshape(shape), uu), dtype=float).ravel()
+            if not np.isfinite(dy).all():  # solve_ivp would shrink its step for ever on a nan
+                raise FloatingPointError
+            return dy
+
+        try:
+            with np.errstate(all="ignore"):
+                sol = solve_ivp(rhs, (0.0, tau), x[lo:hi].ravel(), method="RK45",
+                                rtol=max(rtol / scale, 100 * np.finfo(float).eps), atol=atol / scale)
+            y = sol.y[:, -1].reshape(shape) if sol.success else None
+        except FloatingPointError:
+            y = None
+        if y is not None and np.isfinite(y).all():
+            out[lo:hi] = y
+        elif hi - lo > 1:  # a point that leaves the domain of f: integrate the halves apart
+            mid = (lo + hi) // 2
+            todo += [(lo, mid), (mid, hi)]
+    return out
 
 
 def _check_params(params: Mapping[str, float], variables: Sequence[str]) -> dict[str, float]:

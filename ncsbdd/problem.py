@@ -159,7 +159,9 @@ def from_problem_file(pf) -> Problem:
     plant = Plant.from_exprs(pd.ders, states, inputs, pd.state_names, pd.input_names,
                              substeps=pd.substeps or 10, params=pd.params,
                              growth=getattr(pd, "growth", None),
-                             abstraction=getattr(pd, "abstraction", None) or "delta_gas")
+                             abstraction=getattr(pd, "abstraction", None) or "delta_gas",
+                             disturbance=pd.disturbance, measurement_error=pd.measurement_error,
+                             integrator=pd.integrator or ("rk4",), flow_error=pd.flow_error)
     network = Network(sampling=nd.sampling, bandwidth=nd.bandwidth, compute=tuple(nd.compute),
                       delay=tuple(nd.delay), wait_max=nd.wait_max, dropouts_max=nd.dropouts_max,
                       ideal=bool(getattr(nd, "ideal", False)))

@@ -1,10 +1,12 @@
 """The growth-bound model (DESIGN.md Sec. 4b) as arrays: tube boxes and successor cell boxes.
 
 A cell is the box `xi +- mu_x / 2` of a grid point. Under a fixed input `v` a box `(c, r)`
-steps to `(phi(c, v), beta(r, v) + e(v))`, `beta` the growth bound and `e` the flow's own error
-bound (`bound.py`). From the cell of `xi` this gives the boxes `B_1 = cell(xi)`, `B_{j+1}` =
-step of `B_j`; `B_{j+1}` meets the cells `[lo, hi]` (integer corners, half-open cells
-`[k - 1/2, k + 1/2) mu`, as the quantizer: SCOTS's convention).
+steps to `(phi(c, v), beta(r, v) + e(v))`, `beta` the growth bound (with the disturbance `w`:
+`r' = L r + w`) and `e` the flow's own error bound (`bound.py`). From the cell of `xi` this
+gives the boxes `B_1 = cell(xi)` widened by the measurement error `z` (DESIGN.md Sec. 4c: the
+true state of a sensed cell), `B_{j+1}` = step of `B_j`; the cells `[lo, hi]` (integer corners,
+half-open cells `[k - 1/2, k + 1/2) mu`, as the quantizer) that a sensed successor may fall in
+are those met by `B_{j+1}` widened by `z` again (SCOTS's `compute_gb` does both).
 
 - Ideal network: the state is `xi`, the successors of `(xi, u)` the cells of `B_2` under `u`.
 - NCS: the state is `(xi, b)`; for a hold count `N` the tube is `B_1..B_N` under `b` and the
@@ -70,9 +72,10 @@ class GrowthArrays:
     delta : ndarray (n_r, n_u, steps, n)
         Centre of `B_{j+2}` minus the grid point (nan where the flow is not finite).
     radius : ndarray (n_u, steps + 1, n)
-        Radius of `B_{j+1}` (`radius[:, 0] = mu_x / 2`).
+        Radius of `B_{j+1}` (`radius[:, 0] = mu_x / 2 + z`).
     lo_off, hi_off : ndarray (n_r, n_u, steps, n) int32
-        Cell-index corners of `B_{j+2}` relative to the cell's own index.
+        Cell-index corners of `B_{j+2}` widened by `z` relative to the cell's own index (the
+        successors, and the tube's test of lying in the cells: sound, and exact when `z = 0`).
     """
 
     grid_x: Grid
@@ -216,14 +219,14 @@ def box_table(problem, points: np.ndarray, v: np.ndarray, steps: int, L: np.ndar
     u_pts = gu.points(gu.all_k())
     L = growth_matrix(plant, u_pts) if L is None else L
     error = _flow_errors(problem, points, u_pts) if error is None else error
-    half = 0.5 * problem.grid_x.mu
     r = np.empty((gu.size, steps + 1, plant.n))
-    r[:, 0] = half
+    r[:, 0] = 0.5 * problem.grid_x.mu + plant.measurement_error
     for j in range(steps):
-        r[:, j + 1] = radii(L, r[:, j], tau, plant.substeps) + error
+        r[:, j + 1] = radii(L, r[:, j], tau, plant.substeps, plant.disturbance) + error
     c = np.array(points, dtype=float)
     delta = np.empty((c.shape[0], steps, plant.n))
-    affine = affine_flow(plant, tau, u_pts)  # a field affine in the state: one map per input
+    # a field affine in the state: one RK4 map per input (the adaptive integrator is its own)
+    affine = affine_flow(plant, tau, u_pts) if plant.integrator[0] == "rk4" else None
     for j in range(steps):
         c = plant.flow(tau, c, u_pts[v]) if affine is None else \
             np.einsum("kij,kj->ki", affine[0][v], c) + affine[1][v]
@@ -284,7 +287,7 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
     with np.errstate(invalid="ignore"):
-        r_step = radius[None, :, 1:, :]
+        r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
         lo = np.ceil((delta - r_step) / mu - 0.5 - MEET_TOL)
         hi = np.floor((delta + r_step) / mu + 0.5 + MEET_TOL)
     bad = ~np.isfinite(lo) | ~np.isfinite(hi)

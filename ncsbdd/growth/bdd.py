@@ -37,6 +37,7 @@ from ..bdd import BDD, Manager
 from ..spec.resolve import spec_columns
 from ..spec.automaton import TOLERANCE
 from .abstraction import GrowthArrays
+from .labels import where_holds
 from .game import spec_paths
 
 __all__ = ["BddGrowthGame", "ORDERS"]
@@ -248,9 +249,9 @@ class BddGrowthGame:
             """(n_r, n_u, K) centres and (1, n_u, 1) radii of coordinate d; K the axis or 1."""
             k = (np.arange(self.shape[d])[None, None, :] if not self.read[d] else k_read[:, d][:, None, None])
             point = (k + gx.k_lo[d]).astype(float) * gx.mu[d]
-            if i == 1:
+            if i == 1:  # the cell widened by the measurement error
                 return np.broadcast_to(point, (n_r if self.read[d] else 1, 1, point.shape[2])), \
-                    np.full((1, 1, 1), 0.5 * gx.mu[d])
+                    np.full((1, 1, 1), a.radius[0, 0, d])
             return point + a.delta[:, :, i - 2, d][:, :, None], a.radius[:, i - 1, d][None, :, None]
 
         def conditions(test) -> BDD:
@@ -269,11 +270,32 @@ class BddGrowthGame:
         u = conditions(lambda c, r, j: (c - r >= lo[j] - TOLERANCE) & (c + r <= hi[j] + TOLERANCE))
         for a_lo, a_hi in avoid:
             u &= ~conditions(lambda c, r, j: (c - r <= a_hi[j] + TOLERANCE) & (c + r >= a_lo[j] - TOLERANCE))
+        if not label.is_point and label.where:
+            u &= self._where_rows(i, label, u)
         if i >= 2:
             u &= self.inside_box(i - 1)
         u &= self.state_ok if self.b is not None else self.domain
         self.matched[key] = u
         return u
+
+    def _where_rows(self, i: int, label, within: BDD) -> BDD:
+        """The states `(x, b)` of `within` whose box `B_i` satisfies the label's where conditions
+        (`labels.where_holds`): they read several coordinates at once, so the rows are tested
+        on the arrays, only where `within` (the box part of the label) holds, and built in bulk."""
+        mgr, a = self.mgr, self.arrays
+        vecs = self.x if (i == 1 or self.b is None) else [*self.x, self.b]
+        rows = mgr.to_tuples(within & (self.domain if i == 1 else mgr.true), vecs)
+        if not rows.size:
+            return mgr.false
+        gx = a.grid_x
+        xi = np.ravel_multi_index(tuple(rows[:, :gx.dim].T), gx.shape)
+        if i == 1:
+            c, r = a.centres(1, xi, 0), np.broadcast_to(a.radius[0, 0], (xi.size, gx.dim))
+        else:
+            v = rows[:, gx.dim] if self.b is not None else np.zeros(xi.size, np.int64)
+            c, r = a.centres(i, xi, v), a.radius[v, i - 1]
+        ok = where_holds(label, c[:, self.cols], r[:, self.cols])
+        return mgr.from_tuples(vecs, rows[ok])
 
     def inside_box(self, j: int) -> BDD:
         """The step `B_{j+1}` of `(x, b)` lies inside the grid's cells."""

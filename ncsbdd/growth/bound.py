@@ -9,8 +9,9 @@ state Jacobian over X (`L_ii >= sup df_i/dx_i`, `L_ij >= sup |df_i/dx_j|`). `L(u
 - a Python callable `growth(u) -> (M, n, n)` on input points `u` of shape (M, m), or
 - the interval Jacobian of the plant's expressions over X (`ncsbdd.stability.interval`).
 
-`radii` integrates `r' = L(u) r` with RK4 and the plant's substeps (SCOTS does the same), and
-`flow_error` estimates the error of the plant's RK4 flow by step doubling; the abstraction adds
+`radii` integrates `r' = L(u) r + w` (`w` the plant's disturbance bound, DESIGN.md Sec. 4c)
+with RK4 and the plant's substeps (SCOTS does the same), and `flow_error` estimates the error
+of the plant's flow by step doubling (or takes the plant's given bound); the abstraction adds
 it to every radius.
 """
 
@@ -78,13 +79,16 @@ def _interval_growth(plant, u: np.ndarray) -> np.ndarray:
     return out
 
 
-def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int) -> np.ndarray:
-    """`r(tau)` of `r' = L r`, `r(0) = r0`, by RK4 with `substeps` steps, per input.
+def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int,
+          w: np.ndarray | None = None) -> np.ndarray:
+    """`r(tau)` of `r' = L r + w`, `r(0) = r0`, by RK4 with `substeps` steps, per input.
 
     Parameters
     ----------
     L : ndarray (M, n, n)
     r0 : ndarray (M, n) or (n,)
+    w : ndarray (n,), optional
+        The disturbance bound (DESIGN.md Sec. 4c; SCOTS's `radius_post` adds it so); default 0.
 
     Returns
     -------
@@ -92,7 +96,8 @@ def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int) -> np.ndarra
     """
     r = np.broadcast_to(np.asarray(r0, dtype=float), L.shape[:2]).copy()
     h = tau / substeps
-    step = lambda v: np.einsum("kij,kj->ki", L, v)
+    w = np.zeros(L.shape[1]) if w is None else np.asarray(w, dtype=float)
+    step = lambda v: np.einsum("kij,kj->ki", L, v) + w
     for _ in range(substeps):
         k1 = step(r)
         k2 = step(r + 0.5 * h * k1)
@@ -105,9 +110,13 @@ def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int) -> np.ndarra
 def flow_error(plant, tau: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
     """Per-component bound on the RK4 flow's error at points `x` (M, n) under inputs `u` (M, m).
 
-    Step doubling: `FLOW_ERROR_SAFETY * |phi_K - phi_2K|` (K the plant's substeps); a flow that
-    is not finite gives 0 here (such pairs leave X and are dropped anyway).
+    Step doubling: `FLOW_ERROR_SAFETY * |phi_K - phi_2K|` (K the plant's substeps; for the
+    adaptive integrator, tolerances 32 times tighter); a flow that is not finite gives 0 here
+    (such pairs leave X and are dropped anyway). A plant with a given `flow_error` bound
+    (`Plant.flow_error`; zeros: SCOTS's semantics) gets that bound, nothing is integrated.
     """
+    if getattr(plant, "flow_error", None) is not None:
+        return np.broadcast_to(plant.flow_error, np.shape(x)).copy()
     coarse = plant.flow(tau, x, u)
     fine = plant.flow(tau, x, u, substeps=2 * plant.substeps)
     err = FLOW_ERROR_SAFETY * np.abs(coarse - fine)

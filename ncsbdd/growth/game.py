@@ -4,8 +4,9 @@ A product entry is `(q, s)`: `s` a state of the growth-bound model (`xi`, or `(x
 the spec state the last block ended in (`q = n_q`: the virtual `q_init` whose successors are
 `init`). Entries are dense: index `q * n_s + s`. For every hold count `N`, `Paths_N(q)` are the
 paths of length `N` starting at a successor of `q`; a path is *matched* at `s` when every tube
-box `B_i` lies inside the label of its `i`-th state (a box label: inside the box and meeting
-no avoid box; a point label: within `theta_s`) and inside the union of the cells. Then
+box `B_i` lies inside the label of its `i`-th state (`labels.py`: a box label: inside the box,
+meeting no avoid box, its where conditions holding; a point label: within `theta_s`; `B_1` is
+the cell widened by the measurement error) and inside the union of the cells. Then
 
     CPre(Z)(q, s) = exists u: forall N: exists p in Paths_N(q) matched at s:
                     final(p) or (the step of B_N is inside the cells and
@@ -32,6 +33,7 @@ from ..entries import InputMemo, set_digest
 from ..errors import SpecError
 from ..spec.resolve import spec_columns
 from .abstraction import GrowthArrays
+from .labels import inside_label
 from .sets import EntrySet, LazyPairs, PairSet, SparsePairs
 
 __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs", "GrowthGame", "spec_paths"]
@@ -81,27 +83,6 @@ def spec_paths(automaton, n_range) -> dict:
                   "marked": automaton.marked(walks),
                   "first_final": np.where(hits.any(axis=1), hits.argmax(axis=1), n)}
     return out
-
-
-def _box_labels(automaton, theta_s: float):
-    """Per spec state: (lo, hi, avoid) bounds a box must lie in, on the spec coordinates."""
-    out = []
-    for label in automaton.labels:
-        if label.is_point:
-            p = np.asarray(label.point)
-            out.append((p - theta_s, p + theta_s, ()))
-        else:
-            out.append((np.asarray(label.lo), np.asarray(label.hi), label.avoid))
-    return out
-
-
-def _inside_label(c: np.ndarray, r: np.ndarray, bounds, tol: float = 1e-9) -> np.ndarray:
-    """Boxes `(c, r)` (..., d) inside `[lo, hi]` and meeting no avoid box (closed, `tol`)."""
-    lo, hi, avoid = bounds
-    ok = np.all((c - r >= lo - tol) & (c + r <= hi + tol), axis=-1)
-    for a_lo, a_hi in avoid:
-        ok &= ~np.all((c - r <= np.asarray(a_hi) + tol) & (c + r >= np.asarray(a_lo) - tol), axis=-1)
-    return ok
 
 
 def _sat(mask: np.ndarray, shape) -> np.ndarray:
@@ -161,7 +142,7 @@ class GrowthGame:
     def _match(self, n: int) -> np.ndarray:
         """(P, n_s): path `p` of length `n` matched by the tube of every state."""
         a, paths = self.arrays, self.paths[n]["states"]
-        labels = _box_labels(self.automaton, self.theta_s)
+        labels = self.automaton.labels
         out = np.ones((paths.shape[0], self.n_s), dtype=bool)
         per = 1 if a.ideal else self.n_u  # states per cell: s = xi * n_u + b
         step = max(1, CHUNK // per)
@@ -173,8 +154,9 @@ class GrowthGame:
             for i in range(n):  # tube box B_{i+1}
                 if i == 0:  # the cell itself: the same for every b
                     c = np.asfortranarray(point[:, self.cols])
-                    r = np.broadcast_to(0.5 * a.grid_x.mu[self.cols], (xi.size, self.cols.size))
-                    ok = {q: np.repeat(_inside_label(c, r, labels[q]), per) for q in np.unique(paths[:, i])}
+                    r = np.broadcast_to(a.radius[0, 0][self.cols], (xi.size, self.cols.size))
+                    ok = {q: np.repeat(inside_label(labels[q], c, r, self.theta_s), per)
+                          for q in np.unique(paths[:, i])}
                 else:
                     # column-major: the label tests reduce over the coordinates, as whole columns
                     c = np.asfortranarray((point[:, None, :] + a.delta[rr, :, i - 1]).reshape(-1, d)[:, self.cols])
@@ -182,7 +164,7 @@ class GrowthGame:
                     r = np.asfortranarray(r.reshape(-1, self.cols.size))
                     inside = np.all((k[:, None] + a.lo_off[rr, :, i - 1] >= 0) &
                                     (k[:, None] + a.hi_off[rr, :, i - 1] < shape), axis=-1).ravel()
-                    ok = {q: _inside_label(c, r, labels[q]) & inside for q in np.unique(paths[:, i])}
+                    ok = {q: inside_label(labels[q], c, r, self.theta_s) & inside for q in np.unique(paths[:, i])}
                 for p in range(paths.shape[0]):
                     out[p, span] &= ok[paths[p, i]]
         return out

@@ -4,7 +4,9 @@ A state of a specification carries a *label*, a closed set of points on the auto
 coordinates (a subset of the plant's states, named in `coords`):
 
 - `PointLabel`: the points within `spec_precision` (infinity norm) of one point;
-- `BoxLabel`: the points of a box, minus some *avoid* boxes.
+- `BoxLabel`: the points of a box, minus some *avoid* boxes, and, when given, where
+  conditions `g(x) >= 0` hold (a *predicate set*, DESIGN.md Sec. 4c; the games decide a
+  box against them soundly, `ncsbdd.growth.labels`).
 
 Both answer alike: `contains(points, spec_precision)`, `distance(points)` (how far points are
 from the label, the closed-loop simulation's *deviation*), `is_point`, and `to_dict()`, whose
@@ -28,14 +30,20 @@ import numpy as np
 
 from ..tolerance import LABEL_TOL
 from ..errors import SpecError
+from ..expr import Binary, Call, Expr, Num, Unary, Var
 
 if TYPE_CHECKING:
     import networkx as nx
 
 __all__ = [
     "TOLERANCE", "Label", "PointLabel", "BoxLabel", "label_from_dict", "Automaton", "SpecWarning",
-    "trajectory", "safe", "reach", "persist",
+    "trajectory", "safe", "reach", "persist", "WHERE_AT",
 ]
+
+#: how a box is tested against a label's where conditions: "box" (soundly, over the whole
+#: box: interval arithmetic) or "centre" (at the box's centre only: SCOTS's way, whose
+#: conditions carry their own margins)
+WHERE_AT = ("box", "centre")
 
 #: absolute tolerance of every label test (`tolerance.LABEL_TOL`)
 TOLERANCE = LABEL_TOL
@@ -151,14 +159,43 @@ class BoxLabel:
     avoid : tuple of (lo, hi) pairs
         Boxes removed from the label (each closed, tested with the same tolerance, so a
         point within 1e-9 of an avoid box is excluded).
+    where : tuple of Expr
+        Conditions `g >= 0` over the coordinates named `names` (a predicate set: the label is
+        the box minus the avoid boxes where every condition holds).
+    names : tuple of str
+        The coordinates' names, in order, as `where` reads them (needed with `where`).
+    where_at : {"box", "centre"}
+        How a box (a cell) is tested against `where` (`WHERE_AT`): inside when every
+        condition holds on the whole box, by interval arithmetic ("box"), or at its centre
+        ("centre", SCOTS's convention).
     """
 
     lo: tuple[float, ...]
     hi: tuple[float, ...]
     avoid: tuple[tuple[tuple[float, ...], tuple[float, ...]], ...] = ()
+    where: tuple[Expr, ...] = ()
+    names: tuple[str, ...] = ()
+    where_at: str = "box"
 
     def __post_init__(self):
         lo, hi = _floats(self.lo, "BoxLabel: lo"), _floats(self.hi, "BoxLabel: hi")
+        where = tuple(self.where)
+        if where:
+            names = tuple(self.names)
+            if len(names) != len(lo):
+                raise SpecError(f"BoxLabel: where conditions need one name per coordinate "
+                                f"({len(lo)}), got {names!r}")
+            for g in where:
+                if not isinstance(g, Expr):
+                    raise SpecError(f"BoxLabel: a where condition must be an Expr (g >= 0), got {g!r}")
+                unknown = sorted(g.names() - set(names))
+                if unknown:
+                    raise SpecError(f"BoxLabel: a where condition reads {', '.join(unknown)}; "
+                                    f"expected the label's coordinates ({', '.join(names)})")
+            if self.where_at not in WHERE_AT:
+                raise SpecError(f"BoxLabel: where_at must be one of {WHERE_AT}, got {self.where_at!r}")
+            object.__setattr__(self, "names", names)
+        object.__setattr__(self, "where", where)
         _check_box(lo, hi, "BoxLabel")
         avoid = []
         for i, pair in enumerate(self.avoid):
@@ -201,7 +238,18 @@ class BoxLabel:
         inside = _in_box(array, self.lo, self.hi)
         for a_lo, a_hi in self.avoid:
             inside &= ~_in_box(array, a_lo, a_hi)
+        if self.where:
+            inside &= self.conditions_hold(array)
         return inside
+
+    def conditions_hold(self, points: np.ndarray) -> np.ndarray:
+        """Where every `where` condition holds at `points` (M, dim), within the tolerance."""
+        env = {name: points[:, i] for i, name in enumerate(self.names)}
+        ok = np.ones(points.shape[0], dtype=bool)
+        with np.errstate(all="ignore"):
+            for g in self.where:
+                ok &= np.broadcast_to(g.evaluate(env), ok.shape) >= -TOLERANCE
+        return ok
 
     @property
     def is_point(self) -> bool:
@@ -236,8 +284,43 @@ class BoxLabel:
     def to_dict(self) -> dict:
         """``{"lo": [...], "hi": [...], "avoid": [[lo, hi], ...]}``, JSON-ready (infinite
         corners stay floats); `label_from_dict` reads it back."""
-        return {"lo": list(self.lo), "hi": list(self.hi),
-                "avoid": [[list(a_lo), list(a_hi)] for a_lo, a_hi in self.avoid]}
+        out = {"lo": list(self.lo), "hi": list(self.hi),
+               "avoid": [[list(a_lo), list(a_hi)] for a_lo, a_hi in self.avoid]}
+        if self.where:
+            out.update(where=[_expr_data(g) for g in self.where], names=list(self.names),
+                       where_at=self.where_at)
+        return out
+
+
+def _expr_data(e: Expr) -> list:
+    """An expression as nested JSON lists (`_expr_from_data` reads it back)."""
+    if isinstance(e, Num):
+        return ["num", e.value]
+    if isinstance(e, Var):
+        return ["var", e.name]
+    if isinstance(e, Unary):
+        return ["neg", _expr_data(e.arg)]
+    if isinstance(e, Binary):
+        return [e.op, _expr_data(e.left), _expr_data(e.right)]
+    return ["call", e.fn, *(_expr_data(a) for a in e.args)]
+
+
+def _expr_from_data(data) -> Expr:
+    try:
+        kind = data[0]
+        if kind == "num":
+            return Num(float(data[1]))
+        if kind == "var":
+            return Var(str(data[1]))
+        if kind == "neg":
+            return Unary("-", _expr_from_data(data[1]))
+        if kind == "call":
+            return Call(str(data[1]), tuple(_expr_from_data(a) for a in data[2:]))
+        if kind in ("+", "-", "*", "/", "^"):
+            return Binary(kind, _expr_from_data(data[1]), _expr_from_data(data[2]))
+    except (TypeError, ValueError, IndexError):
+        pass
+    raise SpecError(f"label_from_dict: not an expression: {data!r}")
 
 
 Label = Union[PointLabel, BoxLabel]
@@ -267,7 +350,9 @@ def label_from_dict(data: dict) -> Label:
         return PointLabel(tuple(data["point"]))
     if "lo" in data and "hi" in data:
         avoid = tuple((tuple(lo), tuple(hi)) for lo, hi in data.get("avoid", ()))
-        return BoxLabel(tuple(data["lo"]), tuple(data["hi"]), avoid)
+        where = tuple(_expr_from_data(g) for g in data.get("where", ()))
+        return BoxLabel(tuple(data["lo"]), tuple(data["hi"]), avoid, where,
+                        tuple(data.get("names", ())), data.get("where_at", "box"))
     raise SpecError("label_from_dict: expected {'point': [...]} or {'lo': [...], 'hi': [...], "
                     f"'avoid': [...]}}, got the keys {sorted(data)}")
 
@@ -533,7 +618,8 @@ def trajectory(coords: Union[str, Sequence[str]], points: Iterable, *,
     return Automaton(name, coords, states, tuple(labels), frozenset([states[0]]), edges)
 
 
-def safe(coords: Union[str, Sequence[str]], lo, hi, *, name: str = "safe") -> Automaton:
+def safe(coords: Union[str, Sequence[str]], lo, hi, *, name: str = "safe", where: Sequence[Expr] = (),
+         where_at: str = "box") -> Automaton:
     """The safety pattern: one state ``safe`` labelled ``[lo, hi]``, initial, looping on itself.
 
     Parameters
@@ -544,18 +630,22 @@ def safe(coords: Union[str, Sequence[str]], lo, hi, *, name: str = "safe") -> Au
         Corners of the box to stay in.
     name : str
         The automaton's name.
+    where, where_at
+        Conditions `g >= 0` over `coords` that the label adds to the box (`BoxLabel`).
 
     Returns
     -------
     Automaton
     """
     coords = _coords(coords)
-    return Automaton(name, coords, ("safe",), (BoxLabel(lo, hi),), frozenset(["safe"]),
+    label = BoxLabel(lo, hi, (), tuple(where), coords if where else (), where_at)
+    return Automaton(name, coords, ("safe",), (label,), frozenset(["safe"]),
                      (("safe", "safe"),))
 
 
 def reach(coords: Union[str, Sequence[str]], target_lo, target_hi,
-          avoid: Iterable = (), *, name: str = "reach") -> Automaton:
+          avoid: Iterable = (), *, name: str = "reach", where: Sequence[Expr] = (),
+          where_at: str = "box") -> Automaton:
     """The reach-avoid pattern: reach ``[target_lo, target_hi]`` and never enter an avoid box.
 
     Parameters
@@ -568,6 +658,8 @@ def reach(coords: Union[str, Sequence[str]], target_lo, target_hi,
         Boxes to keep out of, before and in the target.
     name : str
         The automaton's name.
+    where, where_at
+        Conditions `g >= 0` over `coords` that the target adds to its box (`BoxLabel`).
 
     Returns
     -------
@@ -580,14 +672,15 @@ def reach(coords: Union[str, Sequence[str]], target_lo, target_hi,
     avoid = tuple(avoid)
     n = len(coords)
     everywhere = BoxLabel((-math.inf,) * n, (math.inf,) * n, avoid)
-    target = BoxLabel(target_lo, target_hi, avoid)
+    target = BoxLabel(target_lo, target_hi, avoid, tuple(where), coords if where else (), where_at)
     return Automaton(name, coords, ("go", "target"), (everywhere, target),
                      frozenset(["go", "target"]),
                      (("go", "go"), ("go", "target"), ("target", "target")),
                      final=frozenset(["target"]))
 
+
 def persist(coords: Union[str, Sequence[str]], lo, hi, avoid: Iterable = (), *,
-            name: str = "persist") -> Automaton:
+            name: str = "persist", where: Sequence[Expr] = (), where_at: str = "box") -> Automaton:
     """The persistence pattern (reach and stay, FG S): from some time on, stay in ``[lo, hi]``
     (and never enter an avoid box, before or after).
 
@@ -601,6 +694,8 @@ def persist(coords: Union[str, Sequence[str]], lo, hi, avoid: Iterable = (), *,
         Boxes to keep out of, always.
     name : str
         The automaton's name.
+    where, where_at
+        Conditions `g >= 0` over `coords` that `S` adds to its box (`BoxLabel`).
 
     Returns
     -------
@@ -615,7 +710,7 @@ def persist(coords: Union[str, Sequence[str]], lo, hi, avoid: Iterable = (), *,
     avoid = tuple(avoid)
     n = len(coords)
     everywhere = BoxLabel((-math.inf,) * n, (math.inf,) * n, avoid)
-    inside = BoxLabel(lo, hi, avoid)
+    inside = BoxLabel(lo, hi, avoid, tuple(where), coords if where else (), where_at)
     return Automaton(name, coords, ("go", "stay"), (everywhere, inside), frozenset(["go", "stay"]),
                      (("go", "go"), ("go", "stay"), ("stay", "stay"), ("stay", "go")),
                      persist=frozenset(["stay"]))

@@ -30,7 +30,8 @@ from .scope import Scope
 __all__ = ["parse_problem", "load_problem_file"]
 
 # a line that ends with one of these continues on the next (the value of a non-NAME token)
-_CONTINUATION = frozenset(["{", "(", "[", ",", "=", "->", "+", "-", "*", "/", "^", "x"])
+_CONTINUATION = frozenset(["{", "(", "[", ",", "=", "->", "+", "-", "*", "/", "^", "x", ">=", "<=",
+                           "and", "where", "where_centre", "avoid"])
 
 _BINARY = {"add": "+", "sub": "-", "mul": "*", "div": "/", "pow": "^"}
 
@@ -323,6 +324,8 @@ class _Compiler(SpecBlocks, Reporter):
         abstraction: Optional[str] = None
         growth_blocks: list[Tree] = []
         settings: dict[str, tuple[Token, Tree]] = {}
+        integrator: Optional[tuple] = None
+        vectors: dict[str, tuple[Tree, tuple[float, ...]]] = {}
         for statement in statements:
             kind = statement.data
             if kind in ("state_decl", "input_decl"):
@@ -353,6 +356,10 @@ class _Compiler(SpecBlocks, Reporter):
                     substeps = int(number)
                 elif key == "abstraction":
                     abstraction = self.abstraction(value)
+                elif key == "integrator":
+                    integrator = self.integrator(value, Scope(params))
+                else:  # per-state vectors: checked against the states below
+                    vectors[key] = (value, self.numbers(value, Scope(params), f"{owner}: {key}"))
             elif kind == "growth":
                 if growth_blocks:
                     self.fail(statement, f"a second growth block in {owner} (the first is on line "
@@ -383,6 +390,8 @@ class _Compiler(SpecBlocks, Reporter):
             if str(token) not in compiled:
                 self.fail(token, f"state {str(token)!r} has no der line; expected "
                                  f"'der {token} = ...' in {owner}")
+        checked = {key: self.state_vector(value, numbers, key, state_names, owner)
+                   for key, (value, numbers) in vectors.items()}
         return PlantDef(
             name=plant_name,
             state_names=tuple(state_names),
@@ -399,7 +408,40 @@ class _Compiler(SpecBlocks, Reporter):
             abstraction=abstraction,
             growth=compile_growth(self, growth_blocks[0], params, state_names, input_names, declared,
                                   owner) if growth_blocks else None,
+            disturbance=checked.get("disturbance"),
+            measurement_error=checked.get("measurement_error"),
+            integrator=integrator,
+            flow_error=checked.get("flow_error"),
         )
+
+    def state_vector(self, value: Tree, numbers: tuple[float, ...], key: str,
+                     state_names: list[str], owner: str) -> tuple[float, ...]:
+        """``disturbance``, ``measurement_error``, ``flow_error``: one number >= 0 (broadcast) or
+        one per state, as a tuple with one entry per state."""
+        if len(numbers) not in (1, len(state_names)):
+            self.fail(value, f"{owner}: {key} has {len(numbers)} values; expected one, or one per "
+                             f"state ({', '.join(state_names)})")
+        for v in numbers:
+            if v < 0:
+                self.fail(value, f"{owner}: {key} is a bound and cannot be negative, got {v:g}; "
+                                 f"expected numbers >= 0")
+        return tuple(numbers) * len(state_names) if len(numbers) == 1 else tuple(numbers)
+
+    def integrator(self, value: Tree, scope: Scope) -> tuple:
+        """``integrator = rk4`` or ``integrator = dopri5(rtol, atol)`` (DESIGN.md Sec. 4c)."""
+        expected = "expected 'rk4' or 'dopri5(rtol, atol)' (adaptive Dormand-Prince)"
+        if value.data == "name" and str(value.children[0]) == "rk4":
+            return ("rk4",)
+        if value.data == "call" and str(value.children[0]) == "dopri5":
+            args = [arg for arg in value.children[1:] if arg is not None]
+            if len(args) != 2:
+                self.fail(value, f"dopri5 takes two tolerances (rtol, atol), got {len(args)}; {expected}")
+            rtol, atol = (self.number(arg, scope, "integrator: dopri5") for arg in args)
+            for what, tol, arg in (("rtol", rtol, args[0]), ("atol", atol, args[1])):
+                if not tol > 0:
+                    self.fail(arg, f"integrator: dopri5's {what} must be positive, got {tol:g}")
+            return ("dopri5", rtol, atol)
+        self.fail(value, f"integrator: {expected}")
 
     def abstraction(self, value: Tree) -> str:
         """``abstraction = growth_bound`` or ``delta_gas``."""

@@ -45,6 +45,19 @@ class PlantDef:
     growth : tuple of tuple of Expr, or None
         The ``growth { ... }`` block: `L(u)`, one row per state, over the inputs (params and
         `let` names substituted).
+    disturbance : tuple of float or None
+        ``disturbance = (w_1, ..., w_n)``: the growth bound solves `r' = L(u) r + w`
+        (DESIGN.md Sec. 4c); one number is broadcast; every entry >= 0.
+    measurement_error : tuple of float or None
+        ``measurement_error = (z_1, ..., z_n)``: the sensed state is within `z` of the true
+        one (a cell's box is widened by `z`); one number is broadcast; every entry >= 0.
+    integrator : tuple or None
+        ``integrator = rk4`` -> ``("rk4",)``, ``integrator = dopri5(rtol, atol)`` ->
+        ``("dopri5", rtol, atol)``; None: not given (RK4).
+    flow_error : tuple of float or None
+        ``flow_error = (e_1, ..., e_n)`` (or one number): the bound on the flow's own error
+        added to every radius, instead of the step-doubling estimate; ``flow_error = 0`` is
+        SCOTS's semantics (the integrator trusted). None: estimated.
     """
 
     name: str
@@ -61,9 +74,14 @@ class PlantDef:
     params: dict[str, float] = field(default_factory=dict)
     abstraction: Optional[str] = None
     growth: Optional[tuple[tuple[Expr, ...], ...]] = None
+    disturbance: Optional[tuple[float, ...]] = None
+    measurement_error: Optional[tuple[float, ...]] = None
+    integrator: Optional[tuple] = None
+    flow_error: Optional[tuple[float, ...]] = None
 
     #: the keys of the plant's ``key = value`` lines (its other lines are statements)
-    KEYS: ClassVar[tuple[str, ...]] = ("substeps", "abstraction")
+    KEYS: ClassVar[tuple[str, ...]] = ("substeps", "abstraction", "disturbance", "measurement_error",
+                                       "integrator", "flow_error")
 
 
 @dataclass(frozen=True)

@@ -13,6 +13,7 @@ import warnings
 from lark import Token, Tree
 
 from ..errors import SpecError
+from ..expr import Binary, Expr
 from .automaton import Automaton, BoxLabel, PointLabel, SpecWarning, persist, reach, safe, trajectory
 from .problem_file import PlantDef
 from .scope import Scope
@@ -70,6 +71,27 @@ class SpecBlocks:
             hi.append(b)
         return tuple(lo), tuple(hi)
 
+    def where(self, tree, params: dict[str, float], coords: tuple[str, ...],
+              what: str) -> tuple[tuple[Expr, ...], str]:
+        """The conditions of a ``where`` (or ``where_centre``) clause, each as `g >= 0`, and how
+        a box is tested against them (`WHERE_AT`); ``((), "box")`` when `tree` is None.
+
+        A condition reads the spec's coordinates (and params and constants) only: it is a
+        set in the label's space."""
+        if tree is None:
+            return (), "box"
+        others = {n: k for n, k in self.state_kinds.items() if n not in coords}
+        scope = Scope(params, {c: "state" for c in coords}, others)
+        out = []
+        for condition in tree.children:
+            left, right = (self.expr(side, scope, f"{what}: where") for side in condition.children)
+            g = Binary("-", left, right) if condition.data == "at_least" else Binary("-", right, left)
+            if not g.names():
+                self.fail(condition, f"{what}: this where condition reads no coordinate of the "
+                                     f"spec ({', '.join(coords)}); expected a condition on them")
+            out.append(g)
+        return tuple(out), "box" if tree.data == "where_box" else "centre"
+
     def spec(self, item: Tree, params: dict[str, float], plant: PlantDef) -> Automaton:
         name_token, names, *body = item.children
         name = str(name_token)
@@ -80,24 +102,32 @@ class SpecBlocks:
                 points = [self.point(p, scope, coords, f"trajectory {name}: point") for p in body]
                 return trajectory(coords, points, name=name)
             if item.data == "safe":
-                return safe(coords, *self.box(body[0], scope, coords, f"safe {name}"), name=name)
-            if item.data == "persist":
-                target, *avoid = body
-                return persist(coords, *self.box(target, scope, coords, f"persist {name}"),
-                               avoid=[self.box(box, scope, coords, f"persist {name}: avoid")
-                                      for box in avoid], name=name)
-            if item.data == "reach":
-                target, *avoid = body
+                where, at = self.where(body[1], params, coords, f"safe {name}")
+                return safe(coords, *self.box(body[0], scope, coords, f"safe {name}"), name=name,
+                            where=where, where_at=at)
+            if item.data in ("reach", "persist"):
+                target, condition, *avoid = body
+                if item.data == "persist":
+                    where, at = self.where(condition, params, coords, f"persist {name}")
+                    return persist(coords, *self.box(target, scope, coords, f"persist {name}"),
+                                   avoid=[self.box(box, scope, coords, f"persist {name}: avoid")
+                                          for box in avoid], name=name, where=where, where_at=at)
+                where, at = self.where(condition, params, coords, f"reach {name}: target")
                 return reach(coords, *self.box(target, scope, coords, f"reach {name}: target"),
                              avoid=[self.box(box, scope, coords, f"reach {name}: avoid")
-                                    for box in avoid], name=name)
-            return self.automaton(item, name, coords, body, scope)
+                                    for box in avoid], name=name, where=where, where_at=at)
+            return self.automaton(item, name, coords, body, scope, params)
         except SpecError as error:  # the checks above should leave none; keep the location
             self.fail(item, str(error))
 
     def automaton(self, item: Tree, name: str, coords: tuple[str, ...], body: list[Tree],
-                  scope: Scope) -> Automaton:
+                  scope: Scope, params: dict[str, float]) -> Automaton:
         labels: dict[str, object] = {}
+        shared_avoid: list[tuple] = []  # the automaton's own `avoid` lines: every box label's
+        for statement in body:
+            if statement.data == "aut_avoid":
+                shared_avoid.extend(self.box(box, scope, coords, f"automaton {name}: avoid")
+                                    for box in statement.children)
         tokens: dict[str, Token] = {}
         init: list[str] = []
         final: list[str] = []
@@ -108,16 +138,28 @@ class SpecBlocks:
         for statement in body:
             kind = statement.data
             if kind in ("point_state", "box_state"):
-                token, label = statement.children
+                token, label = statement.children[:2]
                 if str(token) in labels:
                     self.fail(token, f"a second state named {str(token)!r} (the first is on "
                                      f"line {tokens[str(token)].line})")
                 what = f"automaton {name}: state {token}"
                 if kind == "point_state":
+                    if shared_avoid:
+                        self.fail(token, f"{what} is a point label, and automaton {name} has an "
+                                         f"avoid line; a point label has no avoid boxes: give "
+                                         f"the state a box ('state {token} in BOX')")
                     labels[str(token)] = PointLabel(self.point(label, scope, coords, what))
                 else:
-                    labels[str(token)] = BoxLabel(*self.box(label, scope, coords, what))
+                    box, condition, own_avoid = statement.children[1:]
+                    where, at = self.where(condition, params, coords, what)
+                    avoid = [self.box(b, scope, coords, f"{what}: avoid")
+                             for b in (own_avoid.children if own_avoid is not None else ())]
+                    labels[str(token)] = BoxLabel(*self.box(box, scope, coords, what),
+                                                  tuple(avoid + shared_avoid), where,
+                                                  coords if where else (), at)
                 tokens[str(token)] = token
+            elif kind == "aut_avoid":
+                continue
             elif kind in ("init", "final", "accept", "aut_persist"):
                 group = statement.children[0].children
                 references.extend(group)
