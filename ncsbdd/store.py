@@ -268,45 +268,42 @@ class Stored:
         return _parse_json(self.directory / file, self.bytes(file))
 
     def field(self, key: str, kinds: type | tuple, *, lo=None, hi=None, choices: Iterable | None = None,
-              within: Mapping | None = None, where: str | None = None, optional: bool = False):
+              within: Mapping | None = None, file: str | None = None):
         """`within[key]` (default the manifest), refused unless of a type in `kinds` (bool is
-        not an int, int is a float), in ``[lo, hi]`` and among `choices`; `where` names the
-        value in the message."""
+        not an int, int is a float), in ``[lo, hi]`` and among `choices`; `within` is read from
+        `file` (named in the refusal; default the manifest)."""
         src = self.meta if within is None else within
-        name = where or key
         if not isinstance(src, Mapping) or key not in src:
-            if optional:
-                return None
-            self.fail(f"no {name!r}")
+            self.fail(f"no {key!r}", file)
         value = src[key]
         kinds = kinds if isinstance(kinds, tuple) else (kinds,)
         ok = any(_is(value, k) for k in kinds)
         if not ok:
-            self.fail(f"{name!r} is {value!r}, expected {' or '.join(k.__name__ for k in kinds)}")
+            self.fail(f"{key!r} is {_short(value)}, expected {' or '.join(k.__name__ for k in kinds)}", file)
         if isinstance(value, float) and not math.isfinite(value):
-            self.fail(f"{name!r} is {value!r}, not a finite number")
+            self.fail(f"{key!r} is {_short(value)}, not a finite number", file)
         if lo is not None and _is_number(value) and value < lo or hi is not None and _is_number(value) and value > hi:
-            self.fail(f"{name!r} is {value!r}, outside [{lo}, {hi}]")
+            self.fail(f"{key!r} is {_short(value)}, outside [{lo}, {hi}]", file)
         if choices is not None and value not in tuple(choices):
-            self.fail(f"{name!r} is {value!r}, expected one of {tuple(choices)}")
+            self.fail(f"{key!r} is {_short(value)}, expected one of {tuple(choices)}", file)
         return value
 
-    def arrays(self, file: str, specs: Mapping[str, ArraySpec], optional: Iterable[str] = ()) -> dict:
+    def arrays(self, file: str, specs: Mapping[str, ArraySpec]) -> dict:
         """The arrays of the ``.npz`` `file` named in `specs`, each checked against its spec.
 
         Returns
         -------
         dict of str to numpy.ndarray
-            The arrays of `specs` (those of `optional` only where the file has them).
+            The arrays of `specs`, by name.
         """
         path = self.directory / file
         try:
             with np.load(io.BytesIO(self.bytes(file)), allow_pickle=False) as z:
                 names = set(z.files)
-                missing = [k for k in specs if k not in names and k not in optional]
+                missing = [k for k in specs if k not in names]
                 if missing:
                     self.fail(f"no array {missing[0]!r}", file)
-                data = {k: z[k] for k in specs if k in names}
+                data = {k: z[k] for k in specs}
         except StoreError:
             raise
         except Exception as exc:  # noqa: BLE001  whatever numpy or zipfile says of a bad archive
@@ -346,6 +343,12 @@ class Stored:
             raise
         except Exception as exc:  # noqa: BLE001  a constructor's own check of a forged value
             self.fail(f"{what} is malformed ({type(exc).__name__}: {exc})", file)
+
+
+def _short(value) -> str:
+    """`repr(value)`, cut to a line (a refused value may be a whole table)."""
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
 
 
 def _is_number(v) -> bool:

@@ -294,3 +294,13 @@ def test_keys_past_int64_round_trip_as_decimal_text(saved, tmp_path):
     resign(folder, "controller.json")
     with pytest.raises(StoreError, match="'key' is not decimal text"):
         item["loader"](folder, item["problem"])
+
+
+def test_a_bdd_controller_refuses_a_forged_vector_table_naming_its_file(saved, tmp_path):
+    item = saved["concise_bdd_controller_a"]
+    folder = _copy(item, tmp_path)
+    _edit_json(folder / "enabled_bdd.json", entry_vectors=7)
+    resign(folder, "controller.json")
+    with pytest.raises(StoreError, match="'entry_vectors' is 7, expected list") as exc:
+        item["loader"](folder, item["problem"])
+    assert exc.value.path == str(folder / "enabled_bdd.json")

@@ -415,8 +415,8 @@ class BddController(ConciseController):
     def _load_enabled(cls, stored, common: dict) -> "BddController":
         file = "enabled_bdd.json"
         names = stored.json(file)
-        entry = stored.field("entry_vectors", list, within=names, where=f"{file}: entry_vectors")
-        stored.field("input_vector", str, within=names, where=f"{file}: input_vector")
+        entry = stored.field("entry_vectors", list, within=names, file=file)
+        stored.field("input_vector", str, within=names, file=file)
         gx, n_u = common["grid_x"], common["grid_u"].size
         stored.require(len(entry) == gx.dim + 4 and all(isinstance(s, str) for s in entry),
                        f"expected {gx.dim + 4} vector names (x per dimension, a, b, N, p)", file)
