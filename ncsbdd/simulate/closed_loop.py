@@ -71,6 +71,7 @@ from ..errors import NcsbddError, ParameterError
 from ..spec.resolve import spec_columns
 from ..network import Network
 from ..problem import Problem
+from .lockstep import lockstep
 from .network import Bounds, Draws, Link
 from .report import RunResult
 
@@ -287,27 +288,31 @@ class _Run:
         self.end, self.last_sample, self.next_event = why, last, -1
 
 
+class _Side:
+    """The concise controllers of a chunk of runs, for `lockstep`: each acts at its block starts;
+    every run's plant moves until the last run's last scored sample."""
+
+    def __init__(self, runs: list[_Run], inputs_all: np.ndarray):
+        self.runs, self.inputs_all = runs, inputs_all
+
+    def act(self, j: int, x: np.ndarray) -> None:
+        for r, run in enumerate(self.runs):
+            if run.next_event == j:
+                run.event(x[r])
+
+    def finished(self, j: int) -> bool:
+        return all(run.end is not None for run in self.runs) and j >= max(run.last_sample for run in self.runs)
+
+    def moving(self, j: int) -> np.ndarray:
+        return np.ones(len(self.runs), dtype=bool)
+
+    def inputs(self, j: int, moving: np.ndarray) -> np.ndarray:
+        return self.inputs_all[[run.input_at(j) for run in self.runs]]
+
+
 # --------------------------------------------------------------------------------------------
 # the closed loop of a chunk of runs: lockstep over sample times
 # --------------------------------------------------------------------------------------------
-
-def _integrate(plant, x: np.ndarray, u: np.ndarray, t0: float, t1: float, points: int,
-               rtol: float, atol: float) -> tuple[np.ndarray, np.ndarray]:
-    """All runs over one interval of constant (per run) input: end states and interior points."""
-    from scipy.integrate import solve_ivp  # scipy on use: `import ncsbdd` stays quick
-
-    shape = x.shape
-
-    def rhs(t, y):
-        return plant.f(y.reshape(shape), u).ravel()
-
-    t_eval = np.linspace(t0, t1, points + 2)[1:] if points else np.array([t1])
-    sol = solve_ivp(rhs, (t0, t1), x.ravel(), method="DOP853", t_eval=t_eval, rtol=rtol, atol=atol)
-    if not sol.success:
-        raise NcsbddError(f"solve_ivp failed on [{t0:g}, {t1:g}] s: {sol.message}")
-    ys = sol.y.T.reshape(len(t_eval), *shape)  # (points + 1, R, n)
-    return ys[-1], ys[:-1]
-
 
 def _tubes(problem: Problem, n: np.ndarray, xi: np.ndarray, a: np.ndarray, b: np.ndarray, n_max: int) -> np.ndarray:
     """Symbolic tube points (B, n_max, dim) of blocks `(xi, a, b, n)` (NaN beyond `n`)."""
@@ -335,27 +340,9 @@ def _simulate_chunk(loop: _Loop, run_ids: Sequence[int], x0s: np.ndarray, x0_ind
     inputs_all = gu.points(gu.all_k())
     runs = [_Run(loop, idx, tl["holds"]) for idx, tl in zip(x0_index, timelines)]
     R = len(runs)
-    x = np.array(x0s, dtype=float).reshape(R, plant.n)
-    samples, fine_t, fine_x = [x.copy()], [], []
-    j = 0
-    limit = loop.horizon + 2 * ctrl.n_max + 2
-    while True:
-        for r, run in enumerate(runs):
-            if run.next_event == j:
-                run.event(x[r])
-        if all(run.end is not None for run in runs) and j >= max(run.last_sample for run in runs):
-            break
-        if j > limit:
-            raise RuntimeError("simulation ran past its horizon (internal error)")
-        u = inputs_all[[run.input_at(j) for run in runs]]
-        x, inner = _integrate(plant, x, u, j * tau, (j + 1) * tau, loop.trace_points, loop.rtol, loop.atol)
-        fine_t.append(j * tau + tau * np.arange(1, loop.trace_points + 1) / (loop.trace_points + 1))
-        fine_x.append(inner)
-        samples.append(x.copy())
-        j += 1
-    samples = np.stack(samples, axis=1)  # (R, J, n)
-    fine_x = np.concatenate(fine_x, axis=0) if fine_x else np.zeros((0, R, plant.n))
-    fine_t = np.concatenate(fine_t) if fine_t else np.zeros(0)
+    plant_run = lockstep(plant, tau, x0s, _Side(runs, inputs_all), loop.horizon + 2 * ctrl.n_max + 2,
+                         loop.trace_points, loop.rtol, loop.atol)
+    samples = plant_run.samples  # (R, J, n)
 
     # symbolic tubes of every block of every run, in one batch
     entries = np.array([e for run in runs for e, _ in run.blocks], dtype=np.int64)
@@ -381,10 +368,7 @@ def _simulate_chunk(loop: _Loop, run_ids: Sequence[int], x0s: np.ndarray, x0_ind
             sel = qs == q
             dev[sel] = loop.spec.labels[q].distance(xs[sel][:, loop.cols])
         K = run.k
-        keep = fine_t < (S - 1) * tau + 1e-12  # the continuous trace up to the last scored sample
-        t_trace = np.concatenate([np.arange(S) * tau, fine_t[keep]])
-        x_trace = np.concatenate([xs, fine_x[keep, r]])
-        order = np.argsort(t_trace, kind="stable")
+        t_trace, x_trace = plant_run.trace(r, S)
         results.append(RunResult(
             run=int(run_ids[r]), x0=np.asarray(x0s[r], float), x0_index=int(x0_index[r]), end=run.end,
             x=xs, tube=tube, spec_state=qs, deviation=dev, tube_deviation=np.abs(xs - tube).max(axis=1),
@@ -392,6 +376,6 @@ def _simulate_chunk(loop: _Loop, run_ids: Sequence[int], x0s: np.ndarray, x0_ind
             holds=np.asarray(run.holds[:K], dtype=np.int64), switch_at=np.array(run.switch_at, dtype=np.int64),
             inputs=inputs_all[np.array(run.switch_u, dtype=np.int64)],
             iterations={key: np.asarray(val[:K]) for key, val in timelines[r].items() if key != "holds"},
-            trace_t=t_trace[order], trace_x=x_trace[order], left_x=bool(not box.contains(xs).all()),
+            trace_t=t_trace, trace_x=x_trace, left_x=bool(not box.contains(xs).all()),
             n1_blocks=int(np.sum(nb[1:] == 1)), noncausal=run.noncausal))
     return results

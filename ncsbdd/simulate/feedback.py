@@ -46,7 +46,8 @@ from ..network import Network
 from ..problem import Problem
 from ..tolerance import BOX_RTOL, LABEL_TOL
 from ..progress import progress
-from .closed_loop import DEFAULT_HORIZON, _integrate, initial_point
+from .closed_loop import DEFAULT_HORIZON, initial_point
+from .lockstep import lockstep
 from .network import Draws, Link
 from .report import ENDS, Report
 
@@ -390,6 +391,29 @@ def _finish(st: _State, why: str, j: int) -> None:
     st.end, st.last, st.next_event = why, j, -1
 
 
+class _Side:
+    """The state feedback of a chunk of runs, for `lockstep`: at each iteration start a run's
+    controller reads the sample's cell; a run's plant stops when its run ends."""
+
+    def __init__(self, sim: _Setup, states: list[_State], holds: list):
+        self.sim, self.states, self.holds = sim, states, holds
+
+    def act(self, j: int, x: np.ndarray) -> None:
+        due = [r for r, st in enumerate(self.states) if st.next_event == j]
+        if due:
+            for r, xi in zip(due, self.sim.problem.grid_x.locate(x[due])):
+                _event(self.sim, self.states[r], j, int(xi), self.holds[r])
+
+    def moving(self, j: int) -> np.ndarray:
+        return np.array([st.end is None for st in self.states])
+
+    def finished(self, j: int) -> bool:
+        return not self.moving(j).any()
+
+    def inputs(self, j: int, moving: np.ndarray) -> np.ndarray:
+        return self.sim.u_pts[[self.states[r].held for r in np.flatnonzero(moving)]]
+
+
 def _simulate_chunk(sim: _Setup, run_ids, x0s: np.ndarray, holds: list) -> list[FeedbackRun]:
     problem, ctrl = sim.problem, sim.ctrl
     plant, gx, tau = problem.plant, problem.grid_x, sim.tau
@@ -399,33 +423,9 @@ def _simulate_chunk(sim: _Setup, run_ids, x0s: np.ndarray, holds: list) -> list[
         for st in states:  # a0 is applied at time 0
             st.switch_at.append(0)
             st.switch_u.append(ctrl.a0)
-    x = np.array(x0s, dtype=float).reshape(R, n_dim)
-    samples, fine_t, fine_x = [x.copy()], [], []
-    j, limit = 0, sim.horizon + 2 * sim.n_max + 2
-    while True:
-        due = [r for r in range(R) if states[r].next_event == j]
-        if due:
-            cells = gx.locate(x[due])
-            for r, xi in zip(due, cells):
-                _event(sim, states[r], j, int(xi), holds[r])
-        active = np.array([st.end is None for st in states])
-        if not active.any():
-            break
-        if j > limit:
-            raise RuntimeError("simulation ran past its horizon (internal error)")
-        u = sim.u_pts[[states[r].held for r in np.flatnonzero(active)]]
-        x_new, inner = _integrate(plant, x[active], u, j * tau, (j + 1) * tau, sim.trace_points, sim.rtol, sim.atol)
-        x = x.copy()
-        x[active], x[~active] = x_new, np.nan
-        pts = np.full((inner.shape[0], R, n_dim), np.nan)
-        pts[:, active] = inner
-        fine_t.append(j * tau + tau * np.arange(1, sim.trace_points + 1) / (sim.trace_points + 1))
-        fine_x.append(pts)
-        samples.append(x.copy())
-        j += 1
-    samples = np.stack(samples, axis=1)  # (R, J, n)
-    fine_t = np.concatenate(fine_t) if fine_t else np.zeros(0)
-    fine_x = np.concatenate(fine_x, axis=0) if fine_x else np.zeros((0, R, n_dim))
+    plant_run = lockstep(plant, tau, x0s, _Side(sim, states, holds), sim.horizon + 2 * sim.n_max + 2,
+                         sim.trace_points, sim.rtol, sim.atol)
+    samples = plant_run.samples  # (R, J, n)
 
     # every block's tube boxes, in one batch (as the model computes them)
     blocks = [b for st in states for b in st.blocks]
@@ -465,16 +465,13 @@ def _simulate_chunk(sim: _Setup, run_ids, x0s: np.ndarray, holds: list) -> list[
         for q in np.unique(qs[qs >= 0]):
             sel = qs == q
             ok[sel] = labels[q].contains(xs[sel][:, sim.cols], sim.ctrl.theta_s)
-        keep = fine_t < (S - 1) * tau + 1e-12
-        t_trace = np.concatenate([np.arange(S) * tau, fine_t[keep]])
-        x_trace = np.concatenate([xs, fine_x[keep, r]])
-        order = np.argsort(t_trace, kind="stable")
+        t_trace, x_trace = plant_run.trace(r, S)
         results.append(FeedbackRun(
             run=int(run_ids[r]), x0=np.asarray(x0s[r], float), end=st.end, x=xs, box_c=c, box_r=rad,
             in_box=in_box, box_ratio=ratio, spec_state=qs, label_ok=ok, block_start=start[blk],
             block_n=nb[blk], holds=np.array(st.holds, dtype=np.int64),
             switch_at=np.array(st.switch_at, dtype=np.int64), inputs=sim.u_pts[np.array(st.switch_u, dtype=np.int64)],
-            reached_at=reached_at, trace_t=t_trace[order], trace_x=x_trace[order]))
+            reached_at=reached_at, trace_t=t_trace, trace_x=x_trace))
     return results
 
 
