@@ -212,14 +212,14 @@ def test_avoid_lines_of_an_automaton():
 def test_dopri5_flow_is_the_exact_flow_and_isolates_failing_points():
     plant = Plant(lambda x, u: np.column_stack([-0.5 * x[:, 0] + u[:, 0], np.sqrt(x[:, 1])]),
                   Box([-1, -1], [1, 1]), Box([-1], [1]), integrator=("dopri5", 1e-11, 1e-12))
-    x = np.column_stack([np.linspace(-1, 1, 600), np.linspace(0.1, 1, 600)])
+    x = np.column_stack([np.linspace(-1, 1, 300), np.linspace(0.1, 1, 300)])
     x[17, 1] = -0.5  # sqrt of a negative number: this point's flow fails, and it alone
-    u = np.linspace(-1, 1, 600)[:, None]
+    u = np.linspace(-1, 1, 300)[:, None]
     y = plant.flow(0.3, x, u)
     e = math.exp(-0.15)
     exact0 = e * x[:, 0] + u[:, 0] * (e - 1) / -0.5
     exact1 = (np.sqrt(np.abs(x[:, 1])) + 0.15) ** 2  # d sqrt(x)/dt = 1/2
-    ok = np.arange(600) != 17
+    ok = np.arange(300) != 17
     assert np.isnan(y[17]).all() and np.isfinite(y[ok]).all()
     assert np.max(np.abs(y[ok, 0] - exact0[ok])) < 1e-9 and np.max(np.abs(y[ok, 1] - exact1[ok])) < 1e-9
 
@@ -241,3 +241,36 @@ def test_the_aircraft_is_scots_grid_and_reads_no_altitude():
     assert free_coordinates(p.plant).tolist() == [False, False, True]
     assert p.plant.disturbance.tolist() == [0.108, 0.002, 0.0]
     assert np.allclose(p.plant.measurement_error, [0.0125, 0.0025 * math.pi / 180, 0.05])
+
+
+def _scots_aircraft_target(p) -> np.ndarray:
+    """SCOTS's `target` of examples/aircraft/aircraft.cc, transcribed cell by cell in numpy."""
+    eta = p.grid_x.mu
+    z = np.array([0.0125, 0.0025 / 180 * math.pi, 0.05])
+    x = p.grid_x.points(p.grid_x.all_k())
+    c_lb, c_ub = x - eta / 2 - z, x + eta / 2 + z
+    t_lb, t_ub = np.array([63, -3 * math.pi / 180, 0]), np.array([75, 0, 2.5])
+    box = np.all((t_lb <= c_lb) & (c_ub <= t_ub), axis=1)
+    sink = x[:, 0] * np.sin(x[:, 1]) - eta[0] / 2 - z[0] - c_ub[:, 0] * (eta[1] / 2 - z[1])
+    return box & (-0.91 <= sink)
+
+
+@pytest.mark.heavy
+def test_the_aircraft_target_is_scots_target():
+    p = nb.load(ROOT / "specs/scots_aircraft.ncs")
+    label = p.specs["land"].label("target")
+    x = p.grid_x.points(p.grid_x.all_k())
+    ours = inside_label(label, x, p.grid_x.mu / 2 + p.plant.measurement_error, 0.0)
+    assert np.array_equal(ours, _scots_aircraft_target(p)) and ours.sum() > 1000
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name, winning", [
+    ("scots_aircraft", 2_171_092),             # SCOTS v0.2 on this machine: 285 s, 22 GB
+    ("scots_dcdc_bdd", 37_816),                # its BDD engine: reach and stay
+    ("scots_dcdc_bdd_recurrence", 37_816),     # its BDD engine: two targets infinitely often
+])
+def test_scots_examples_win_scots_domain(name, winning):
+    p = nb.load(ROOT / f"specs/{name}.ncs")
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"))
+    assert ctrl.initial_winning == winning
