@@ -1,7 +1,7 @@
 """The linear-time explicit solvers (`synthesis/linear.py`) against the sweeping fixed points of
-`fixpoint.py`: the same winning entries, ranks, enabled inputs, matched paths and iteration
-counts, on random small growth-bound games (ideal network and NCS, safety and reach-avoid)
-and on the shipped problems (heavy)."""
+`fixpoint.py`: the same winning entries, ranks, enabled inputs (matched paths) and iteration
+counts, on random small growth-bound games (ideal network and NCS, safety and reach-avoid), on
+small concise products (safety, reach, Buchi) and on the shipped problems (heavy)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ import ncsbdd as nb
 from ncsbdd.errors import ParameterError
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.spec.parser import parse_problem
+from ncsbdd.synthesis import synthesize_concise
 from ncsbdd.synthesis.growth import synthesize_growth
 from ncsbdd.synthesis.linear import GrowthIdealSolver
 
@@ -138,3 +139,51 @@ def test_shipped_growth_problems_match_the_sweep(name):
     _same(linear, sweep)
     if name == "scots_vehicle":
         assert linear.initial_winning == 48158
+
+
+# ---- the concise model (ExplicitGame) --------------------------------------------------------
+
+def _concise_both(name: str, spec: str, mu_x: float, mu_u: float, theta_s: float | None = None):
+    problem = nb.load(ROOT / "specs" / f"{name}.ncs").with_quantization(mu_x=mu_x, mu_u=mu_u)
+    model = nb.abstract(problem, backend="explicit")
+    theta = problem.theta_s if theta_s is None else theta_s
+    return [synthesize_concise(model, problem.specs[spec], theta, solver=s) for s in ("linear", "sweep")]
+
+
+def _same_concise(linear, sweep) -> None:
+    assert np.array_equal(linear.key, sweep.key)
+    assert np.array_equal(linear.rank, sweep.rank)
+    assert np.array_equal(linear.table, sweep.table)
+    assert linear.info["iterations"] == sweep.info["iterations"]
+    assert linear.initial_winning == sweep.initial_winning
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(case=st.sampled_from([("pendulum_reach", "park"), ("pendulum_safe", "stay"),
+                             ("borri2012_loop_a_coarse", "track_a")]),
+       mu_x=st.sampled_from([0.2, 0.25]), precision=st.floats(0.5, 2.0))
+def test_concise_linear_solver_matches_the_sweep(case, mu_x, precision):
+    """Small concise products (reach, safety, a trajectory; hold counts 1..3) at random spec
+    precisions: the same winning entries, ranks, enabled inputs and iterations."""
+    linear, sweep = _concise_both(*case, mu_x, 2.0, precision * mu_x)
+    _same_concise(linear, sweep)
+
+
+def test_concise_buchi_by_attractors_matches_the_sweep():
+    """The Buchi game (`swing`: 14 ranks in its last attractor) as nested attractors."""
+    linear, sweep = _concise_both("pendulum_reach", "swing", 0.2, 2.0)
+    _same_concise(linear, sweep)
+    assert linear.rank.max() >= 10 and 0 < linear.winning
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name, spec", [("borri2012_loop_a_coarse", "track_a"), ("borri2012_loop_b_coarse", "track_b"),
+                                        ("pendulum_reach", "park"), ("pendulum_reach", "swing"),
+                                        ("pendulum_safe", "stay")])
+def test_shipped_concise_problems_match_the_sweep(name, spec):
+    """The shipped concise problems at their own grids: the same controller from both solvers."""
+    problem = nb.load(ROOT / "specs" / f"{name}.ncs")
+    model = nb.abstract(problem, backend="explicit")
+    linear, sweep = (synthesize_concise(model, problem.specs[spec], problem.theta_s, solver=s)
+                     for s in ("linear", "sweep"))
+    _same_concise(linear, sweep)

@@ -9,21 +9,32 @@ import time
 import numpy as np
 
 from ..controller.concise import BddController, ChoiceController, ConciseController, TableController
+from ..errors import ParameterError
 from ..fingerprint import fingerprint
+from ..progress import progress
 from . import fixpoint
 from .bdd import BddGame
 from .explicit import ExplicitGame
 from .growth import synthesize_growth
 from .lazy import solve_lazy
+from .linear import CONCISE_KINDS, SOLVERS, solve_concise
 from .product import Product, build_product, game_kind
 
 __all__ = ["synthesize_concise", "synthesize_lazy", "synthesize_growth", "Product", "build_product",
            "game_kind", "BddGame", "ExplicitGame", "fixpoint"]
 
 
-def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True) -> ConciseController:
+def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
+                       solver: str = "sweep") -> ConciseController:
     """The maximal controller enforcing `automaton` on a concise model (DESIGN.md Sec. 6);
-    `ncsbdd.synthesize` documents the parameters and what `info` holds."""
+    `ncsbdd.synthesize` documents the parameters and what `info` holds.
+
+    `solver` (explicit backend): "sweep" (`fixpoint.py` on bit sets of inputs, the default:
+    on the shipped problems a few iterations of 64 inputs to a word beat counting per input,
+    `benchmarks/README.md`) or "linear" (`linear.ConciseSolver`, each pair and input touched
+    once; safety, reach and Buchi games)."""
+    if solver not in SOLVERS:
+        raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
     kind = game_kind(automaton)
     t0 = time.perf_counter()
     if model.backend == "bdd":  # the product as BDDs, never enumerated
@@ -32,17 +43,27 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True) -> 
     else:
         product = build_product(model.problem, model.arrays, automaton, theta_s)
         game = ExplicitGame.build(product)
-    win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, {model.backend})", quiet)
+    if model.backend == "explicit" and solver == "linear" and kind in CONCISE_KINDS:
+        bar = progress(desc=f"fixed point ({kind}, explicit, linear)", quiet=quiet, unit="iter")
+        rank_all, bits, iterations = solve_concise(game, kind, bar.update)
+        bar.close()
+    else:
+        win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, {model.backend})", quiet)
     if model.backend == "bdd":
         key, rank, rows, representation = _bdd_entries(game, layers, enabled)
         xi_next, tube_end, initial = product.per_entry(*rows)
         initial_entries, product_states = np.flatnonzero(initial), game.product_states()
     else:
-        rank_all = np.full(product.size, -1, dtype=np.int64)
-        for k, layer in enumerate(layers):
-            rank_all[layer.bits] = k
-        key, rank = product.key[win.bits], rank_all[win.bits]
-        representation = {"table": enabled.bits[win.bits]}
+        if solver == "linear" and kind in CONCISE_KINDS:
+            win_bits = rank_all >= 0
+        else:
+            win_bits = win.bits
+            rank_all = np.full(product.size, -1, dtype=np.int64)
+            for k, layer in enumerate(layers):
+                rank_all[layer.bits] = k
+            bits = enabled.bits
+        key, rank = product.key[win_bits], rank_all[win_bits]
+        representation = {"table": bits[win_bits]}
         idx = product.lookup(key)
         xi_next, tube_end = product.xi_next[idx], product.tube_end[idx]
         initial_entries = np.flatnonzero(np.isin(key, product.key[product.initial]))
