@@ -235,7 +235,7 @@ def box_table(problem, points: np.ndarray, v: np.ndarray, steps: int, L: np.ndar
 
 
 def _flow_errors(problem, points: np.ndarray, u_pts: np.ndarray) -> np.ndarray:
-    """Per input, the flow error bound over a fixed sample of `points` (every one when few)."""
+    """Per input, the largest flow error estimate over a fixed sample of `points` (every one when few)."""
     take = np.linspace(0, points.shape[0] - 1, min(points.shape[0], ERROR_SAMPLES)).astype(np.int64)
     x = np.repeat(points[take], u_pts.shape[0], axis=0)
     u = np.tile(u_pts, (take.size, 1))
@@ -244,7 +244,7 @@ def _flow_errors(problem, points: np.ndarray, u_pts: np.ndarray) -> np.ndarray:
 
 
 def growth_parameters(problem, points: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """`L(u)` (n_u, n, n) and the flow error bound (n_u, n) at every input grid point, as the
+    """`L(u)` (n_u, n, n) and the flow error estimate (n_u, n) at every input grid point, as the
     model uses them (the error sampled on the read grid's points)."""
     if points is None:
         points = _read_grid(problem, free_coordinates(problem.plant))

@@ -1,4 +1,4 @@
-"""Growth bounds (DESIGN.md Sec. 4b): `L(u)`, `beta(r, u)`, and the flow's own error bound.
+"""Growth bounds (DESIGN.md Sec. 4b): `L(u)`, `beta(r, u)`, and the flow's own error (an estimate).
 
 A growth bound is `beta(r, u)` with `|phi(x, u) - phi(y, u)| <= beta(|x - y|, u)` componentwise
 for `x, y` in X: the solution at `tau` of `r' = L(u) r`, `L(u)` a Metzler matrix bounding the
@@ -12,7 +12,8 @@ state Jacobian over X (`L_ii >= sup df_i/dx_i`, `L_ij >= sup |df_i/dx_j|`). `L(u
 `radii` integrates `r' = L(u) r + w` (`w` the plant's disturbance bound, DESIGN.md Sec. 4c)
 with RK4 and the plant's substeps (SCOTS does the same), and `flow_error` estimates the error
 of the plant's flow by step doubling (or takes the plant's given bound); the abstraction adds
-it to every radius.
+it to every radius. The estimate is not a derived bound: it is sampled, and scaled by
+`FLOW_ERROR_SAFETY`; `tests/test_flow_error.py` checks it against RK4's measured error.
 """
 
 from __future__ import annotations
@@ -24,7 +25,10 @@ from ..stability.interval import Jacobian
 
 __all__ = ["growth_matrix", "radii", "flow_error", "FLOW_ERROR_SAFETY"]
 
-#: the step-doubling estimate `|phi_K - phi_2K|` is multiplied by this before it is added
+#: the step-doubling difference `|phi_K - phi_2K|` is about 15/16 of RK4's own error at K steps
+#: (a 4th-order method), which it estimates from below; 4 covers that, the sample's gaps and
+#: the stiffer corners of X: measured against a DOP853 reference at points off the sample, the
+#: true error is at most 0.27 of the estimate on SCOTS's vehicle and DC-DC (1.07 at a factor 1)
 FLOW_ERROR_SAFETY = 4.0
 
 
@@ -108,7 +112,7 @@ def radii(L: np.ndarray, r0: np.ndarray, tau: float, substeps: int,
 
 
 def flow_error(plant, tau: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Per-component bound on the RK4 flow's error at points `x` (M, n) under inputs `u` (M, m).
+    """Per-component estimate of the RK4 flow's error at points `x` (M, n) under inputs `u` (M, m).
 
     Step doubling: `FLOW_ERROR_SAFETY * |phi_K - phi_2K|` (K the plant's substeps; for the
     adaptive integrator, tolerances 32 times tighter); a flow that is not finite gives 0 here

@@ -94,6 +94,9 @@ class GrowthModel(SymbolicModel):
             "backend": self.backend, "states_grid": self.problem.grid_x.size,
             "inputs_grid": self.problem.grid_u.size,
             "free_coordinates": [n for n, f in zip(self.problem.plant.state_names, self.arrays.free) if f],
+            # what the radii add for the integrator's own error: the file's bound, or an estimate
+            "flow_error": ("step-doubling estimate (growth.bound.FLOW_ERROR_SAFETY), not a derived bound"
+                           if self.problem.plant.flow_error is None else "given in the problem file"),
         }
 
     def save(self, path: str | Path) -> Path:
