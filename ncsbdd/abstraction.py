@@ -29,7 +29,9 @@ __all__ = ["ConciseArrays", "FlowWarning", "compute_arrays", "estimate_bytes", "
            "tubes_from_step"]
 
 INVALID = -1
-#: grid-point x input pairs integrated per numpy call
+#: grid-point x input pairs integrated per numpy call: RK4's stage arrays (about ten of shape
+#: (pairs, n)) stay near 40 MB for n = 2, while numpy's per-call overhead (microseconds) is spread
+#: over 10^5 points, and a chunk is the unit the executor hands its workers
 CHUNK_PAIRS = 1 << 18
 
 

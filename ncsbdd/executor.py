@@ -40,7 +40,8 @@ from .errors import NcsbddError, ParameterError
 
 __all__ = ["Executor", "ExecutorError", "from_options", "check_options", "default_workers", "DASK_TIMEOUT_S"]
 
-#: seconds to wait for a Dask scheduler (and its first worker) before giving up
+#: seconds to wait for a Dask scheduler (and its first worker) before giving up: a local cluster
+#: starts in a few seconds on this 2-core machine; a scheduler silent for longer is taken as down
 DASK_TIMEOUT_S = 10.0
 #: Dask settings for the local clusters started here. Dask's nanny starts each worker process
 #: with MALLOC_TRIM_THRESHOLD_=65536, which turns off glibc's adaptive mmap threshold: every

@@ -12,7 +12,8 @@ from .tolerance import GRID_RTOL
 
 __all__ = ["Box", "Grid"]
 
-#: the largest integer coordinate a grid may have; a point quantized beyond it is outside
+#: the largest integer coordinate a grid may have; a point quantized beyond it is outside: 2^62
+#: leaves int64 room for the difference of two coordinates (`k - k_lo`) without overflow
 K_MAX = 2 ** 62
 #: the integer coordinate `Grid.quantize` gives a point that is not finite or beyond `K_MAX`:
 #: no grid contains it, so `Grid.flat` and `Grid.locate` say -1 (outside) there

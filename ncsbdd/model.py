@@ -36,7 +36,8 @@ ORDERS = ("interleaved", "blocked")
 MODEL_FORMAT_VERSION = store.FORMAT_VERSION
 #: what a saved concise model's manifest says it holds
 MODEL_ARTEFACT = "concise_model"
-#: rows handed to `Manager.from_tuples` per call
+#: rows handed to `Manager.from_tuples` per call: its sort and unique take a few 8-byte words
+#: per row, so a call's scratch stays near 100-200 MB however large the model
 ROWS_PER_CALL = 1 << 22
 
 

@@ -37,9 +37,12 @@ from .bound import flow_error, growth_matrix, radii
 __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_table", "growth_parameters",
            "estimate_bytes"]
 
-#: (read-grid point, input) pairs integrated per numpy call
+#: (read-grid point, input) pairs integrated per numpy call: half the concise pass's chunk, as
+#: each pair also carries its radii over every step of the tube ((pairs, steps, n) arrays)
 CHUNK_PAIRS = 1 << 17
-#: points per input on which the flow error is estimated by step doubling
+#: points per input on which the flow error is estimated by step doubling: three flows of 2048
+#: points per input, small beside the flow pass of any grid of 10^5 cells, and spread evenly over
+#: the read grid (tests/test_flow_error.py checks the estimate off the sample)
 ERROR_SAMPLES = 2048
 
 

@@ -77,7 +77,8 @@ from .report import RunResult
 
 __all__ = ["DEFAULT_HORIZON"]
 
-#: samples simulated for specs that are not trajectories (safety, reach, Buchi)
+#: samples simulated for specs that are not trajectories (safety, reach, Buchi): 10 s at the
+#: paper's tau = 0.2 s, several settling times of its loops (their rates are about 1 per second)
 DEFAULT_HORIZON = 50
 
 

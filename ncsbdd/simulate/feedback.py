@@ -55,7 +55,8 @@ __all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL"]
 
 #: a sample is inside its box within `BOX_TOL * (1 + |centre|)` (`tolerance.BOX_RTOL`)
 BOX_TOL = BOX_RTOL
-#: runs stacked in one `solve_ivp` system
+#: runs stacked in one `solve_ivp` system: DOP853's per-step Python overhead is spread over a
+#: thousand runs, and the system (1000 x n states) stays small beside the runs' records
 CHUNK_RUNS = 1000
 
 
