@@ -545,26 +545,30 @@ class Automaton:
             blocking states (no successor; a `final` state may end a run and is not
             reported); `accept` states on no cycle (they cannot be visited infinitely often).
         """
-        import networkx as nx
+        # a spec's graph is a handful of states: a search each, not networkx (0.3 s to import)
+        succ = {q: [t for s, t in self.edges if s == q] for q in self.states}
 
-        graph = self.graph()
+        def after(starts) -> set:
+            """The states reached from `starts` by one edge or more."""
+            seen, todo = set(), [t for q in starts for t in succ[q]]
+            while todo:
+                q = todo.pop()
+                if q not in seen:
+                    seen.add(q)
+                    todo.extend(succ[q])
+            return seen
+
         owner = f"automaton {self.name!r}"
         messages = []
-        reachable = set(self.init)
-        for q in self.init:
-            reachable |= nx.descendants(graph, q)
+        reachable = set(self.init) | after(self.init)
         unreachable = [q for q in self.states if q not in reachable]
         if unreachable:
             messages.append(f"{owner}: states unreachable from init: {', '.join(unreachable)}")
-        blocking = [q for q in self.states if graph.out_degree(q) == 0 and q not in self.final]
+        blocking = [q for q in self.states if not succ[q] and q not in self.final]
         if blocking:
             messages.append(f"{owner}: blocking states (no successor, not final): {', '.join(blocking)}")
         if self.accept:
-            on_cycle = {q for q, _ in nx.selfloop_edges(graph)}
-            for component in nx.strongly_connected_components(graph):
-                if len(component) > 1:
-                    on_cycle |= component
-            acyclic = [q for q in self.states if q in self.accept and q not in on_cycle]
+            acyclic = [q for q in self.states if q in self.accept and q not in after([q])]
             if acyclic:
                 messages.append(f"{owner}: accept states on no cycle (cannot be visited "
                                 f"infinitely often): {', '.join(acyclic)}")
