@@ -253,24 +253,25 @@ class GrowthController(Controller):
         n_max = f("n_max", int, lo=n_min)
         spec = stored.parse("spec", automaton_from, f("spec", dict))
         n_s = grid_x.size if ideal else grid_x.size * grid_u.size
-        w, file, a = None, "controller.npz", store.ArraySpec
+        file, a = "controller.npz", store.ArraySpec
         arrays = stored.arrays(file, {"entries": a("i", (None,), lo=0, hi=(len(spec.states) + 1) * n_s - 1),
                                       "rank": a("i", (None,), lo=0), "words": a("u", (None, (grid_u.size + 63) // 64)),
                                       "path_bits": a("u", (None, n_max - n_min + 1))})
         w = arrays["entries"].size
         stored.sorted_unique(file, "entries", arrays["entries"])
         for name in ("rank", "words", "path_bits"):
-            stored.require(arrays[name].shape[0] == w, f"{name!r} has {arrays[name].shape[0]} rows, 'entries' {w}", file)
+            stored.require(arrays[name].shape[0] == w, f"{name!r} has {arrays[name].shape[0]} rows, 'entries' {w}",
+                           file)
             stored.require(name == "rank" or arrays[name].dtype == np.uint64,
                            f"{name!r} has dtype {arrays[name].dtype}, expected uint64", file)
-        ctrl = stored.parse("the controller", lambda: cls(
+        saved_for = f("fingerprint", dict)
+        if problem is not None:  # before the spec's paths of up to N_max blocks are enumerated for it
+            check_growth_fingerprint(saved_for, problem, "controller", str(directory))
+        return stored.parse("the controller", lambda: cls(
             grid_x=grid_x, grid_u=grid_u, ideal=ideal, n_min=n_min, n_max=n_max,
             kind=f("kind", str, choices=("safety", "final", "accept", "persist")), spec=spec,
             theta_s=f("theta_s", float, lo=0), a0=f("a0", int, lo=0, hi=grid_u.size - 1),
-            fingerprint=f("fingerprint", dict), info=dict(f("info", dict), saved_to=str(directory)), **arrays))
-        if problem is not None:
-            ctrl.check_problem(problem)
-        return ctrl
+            fingerprint=saved_for, info=dict(f("info", dict), saved_to=str(directory)), **arrays))
 
 
 def check_held(ctrl: GrowthController, u) -> None:
