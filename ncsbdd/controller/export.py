@@ -17,6 +17,7 @@ import importlib.util
 import json
 import math
 import sys
+import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -356,8 +357,8 @@ def export(ctrl, fmt: str, out: str | Path, *, rule: str | None = None, force: b
             files[1].write_text(header)
             seconds = time.perf_counter() - t0
             if check:
-                lib = codegen.compile_c(out, out.parent / f".{out.stem}.so")
-                answer = lib.control_all(tab.x)
+                with tempfile.TemporaryDirectory() as tmp:  # the library is loaded, then its file goes
+                    answer = codegen.compile_c(out, Path(tmp) / f"{out.stem}.so").control_all(tab.x)
                 info["object_bytes"] = codegen.object_size(out)
     info["seconds"] = seconds
     mism = -1 if not check else _mismatches(tab, answer, choice) if answer is not None else tab.entries
@@ -432,9 +433,13 @@ class _Exported:
         else:
             row = int(i)
         if isinstance(ex, scots.ScotsController):
-            options = ex.inputs_at(int(tab.grid_x.flat(tab.x[row: row + 1] + tab.grid_x.k_lo)[0]))
+            cell = int(tab.grid_x.flat(tab.x[row: row + 1] + tab.grid_x.k_lo)[0])
+            options = ex.inputs_at(cell)
             if not options.size:
-                return -1
+                # outside SCOTS's domain: a target cell (SCOTS leaves them out; the block that
+                # reached it ends the run whatever it plays): the library's choice, recorded
+                self.__dict__.setdefault("_fallback_cells", set()).add(cell)
+                return super().choose(i, held)
             held = self.held_input(i) if held is None else int(held)
             if held < 0:
                 return int(options[0])
@@ -489,7 +494,9 @@ def in_the_loop(ctrl, exported, tab: Table | None = None):
         one of the same problem: its entries and spec drive the simulation's bookkeeping).
     exported : codegen.CompiledController or scots.ScotsController
         The compiled C (`codegen.compile_c`), or a SCOTS controller (`scots.read_scs`): then the
-        input is, among SCOTS's valid inputs at the cell, the one nearest the input held.
+        input is, among SCOTS's valid inputs at the cell, the one nearest the input held; at a
+        cell SCOTS leaves out (its target) the library's, and the cell is recorded in
+        `_fallback_cells`. The runs start in SCOTS's domain.
     tab : Table, optional
         `table(ctrl)`, if already made.
 
