@@ -107,6 +107,7 @@ def cmd_abstract(args) -> int:
 def cmd_synth(args) -> int:
     from .api import synthesize
     from .problem import load
+    from .simulate.report import GUARANTEE_KINDS
     problem = load(args.file)
     out = Path(args.out)
     _refuse_overwrite(out / "controller.json", args.force, "controller")
@@ -131,7 +132,7 @@ def cmd_synth(args) -> int:
                  "synthesis_seconds": ctrl.info["synthesis_seconds"],
                  "iterations": ctrl.info["iterations"], "controller_bdd_nodes": ctrl.bdd_nodes,
                  "certified": certified, "theta": theta, "guarantee": ctrl.info["guarantee"],
-                 "guarantee_kind": "exact" if exact else "theta + spec_precision",
+                 "guarantee_kind": GUARANTEE_KINDS[model.abstraction],
                  "controller": str(out), "peak_memory_mb": peak_memory_mb()})
     if args.winning_out:
         data["winning_out"] = str(ctrl.export_winning(args.winning_out))

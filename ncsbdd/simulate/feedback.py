@@ -49,7 +49,7 @@ from ..progress import progress
 from .closed_loop import DEFAULT_HORIZON, initial_point
 from .lockstep import lockstep
 from .network import Draws, Link
-from .report import ENDS, Report
+from .report import ENDS, GUARANTEE_KINDS, Report
 
 __all__ = ["simulate_feedback", "FeedbackReport", "FeedbackRun", "BOX_TOL"]
 
@@ -204,7 +204,7 @@ class FeedbackReport(Report):
         data = {
             "loop": self.name, "mode": self.mode, "abstraction": "growth_bound", "ideal_network": self.ideal,
             "runs": len(runs), "seed": self.seed, "horizon": self.horizon, "spec": self.spec_name,
-            "game": self.game, "guarantee": self.theta_s, "guarantee_kind": "exact (alternating simulation)",
+            "game": self.game, "guarantee": self.theta_s, "guarantee_kind": GUARANTEE_KINDS["growth_bound"],
             "theta": self.theta, "theta_s": self.theta_s, "certified": self.certified,
             "violations": self.violations,
             "label_violations": int(sum(not r.label_ok.all() for r in runs)),

@@ -29,10 +29,13 @@ from ..network import Network
 from ..tolerance import REPORT_TOL
 from .network import Bounds
 
-__all__ = ["RunResult", "SimulationReport", "SharedReport", "SimulationWarning", "TOLERANCE", "ENDS"]
+__all__ = ["Report", "RunResult", "SimulationReport", "SharedReport", "SimulationWarning", "TOLERANCE", "ENDS",
+           "GUARANTEE_KINDS"]
 
 #: absolute slack of every bound check (`tolerance.REPORT_TOL`)
 TOLERANCE = REPORT_TOL
+#: what a model's guarantee is, by its abstraction (the `guarantee_kind` of reports and of synth)
+GUARANTEE_KINDS = {"delta_gas": "theta + theta_s (Thm 5.4)", "growth_bound": "exact (alternating simulation)"}
 #: how a run can end (`RunResult.end`), in the order the summaries count them
 ENDS = ("horizon", "reached", "no_input", "lost", "outside_model")
 
@@ -320,7 +323,7 @@ class SimulationReport(Report):
         data = {
             "loop": self.name, "abstraction": "delta_gas", "mode": self.mode, "runs": len(runs),
             "seed": self.seed, "horizon": self.horizon, "spec": self.spec_name, "game": self.game,
-            "guarantee": self.guarantee, "guarantee_kind": "theta + theta_s (Thm 5.4)",
+            "guarantee": self.guarantee, "guarantee_kind": GUARANTEE_KINDS["delta_gas"],
             "theta": self.theta, "theta_s": self.theta_s,
             "certified": self.certified,
             "violations": self.violations,
