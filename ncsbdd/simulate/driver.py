@@ -130,58 +130,17 @@ def _report(loop: _Loop, results: list[RunResult], theta, certified, note, seed,
 
 
 def simulate_concise(problem: Problem, ctrl: Controller, runs: int = 100, seed: int = 0, x0=None,
-             mode: str = "symbolic", quiet: bool = True, *, spec=None, horizon: int | None = None,
-             network: Network | None = None, draws: Draws | None = None, certificate=None,
-             workers: int | None = None, jitter: bool = True, trace_points: int = 4,
-             rtol: float = 1e-9, atol: float = 1e-12) -> SimulationReport:
-    """Monte Carlo closed-loop runs of one NCS loop with a concise controller (DESIGN.md Sec. 6).
-
-    Parameters
-    ----------
-    problem : Problem
-        The loop the controller was synthesized for (its network is the timing model).
-    ctrl : Controller
-    runs : int
-        Number of runs; run `r` draws from child `r` of `numpy.random.SeedSequence(seed)`.
-    seed : int
-    x0 : sequence of float, optional
-        Real initial state of every run; default a random winning grid point per run, with a
-        real `x0` drawn in its quantization cell (`jitter`).
-    mode : {"symbolic", "requantize"}
-        The controller tracks its own symbolic state, or re-quantizes each block's first sample.
-    quiet : bool
-        No progress bar.
-    spec : Automaton, optional
-        The controller's spec; default `problem.specs[ctrl.spec_name]`.
-    horizon : int, optional
-        Samples per run; default a trajectory's length plus `3 N_max`, else `DEFAULT_HORIZON`.
-    network : Network, optional
-        The network to simulate, default the problem's; another one (e.g. longer delays) checks
-        what happens outside the timing model.
-    draws : Draws, optional
-        Distributions of the random times (default uniform).
-    certificate : Certificate, False or None
-        The delta-GAS certificate giving `theta`; None reads `problem_certificate(problem)` (computed
-        once per problem); False skips it (no guarantee).
-    workers : int, optional
-        Processes (a `fork` pool); default one below `PARALLEL_MIN_RUNS` runs, else one per
-        core. Results do not depend on it beyond the integration tolerance.
-    jitter : bool
-        Draw the real `x0` inside the grid cell (else the grid point itself).
-    trace_points : int
-        Points of the continuous trajectory kept per interval (for plots).
-    rtol, atol : float
-        `solve_ivp` tolerances.
+                     mode: str = "symbolic", quiet: bool = True, *, spec=None, horizon: int | None = None,
+                     network: Network | None = None, draws: Draws | None = None, certificate=None,
+                     workers: int | None = None, jitter: bool = True, trace_points: int = 4,
+                     rtol: float = 1e-9, atol: float = 1e-12) -> SimulationReport:
+    """Monte Carlo closed-loop runs of one NCS loop with a concise controller (DESIGN.md Sec. 6):
+    `ncsbdd.simulate` for a `ConciseController`, whose docstring gives the parameters.
 
     Returns
     -------
     SimulationReport
         Per run and in aggregate; `summary()` gives the JSON-ready figures.
-
-    Raises
-    ------
-    ParameterError
-        A controller for another problem, an `x0` that is not winning, a bad option.
     """
     t0 = time.perf_counter()
     loop = _Loop(problem, ctrl, spec, mode, horizon, network, draws or Draws(), problem.name,
