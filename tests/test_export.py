@@ -21,6 +21,7 @@ from ncsbdd.controller.determinize import determinize
 from ncsbdd.controller.export import choose, determinized_bdd, export, maximal_bdd, table
 from ncsbdd.controller.tree import LEAF, build_tree
 from ncsbdd.errors import NcsbddError, ParameterError, ProblemFileError
+from conftest import LOOPS
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -128,6 +129,22 @@ def test_nearest_held_needs_a_held_input(ideal):
     with pytest.raises(ParameterError, match="held"):
         choose(table(ideal[1]), "nearest-held")
 
+
+
+def test_any_representation_exports_the_same_table(concise, tmp_path):
+    """The BDD backend's controller gives the explicit one's table; an on-the-fly strategy
+    (one input per explored entry) exports too, checked the same way."""
+    problem, ctrl = concise
+    bdd = nb.synthesize(nb.abstract(problem, backend="bdd"), ctrl.spec, spec_precision=ctrl.theta_s)
+    a, b = table(ctrl), table(bdd)
+    assert np.array_equal(a.x, b.x) and np.array_equal(a.enabled, b.enabled)
+    assert export(bdd, "bdd", tmp_path / "bdd.npz").mismatches == 0
+    x0 = ctrl.grid_x.points(ctrl.initial_points()[:1])[0]
+    lazy = nb.synthesize(problem, ctrl.spec, spec_precision=ctrl.theta_s, lazy=True, x0=x0)
+    lt = table(lazy)
+    assert lt.rows > 0 and lt.entries + lt.idle == lazy.key.size
+    assert np.array_equal(np.argmax(lt.enabled, axis=1), lazy.choice[lazy.choice >= 0])
+    assert export(lazy, "python", tmp_path / "lazy.py").mismatches == 0
 
 # ---- the tree ---------------------------------------------------------------------------------
 
@@ -348,6 +365,7 @@ def test_cli_export_json(ideal, tmp_path, capsys):
     assert json.loads(capsys.readouterr().out)["determinize"] == "min-norm"
 
 
+@LOOPS  # the tests that draw share one worker (matplotlib imported once)
 def test_plot_inputs_draws_every_state_of_the_slice_by_its_input(ideal, tmp_path):
     from ncsbdd.plot import plot_inputs
     tab = table(ideal[1])

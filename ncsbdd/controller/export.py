@@ -56,7 +56,8 @@ class Table:
     held : ndarray of int64 (R,)
         The input held at the row (`b`), -1 where the state holds none (ideal network).
     row_of : ndarray of int64 (E,)
-        The row of each winning entry of the controller (its own order).
+        The row of each winning entry of the controller (its own order), -1 where it enables
+        no input.
     entry_enabled : ndarray of bool (E, n_u)
         The controller's own table, for the exhaustive check.
     """
@@ -84,7 +85,13 @@ class Table:
 
     @property
     def entries(self) -> int:
-        return int(self.row_of.size)
+        """Winning entries the table answers (those that enable an input)."""
+        return int(np.sum(self.row_of >= 0))
+
+    @property
+    def idle(self) -> int:
+        """Winning entries that enable no input (no row: nothing is asked there)."""
+        return int(np.sum(self.row_of < 0))
 
     @property
     def nbytes(self) -> int:
@@ -118,10 +125,13 @@ def table(ctrl) -> Table:
         On the concise model one row per winning entry `(n, xi, a, b, p)`. On the growth-bound
         model one row per state `s` (`xi` or `(xi, b)`) when some input is enabled at every
         winning entry `(q, s)` of it, whatever `q` (then the inputs do not depend on the spec
-        state, as in a reach game), else one row per entry `(q, s)`.
+        state, as in a reach game), else one row per entry `(q, s)`. Entries that enable no
+        input (where an on-the-fly strategy's run ends) have no row (`row_of` -1): nothing is
+        asked there.
     """
     gx, gu = ctrl.grid_x, ctrl.grid_u
     enabled = _enabled(ctrl)
+    live = enabled.any(axis=1)
     ux = gu.unflat(np.arange(gu.size)) - gu.k_lo  # (n_u, m) from 0
     if hasattr(ctrl, "key"):  # the concise model
         n, xi, a, b, p = ctrl.decode(ctrl.key)
@@ -130,8 +140,10 @@ def table(ctrl) -> Table:
         names = ("n", *_dims("x", gx.dim), *_dims("a", gu.dim), *_dims("b", gu.dim), "p")
         meta = {"n_min": ctrl.n_min, "n_max": ctrl.n_max, "a0": int(ctrl.a0), "kind": ctrl.kind,
                 "n_paths": int(ctrl.n_paths), "path_length": np.asarray(ctrl.path_length),
-                "post": np.asarray(ctrl.post), "key": np.asarray(ctrl.key), "rank": np.asarray(ctrl.rank)}
-        return Table(names, x, radix, enabled, b.astype(np.int64), np.arange(x.shape[0]), enabled, gx, gu,
+                "post": np.asarray(ctrl.post), "key": np.asarray(ctrl.key), "rank": np.asarray(ctrl.rank),
+                "coords": x}
+        row_of = np.where(live, np.cumsum(live) - 1, -1)
+        return Table(names, x[live], radix, enabled[live], b[live].astype(np.int64), row_of, enabled, gx, gu,
                      "concise", False, meta=meta)
     # the growth-bound model: entries q * n_s + s
     entries = np.asarray(ctrl.entries)
@@ -141,19 +153,23 @@ def table(ctrl) -> Table:
     names = (*_dims("x", gx.dim), *([] if ctrl.ideal else _dims("b", gu.dim)))
     radix = [*gx.shape, *([] if ctrl.ideal else gu.shape)]
     meta = {"n_min": ctrl.n_min, "n_max": ctrl.n_max, "a0": int(ctrl.a0), "kind": ctrl.kind, "entries": entries}
-    # one row per state where the entries sharing it have an input in common
-    states, row_of = np.unique(s, return_inverse=True)
-    order = np.argsort(row_of, kind="stable")
-    starts = np.searchsorted(row_of[order], np.arange(states.size))
-    common = np.logical_and.reduceat(enabled[order], starts, axis=0)
+    # one row per state where the (live) entries sharing it have an input in common
+    at = np.flatnonzero(live)
+    states, inverse = np.unique(s[at], return_inverse=True)
+    order = np.argsort(inverse, kind="stable")
+    starts = np.searchsorted(inverse[order], np.arange(states.size))
+    common = np.logical_and.reduceat(enabled[at][order], starts, axis=0) if at.size else enabled[:0]
+    row_of = np.full(entries.size, -1, dtype=np.int64)
     if common.any(axis=1).all():
-        first = order[starts]
+        row_of[at] = inverse
+        first = at[order[starts]]
         x = np.column_stack([c[first] for c in cols]).astype(np.int64)
         return Table(names, x, np.array(radix, dtype=np.int64), common, b[first].astype(np.int64),
-                     row_of.astype(np.int64), enabled, gx, gu, "growth", bool(ctrl.ideal), True, meta)
-    x = np.column_stack([q] + cols).astype(np.int64)
-    return Table(("q", *names), x, np.array([ctrl.n_q + 1, *radix], dtype=np.int64), enabled, b.astype(np.int64),
-                 np.arange(entries.size), enabled, gx, gu, "growth", bool(ctrl.ideal), False, meta)
+                     row_of, enabled, gx, gu, "growth", bool(ctrl.ideal), True, meta)
+    row_of[at] = np.arange(at.size)
+    x = np.column_stack([q] + cols).astype(np.int64)[at]
+    return Table(("q", *names), x, np.array([ctrl.n_q + 1, *radix], dtype=np.int64), enabled[at],
+                 b[at].astype(np.int64), row_of, enabled, gx, gu, "growth", bool(ctrl.ideal), False, meta)
 
 
 def _enabled(ctrl) -> np.ndarray:
@@ -242,13 +258,14 @@ def _mismatches(tab: Table, answer: np.ndarray, choice: np.ndarray | None) -> in
     answer = np.asarray(answer, dtype=np.int64)
     if answer.shape != (tab.rows,):
         return tab.entries
+    at = np.flatnonzero(tab.row_of >= 0)
+    rows = tab.row_of[at]
     if choice is not None:
-        wrong_row = answer != choice
-        return int(np.sum(wrong_row[tab.row_of]))
-    a = answer[tab.row_of]
+        return int(np.sum(answer[rows] != choice[rows]))
+    a = answer[rows]
     valid = (a >= 0) & (a < tab.grid_u.size)
-    ok = np.zeros(tab.entries, dtype=bool)
-    ok[valid] = tab.entry_enabled[np.flatnonzero(valid), a[valid]]
+    ok = np.zeros(at.size, dtype=bool)
+    ok[valid] = tab.entry_enabled[at[valid], a[valid]]
     return int(np.sum(~ok))
 
 
@@ -362,6 +379,7 @@ def export(ctrl, fmt: str, out: str | Path, *, rule: str | None = None, force: b
                 info["object_bytes"] = codegen.object_size(out)
     info["seconds"] = seconds
     mism = -1 if not check else _mismatches(tab, answer, choice) if answer is not None else tab.entries
+    info["idle_entries"] = tab.idle
     return ExportResult(fmt, out, files, tab.entries, tab.rows, int(nodes), sum(f.stat().st_size for f in files),
                         mism, rule, info)
 
@@ -431,7 +449,9 @@ class _Exported:
         if tab.model == "growth":  # entry ids: row numbers of the table, or keys (BDD controller)
             row = int(tab.row_of[np.searchsorted(tab.meta["entries"], self._key(i))])
         else:
-            row = int(i)
+            row = int(tab.row_of[i])
+        if row < 0:  # no input enabled here: the run ends (as the library's choice says)
+            return -1
         if isinstance(ex, scots.ScotsController):
             cell = int(tab.grid_x.flat(tab.x[row: row + 1] + tab.grid_x.k_lo)[0])
             options = ex.inputs_at(cell)
@@ -472,7 +492,7 @@ class _Exported:
         if xi < 0:
             return -1
         gx, gu = tab.grid_x, tab.grid_u
-        nxt = ex.next(tab.x[i], gx.unflat(np.array([xi]))[0] - gx.k_lo, int(u), int(n_next))
+        nxt = ex.next(tab.meta["coords"][i], gx.unflat(np.array([xi]))[0] - gx.k_lo, int(u), int(n_next))
         if nxt is None:
             return -1
         lay = codegen._layout(tab)
