@@ -34,8 +34,7 @@ import numpy as np
 
 from .errors import StoreError
 
-__all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "npz_bytes", "json_bytes",
-           "peek"]
+__all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "peek", "npz_bytes"]
 
 #: 3: every file's sha256 and size and the manifest's own sha256 (2: a problem fingerprint; 1: none)
 FORMAT_VERSION = 3
@@ -71,7 +70,7 @@ def _plain(value):
     raise TypeError(f"{type(value).__name__} is not a JSON value")
 
 
-def json_bytes(value) -> bytes:
+def _json_bytes(value) -> bytes:
     """`value` as indented JSON (infinities as Python writes them: a label's unbounded side)."""
     return json.dumps(value, indent=1, default=_plain).encode()
 
@@ -114,13 +113,13 @@ def write(directory: str | os.PathLike, manifest: str, artefact: str, meta: Mapp
         _check_name(directory / manifest, name)
         if name == manifest or name == manifest + ".tmp":
             raise ValueError(f"store.write: a data file may not be named {name!r}")
-        data = json_bytes({**content, SAVE_ID: save_id}) if isinstance(content, dict) else _with_id(content, save_id)
+        data = _json_bytes({**content, SAVE_ID: save_id}) if isinstance(content, dict) else _with_id(content, save_id)
         (directory / name).write_bytes(data)
         listed[name] = {"sha256": _sha256(data), "size": len(data)}
     body["files"] = listed
     body["manifest_sha256"] = _sha256(_canonical(body))
     tmp = directory / (manifest + ".tmp")
-    tmp.write_bytes(json_bytes(body))
+    tmp.write_bytes(_json_bytes(body))
     os.replace(tmp, directory / manifest)
     return directory
 
@@ -253,9 +252,6 @@ class Stored:
             self.fail(f"lists {file!r}, which is neither an archive nor JSON")
         self.require(isinstance(want, str) and got == want,
                      "belongs to another saved artefact (its save_id is not the manifest's)", file)
-
-    def has(self, file: str) -> bool:
-        return file in self._contents
 
     def bytes(self, file: str) -> bytes:
         """The checked content of `file`."""
