@@ -203,16 +203,15 @@ class ArraySpec:
         The shape; None where any length goes (the length is then checked by the caller).
     lo, hi : int or float, optional
         Every element in ``[lo, hi]`` (numbers only).
-    finite : bool
-        Floats: no infinity; with `allow_nan` False, no nan either.
     allow_nan : bool
+        Floats are always finite, but nan is allowed here (a growth box's centre where the flow
+        is not finite).
     """
 
     kinds: str
     shape: tuple
     lo: float | None = None
     hi: float | None = None
-    finite: bool = True
     allow_nan: bool = False
 
 
@@ -316,7 +315,7 @@ class Stored:
             self.fail(f"array {name!r} has shape {arr.shape}, expected {want}", file)
         if arr.dtype.kind == "f":
             bad = np.isinf(arr) if spec.allow_nan else ~np.isfinite(arr)
-            if spec.finite and bad.any():
+            if bad.any():
                 self.fail(f"array {name!r} holds a value that is not finite", file)
         if arr.size and arr.dtype.kind in "iuf" and (spec.lo is not None or spec.hi is not None):
             vals = arr[~np.isnan(arr)] if arr.dtype.kind == "f" else arr
