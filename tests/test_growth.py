@@ -41,8 +41,10 @@ synthesize { spec = box }
 """
 
 
-def tiny(a: float = -0.5, network: str | None = None) -> nb.Problem:
+def tiny(a: float = -0.5, network: str | None = None, flow_error: bool = False) -> nb.Problem:
     text = TINY.replace("A*", f"({a})*")
+    if flow_error:  # SCOTS's semantics: no term for the integrator's own error
+        text = text.replace("    abstraction = growth_bound\n", "    abstraction = growth_bound\n    flow_error = 0\n")
     if network:
         text = text.replace("network {\n    ideal\n    sampling = 0.3\n}", network)
     return nb.problem.from_problem_file(parse_problem(text, "tiny.ncs"))
@@ -85,12 +87,17 @@ def test_free_coordinates_of_the_vehicle():
     assert free_coordinates(p.plant).tolist() == [True, True, False]
 
 
-def _naive_boxes(p, j_max):
-    """Boxes stepped from every cell by plain loops over cells and inputs (the reference)."""
+def _naive_boxes(p, a: float, j_max: int):
+    """Boxes stepped from every cell by plain loops over cells and inputs (the reference), with
+    nothing of the growth-bound code: TINY is linear, `x' = A x + B u` with `A = [[0, 1], [-1, a]]`,
+    so its growth bound is `L = [[0, 1], [1, a]]` (A with its off-diagonal made non-negative)
+    and the radius after `tau` is exactly `expm(L tau) r` (the model integrates `r' = L r` by
+    RK4); the flow error is 0 by the file (`flow_error = 0`); a box's cells are the grid points
+    `k` with `|k mu - c| <= r + mu / 2`."""
+    from scipy.linalg import expm
+
     gx, gu = p.grid_x, p.grid_u
-    from ncsbdd.growth.abstraction import growth_parameters
-    from ncsbdd.growth.bound import radii
-    L, err = growth_parameters(p)
+    grow = expm(np.array([[0.0, 1.0], [1.0, a]]) * p.tau)
     out = {}
     for xi, v in itertools.product(range(gx.size), range(gu.size)):
         c = gx.points(gx.unflat(np.array([xi])))
@@ -98,20 +105,20 @@ def _naive_boxes(p, j_max):
         u = gu.points(gu.unflat(np.array([v])))
         for j in range(1, j_max + 1):
             c = p.plant.flow(p.tau, c, u)
-            r = radii(L[v:v + 1], r, p.tau, p.plant.substeps)[0] + err[v]
-            lo = np.ceil((c[0] - r) / gx.mu - 0.5 - 1e-9).astype(int) - gx.k_lo
-            hi = np.floor((c[0] + r) / gx.mu + 0.5 + 1e-9).astype(int) - gx.k_lo
+            r = grow @ r
+            lo = np.ceil((c[0] - r - 0.5 * gx.mu) / gx.mu - 1e-6).astype(int) - gx.k_lo
+            hi = np.floor((c[0] + r + 0.5 * gx.mu) / gx.mu + 1e-6).astype(int) - gx.k_lo
             out[xi, v, j] = (lo, hi)
     return out
 
 
 def test_factored_boxes_match_a_cell_by_cell_construction():
-    p = tiny()
+    p = tiny(flow_error=True)
     arr = compute_growth_arrays(p)
-    naive = _naive_boxes(p, 1)
+    naive = _naive_boxes(p, -0.5, 1)
     for (xi, v, j), (lo, hi) in naive.items():
         got_lo, got_hi, _ = arr.box(j, xi, v)
-        assert np.array_equal(got_lo, lo) and np.array_equal(got_hi, hi)
+        assert np.array_equal(got_lo, lo) and np.array_equal(got_hi, hi), (xi, v, lo, hi, got_lo, got_hi)
 
 
 @settings(max_examples=15, deadline=None)
@@ -139,10 +146,11 @@ def test_growth_successors_contain_the_delta_gas_successors(a, b):
 
 # ---- the game and the controller ----------------------------------------------------------------
 
-def _naive_safety(p, arr, lo_b, hi_b):
-    """Greatest fixed point by plain loops: cells inside the box with an input whose whole box
-    of successor cells stays winning."""
+def _naive_safety(p, boxes, lo_b, hi_b):
+    """Greatest fixed point by plain loops over `_naive_boxes`: cells inside the box with an
+    input whose successor box lies in the grid's cells and whose cells all stay winning."""
     gx, gu = p.grid_x, p.grid_u
+    shape = np.array(gx.shape)
     pts = gx.points(gx.all_k())
     win = np.all((pts - gx.mu / 2 >= np.array(lo_b) - 1e-9) & (pts + gx.mu / 2 <= np.array(hi_b) + 1e-9), axis=1)
     while True:
@@ -150,7 +158,8 @@ def _naive_safety(p, arr, lo_b, hi_b):
         for xi in np.flatnonzero(win):
             good = False
             for v in range(gu.size):
-                lo, hi, inside = arr.box(1, xi, v)
+                lo, hi = boxes[xi, v, 1]
+                inside = bool(np.all(lo >= 0) and np.all(hi < shape))
                 if inside and all(win[gx.flat(np.array(k) + gx.k_lo)[0]]
                                   for k in itertools.product(*(range(a, b + 1) for a, b in zip(lo, hi)))):
                     good = True
@@ -162,10 +171,9 @@ def _naive_safety(p, arr, lo_b, hi_b):
 
 
 def test_safety_game_matches_a_naive_fixed_point():
-    p = tiny()
-    model = nb.abstract(p, backend="explicit")
-    ctrl = nb.synthesize(model, "box")
-    naive = _naive_safety(p, model.arrays, (-0.8, -0.8), (0.8, 0.8))
+    p = tiny(flow_error=True)
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), "box")
+    naive = _naive_safety(p, _naive_boxes(p, -0.5, 1), (-0.8, -0.8), (0.8, 0.8))
     assert ctrl.initial_winning == int(naive.sum()) > 0
     assert np.array_equal(np.sort(p.grid_x.flat(ctrl.initial_points() )), np.flatnonzero(naive))
 
