@@ -2,10 +2,10 @@
 
 A saved artefact is a folder: a manifest (``model.json``, ``controller.json``) and data files
 (``.npz`` arrays, BDD dumps, small JSON). `write` records every data file's size and sha256 in
-the manifest and a sha256 of the manifest's own canonical body beside them; `open` refuses a
-folder unless the manifest and every file it lists are exactly what was written, so a flipped
-bit, a truncated or emptied file, an edited JSON value or an array re-zipped with good zip CRCs
-is refused before anything is parsed. What was written is then parsed under checks of every
+the manifest and a sha256 of the manifest's own canonical body beside them; `open_artefact`
+refuses a folder unless the manifest and every file it lists are exactly what was written, so a
+flipped bit, a truncated or emptied file, an edited JSON value or an array re-zipped with good
+zip CRCs is refused before anything is parsed. What was written is then parsed under checks of every
 type, dtype, shape and range (`Stored.field`, `Stored.arrays`, `Stored.require`), which refuse
 files that were forged with matching checksums. Every refusal is a `StoreError` naming the file
 and what is wrong; reading is bounded by the sizes the manifest records.
@@ -38,7 +38,8 @@ __all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "p
 
 #: 3: every file's sha256 and size and the manifest's own sha256 (2: a problem fingerprint; 1: none)
 FORMAT_VERSION = 3
-#: a manifest is a few kB (grids, spec, fingerprint); past this it is not one (bounded read)
+#: a manifest holds grids, the spec and the fingerprint (a growth bound's `L(u)`: n^2 floats per
+#: input, a few MB at 10^4-10^5 inputs); a file past this is not one, and is not read whole
 MANIFEST_LIMIT = 16 << 20
 _RESERVED = ("format_version", "artefact", "save_id", "files", "manifest_sha256")
 #: the member of each archive (and the key of each JSON file) that holds its manifest's save_id
