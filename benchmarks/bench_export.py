@@ -62,8 +62,7 @@ def _timed(fn):
 
 def export_case(spec: str, out: Path, runs: int, dtcontrol: str | None) -> dict:
     import ncsbdd as nb
-    from ncsbdd.controller import codegen, scots
-    from ncsbdd.controller.export import choose, export, in_the_loop, maximal_bdd, table
+    from ncsbdd.controller.export import choose, export, maximal_bdd, table
     from ncsbdd.controller.tree import build_tree
 
     problem = nb.load(ROOT / spec)
@@ -107,13 +106,12 @@ def export_case(spec: str, out: Path, runs: int, dtcontrol: str | None) -> dict:
             row["dtcontrol"] = {"scots_file": _dtcontrol(dtcontrol, SCOTS_FILE),
                                 "ours": _dtcontrol(dtcontrol, out / f"{name}.scs", ("cart", "maxfreq"))}
     if name == "borri2012_loop_a_coarse":
-        row.update(_loop_a_in_the_loop(problem, ctrl, tab, tree, out, runs))
+        row.update(_loop_a_in_the_loop(problem, ctrl, tab, out, runs))
     return row
 
 
 def _scots_reading(problem, ctrl, tab, runs: int) -> dict:
     """SCOTS's own vehicle.scs against our controller, and in the closed loop."""
-    import ncsbdd as nb
     from ncsbdd.api import simulate
     from ncsbdd.controller import scots
     from ncsbdd.controller.export import in_the_loop
@@ -164,7 +162,7 @@ def _dtcontrol(python: str, scs: Path, presets=("cart",)) -> dict:
                 for name, c in found.items()}
 
 
-def _loop_a_in_the_loop(problem, ctrl, tab, tree, out: Path, runs: int) -> dict:
+def _loop_a_in_the_loop(problem, ctrl, tab, out: Path, runs: int) -> dict:
     """The generated C in the closed loop, and the time of one query beside the library's."""
     import ncsbdd as nb
     from ncsbdd.api import simulate

@@ -432,3 +432,16 @@ def test_generated_c_of_the_coarse_loop_a_in_the_closed_loop(tmp_path):
     assert differs > 0  # a controller of its own, not the library's choice replayed
     s = simulate(problem, in_the_loop(ctrl, lib, tab), runs=1000, seed=0).summary()
     assert s["runs"] == 1000 and s["violations"] == 0
+
+
+def test_generated_c_drives_a_growth_controller_of_either_backend(ideal, tmp_path):
+    """The C of the growth-bound controller (explicit table, and the BDD game's controller whose
+    entry ids are keys) decides every step of closed-loop runs: all reach the target."""
+    from ncsbdd.api import simulate
+    from ncsbdd.controller.export import in_the_loop
+    problem, ctrl = ideal
+    bdd = nb.synthesize(nb.abstract(problem, backend="bdd"))
+    for c in (ctrl, bdd):
+        tab, _, lib = _compiled(tmp_path, c, name=f"g{type(c).__name__}")
+        s = simulate(problem, in_the_loop(c, lib, tab), runs=20, seed=0).summary()
+        assert s["violations"] == 0 and s["reached"] == 20

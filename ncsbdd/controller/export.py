@@ -445,7 +445,7 @@ class _Exported:
 
     def choose(self, i: int, held: int | None = None) -> int:
         ex = self.__dict__["_exported"]
-        tab = self.__dict__["_table"]
+        tab = self.__dict__["_export_table"]
         if tab.model == "growth":  # entry ids: row numbers of the table, or keys (BDD controller)
             row = int(tab.row_of[np.searchsorted(tab.meta["entries"], self._key(i))])
         else:
@@ -482,7 +482,7 @@ class _Exported:
         return super().initial_entry(x0_index)
 
     def next_entry(self, i: int, u: int, n_next: int, xi: int | None = None) -> int:
-        ex, tab = self.__dict__["_exported"], self.__dict__["_table"]
+        ex, tab = self.__dict__["_exported"], self.__dict__["_export_table"]
         if not isinstance(ex, codegen.CompiledController):
             return super().next_entry(i, u, n_next, xi)
         if xi is None:  # the sample the symbolic model predicts (the simulation's symbolic mode)
@@ -532,5 +532,5 @@ def in_the_loop(ctrl, exported, tab: Table | None = None):
     cls = type(f"Exported{type(ctrl).__name__}", (_Exported, type(ctrl)), {})
     out = object.__new__(cls)
     out.__dict__.update(ctrl.__dict__)
-    out.__dict__["_exported"], out.__dict__["_table"] = exported, tab
+    out.__dict__["_exported"], out.__dict__["_export_table"] = exported, tab
     return out
