@@ -87,7 +87,7 @@ def growth_case(spec: str, backend: str, semantics: str | None, runs: int = 0) -
     t3 = time.perf_counter()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # before the simulation
     sim = {}
-    if runs:
+    if runs and ctrl.initial_winning:  # a controller that wins nowhere has no closed loop
         s = nb.simulate(problem, ctrl, runs=runs, seed=0).summary()
         sim = {k: s.get(k) for k in ("runs", "violations", "soundness_failures", "samples_checked", "reached",
                                      "max_box_ratio", "hold_counts", "seconds")}
