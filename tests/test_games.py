@@ -6,21 +6,23 @@ from __future__ import annotations
 
 import itertools
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import ncsbdd as nb
+from ncsbdd.api import simulate
 from ncsbdd.growth.abstraction import compute_growth_arrays
 from ncsbdd.growth.bdd import BddGrowthGame
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.spec import Automaton, BoxLabel, persist
-from ncsbdd.spec.parser import parse_problem
 from ncsbdd.synthesis import fixpoint
 from ncsbdd.synthesis.product import game_kind
 from test_growth import tiny
 
 INF = math.inf
+ROOT = Path(__file__).resolve().parent.parent
 
 
 # ---- a set algebra over a hand-written graph ------------------------------------------------
@@ -339,3 +341,42 @@ def test_growth_buchi_and_persist_match_a_brute_force_game(a, network, spec):
     win, _ = fixpoint.solve(game, game_kind(spec))
     expected = sorted(q * game.n_s + xi for q, xi in (v for v in region if ctrl(v)))
     assert np.array_equal(np.flatnonzero(win.bits), expected) and expected
+
+
+@pytest.mark.parametrize("case", [1, 2])
+def test_growth_buchi_and_persist_controllers_in_closed_loop(case):
+    """The controllers keep their promise on the plant: no sample outside its spec state's label,
+    and the spec run the controller names visits the accepting state again and again (Buchi)
+    or ends in `stay` (persistence): `advance` must pick a marked path where the strategy
+    promised one, not merely the least rank."""
+    a, network, spec = GROWTH_CASES[case]
+    p = tiny(a, network)
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+    report = simulate(p, ctrl, runs=4, seed=0, horizon=48)
+    assert report.summary()["violations"] == 0 and len(report.runs) == 4
+    marks = np.flatnonzero([q in (spec.accept or spec.persist) for q in spec.states])
+    for run in report.runs:
+        states = np.asarray(run.spec_state)
+        states = states[states >= 0]
+        assert states.size == 48
+        if spec.accept:  # an accepting visit in each half of the run
+            assert all(np.isin(part, marks).any() for part in np.array_split(states, 2))
+        else:  # from some sample on, only staying states
+            assert np.isin(states[-16:], marks).all()
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name", ["scots_dcdc_bdd.ncs", "scots_dcdc_bdd_recurrence.ncs"])
+def test_scots_dcdc_persist_and_recurrence_give_scots_domains(name):
+    """SCOTS's BDD DC-DC at its 201 x 201 grid: reach and stay in [1.1, 1.6] x [5.4, 5.9]
+    (persist) and its two targets infinitely often (Buchi), each 37,816 cells as SCOTS
+    reports; the same controller on both backends; 0 violations in closed loop."""
+    p = nb.load(ROOT / "specs" / name)
+    ctrl = {b: nb.synthesize(nb.abstract(p, backend=b)) for b in ("explicit", "bdd")}
+    e, d = ctrl["explicit"], ctrl["bdd"]
+    assert e.kind == ("persist" if "recurrence" not in name else "accept")
+    assert e.info["initial_winning"] == d.info["initial_winning"] == 37_816
+    assert np.array_equal(e.entries, d.entries) and np.array_equal(e.rank, d.rank)
+    assert np.array_equal(e.words, d.words)
+    report = simulate(p, e, runs=200, seed=0)
+    assert report.summary()["violations"] == 0 and report.summary()["soundness_failures"] == 0

@@ -18,15 +18,17 @@ with the monolithic relation). The tube boxes' label conditions are per-coordina
 too, decided on the factored arrays (per read-grid point, input and free-axis index). Then,
 in the quantifier order of Sec. 4b, with `Z_{q'}(x, b)` the entries of `Z` at spec state `q'`,
 
-    W_N^{q'}(q, x, b) = OR_{p in Paths_N(q), not final, last(p) = q'} matched_p(x, b)
-    F_N(q, x, b)      = OR_{p in Paths_N(q), final} matched_p(x, b)
-    Good_N^{q'}(x, b, u) = In_N and not exists x'. Succ_N and not Z_{q'}(x', u)
-    enabled(Z)        = AND_N F_N or OR_{q'} W_N^{q'} and Good_N^{q'}
-    CPre(Z)           = exists u. enabled(Z)
+    W_N^{q',m}(q, x, b) = OR_{p in Paths_N(q), not final, last(p) = q', marked(p) = m} matched_p(x, b)
+    F_N(q, x, b)        = OR_{p in Paths_N(q), final} matched_p(x, b)
+    Good_N^{q',m}(x, b, u) = In_N and not exists x'. Succ_N and not T^m_{q'}(x', u)
+    enabled(Z, marked)  = AND_N F_N or OR_{q',m} W_N^{q',m} and Good_N^{q',m}
+    CPre(Z, marked)     = exists u. enabled(Z, marked)
 
-(ideal network: `N = 1`, the successor box under `u`, `Z_{q'}(x')`; with one hold count
-`exists u` goes inside: `CPre = F or OR_{q'} W^{q'} and exists u. Good^{q'}`, and the
-`(q, x, u)` set is formed only for the entries that join, for the controller).
+(`T^m = Z`, or `Z | marked` for the marked paths `m` when `marked` is given: `fixpoint`'s
+marked moves, Buchi's accepting and persistence's staying paths.) (ideal network: `N = 1`, the
+successor box under `u`, `Z_{q'}(x')`; with one hold count `exists u` goes inside:
+`CPre = F or OR_{q',m} W^{q',m} and exists u. Good^{q',m}`, and the `(q, x, u)` set is formed
+only for the entries that join, for the controller).
 """
 
 from __future__ import annotations
@@ -118,6 +120,10 @@ class BddGrowthGame:
         # the record of one attractor run: its layers and the union of their enabled pairs
         self._chain: dict | None = None
         self._last = None  # (z, marked, goods) of the last `cpre`
+        # per (hold count, target) the last `Z_{q'}` and its `_bad`: the nested fixed points ask
+        # again at the same target (Buchi's Z through an attractor, persistence's X through its
+        # inner loop, the spec states an attractor's layer does not touch)
+        self._bads: dict = {}
         self._valid_in = {n: self.valid_u & inside for n, inside in self.inside.items()}
 
     # ---- variables ---------------------------------------------------------------------------
@@ -378,7 +384,10 @@ class BddGrowthGame:
                 target = (last, m and marked is not None)
                 if target not in at:
                     at[target] = mgr.and_exists(zm if target[1] else z, mgr.equal_const(self.q, last), [self.q])
-                out[n, key] = self._bad(n, at[target])
+                kept = self._bads.get((n, target))
+                if kept is None or kept[0] != at[target]:
+                    kept = self._bads[n, target] = (at[target], self._bad(n, at[target]))
+                out[n, key] = kept[1]
         return out
 
     def _enabled_from(self, goods: dict, entries: BDD | None = None) -> BDD:

@@ -12,7 +12,10 @@ the cell widened by the measurement error) and inside the union of the cells. Th
                     final(p) or (the step of B_N is inside the cells and
                                  forall successors s' of (s, N, u): Z(last(p), s'))
 
-(`final(p)`: `p` visits a final state: the game ends won). `enabled(Z)` is the same before
+(`final(p)`: `p` visits a final state: the game ends won). With `marked` (Buchi, persistence:
+`fixpoint`), a marked path (`Automaton.marked`: it visits an accepting state, or stays in
+persist states) may instead have its successors in `Z | marked`: the mark is the move's, since
+the entry keeps only the path's last state. `enabled(Z)` is the same before
 `exists u`: a `PairSet` of 64-bit words of inputs per entry. "Every successor in Z" is one
 query per box: a summed-area table of `Z` (ideal network: `Z` per cell) or the AND of packed
 input words over the box (NCS: the successor `(xi', u)` carries the input). Both are
