@@ -13,8 +13,6 @@ from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import ncsbdd as nb
 from ncsbdd.cli import main
-from ncsbdd.growth.abstraction import growth_parameters
-from ncsbdd.growth.bound import radii
 from ncsbdd.spec.parser import parse_problem
 from conftest import LOOPS
 
@@ -50,9 +48,12 @@ synthesize { spec = box }
 IDEAL = "network {\n    ideal\n    sampling = 0.1\n}"
 
 
-def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS) -> nb.Problem:
+def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS,
+            flow_error: bool = False) -> nb.Problem:
     text = (text.replace("A*", f"({a})*").replace("B*", f"({b})*").replace("DLO", str(delay[0]))
             .replace("DHI", str(delay[1])).replace("MU", str(mu)))
+    if flow_error:  # SCOTS's semantics: no term for the integrator's own error
+        text = text.replace("    abstraction = growth_bound\n", "    abstraction = growth_bound\n    flow_error = 0\n")
     if ideal:
         start = text.index("network {")
         text = text[:start] + IDEAL + text[text.index("}", start) + 1:]
@@ -70,13 +71,18 @@ def _inside(c, r, label, theta_s, tol=1e-9):
                    for lo, hi in label.avoid)
 
 
-def naive_game(p: nb.Problem, spec: nb.Automaton, theta_s: float) -> set:
+def naive_game(p: nb.Problem, spec: nb.Automaton, theta_s: float, a: float, b: float) -> set:
     """Winning entries `(q, xi, b)` (`q = len(states)`: the virtual initial state) of DESIGN.md
     Sec. 4b's game, by plain loops: boxes stepped one at a time, paths enumerated, every
-    successor cell looked up, and the fixed point iterated to the end."""
+    successor cell looked up, and the fixed point iterated to the end. Nothing of the
+    growth-bound code: the plant is linear, `x2' = a x1 + b x2 + u`, so its growth bound is
+    `L = [[0, 1], [|a|, b]]` and a radius grows by `expm(L tau)` exactly; the file sets
+    `flow_error = 0`."""
+    from scipy.linalg import expm
+
     gx, gu = p.grid_x, p.grid_u
     shape, mu = np.array(gx.shape), gx.mu
-    L, err = growth_parameters(p)
+    grow = expm(np.array([[0.0, 1.0], [abs(a), b]]) * p.tau)
     n_range = range(p.n_min, p.n_max + 1)
     states, n_q = list(spec.states), len(spec.states)
     succ = {i: [states.index(t) for s, t in spec.edges if s == q] for i, q in enumerate(states)}
@@ -90,7 +96,7 @@ def naive_game(p: nb.Problem, spec: nb.Automaton, theta_s: float) -> set:
             out = [w + [t] for w in out for t in succ[w[-1]]]
         return out
 
-    # centres by one flow call per step over every (xi, b); radii per input, by the bound
+    # centres by one flow call per step over every (xi, b); radii (the same for every input)
     pairs = list(itertools.product(range(gx.size), range(gu.size)))
     c = gx.points(gx.unflat(np.array([xi for xi, _ in pairs])))
     u = gu.points(gu.unflat(np.array([b for _, b in pairs])))
@@ -98,9 +104,9 @@ def naive_game(p: nb.Problem, spec: nb.Automaton, theta_s: float) -> set:
     for _ in range(p.n_max):
         centres.append(p.plant.flow(p.tau, centres[-1], u))
     rad = [[0.5 * mu] for _ in range(gu.size)]
-    for b in range(gu.size):
+    for v in range(gu.size):
         for _ in range(p.n_max):
-            rad[b].append(radii(L[b:b + 1], rad[b][-1], p.tau, p.plant.substeps)[0] + err[b])
+            rad[v].append(grow @ rad[v][-1])
     tube = {}  # (xi, b) -> [(c, r, lo, hi) of B_1 .. B_{n_max + 1}]
     for i, (xi, b) in enumerate(pairs):
         boxes = [(centres[0][i], rad[b][0], None, None)]
@@ -169,10 +175,10 @@ def test_ncs_game_matches_a_naive_fixed_point(delay, mu, n_range, spec):
     """The unstable plant `x2' = 0.5 x1 - x2 + u` (eigenvalue 0.37) behind N = 2..3 and
     N = 3..3, coarse grids (11 x 11 and 9 x 9 cells, 5 inputs): every winning entry of the
     safety and the reach-avoid game, and the winning set is not empty."""
-    p = problem(a=0.5, b=-1.0, delay=delay, mu=mu)
+    p = problem(a=0.5, b=-1.0, delay=delay, mu=mu, flow_error=True)
     assert (p.n_min, p.n_max) == n_range
     ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
-    naive = naive_game(p, p.specs[spec], ctrl.theta_s)
+    naive = naive_game(p, p.specs[spec], ctrl.theta_s, 0.5, -1.0)
     assert _entries(ctrl) == naive and ctrl.initial_winning > 0
 
 
