@@ -173,20 +173,24 @@ class GrowthIdealSolver:
             shape_key = shape_key * dims[d] + ext[:, d]
         order = np.argsort(shape_key.astype(np.uint16) if dims.prod() < 1 << 16 else shape_key, kind="stable")
         cuts = np.flatnonzero(np.diff(shape_key[order])) + 1
-        packed = []
+        # (key, rel) packed in one int64 each, written in place: one array of the transitions
+        packed = np.empty(int(self.volume.sum()), dtype=np.int64)
+        at = 0
         for rows in np.split(order, cuts) if order.size else []:  # a few box shapes
             e = np.array(np.unravel_index(int(shape_key[rows[0]]), tuple(dims))) + 1
-            bk, br = base_key[rows], base_rel[rows]
+            bk, br = base_key[rows] << 32, base_rel[rows]
             for off in np.ndindex(*e):
                 off = np.asarray(off, dtype=np.int64)
-                key = bk + int(off @ read_strides)
-                rel = br - int(off @ self.strides) * self.n_u
-                packed.append((key << 32) | (rel & 0xFFFFFFFF))
-        # grouped by key in one sort of (key, rel) packed in an int64 (4x a stable argsort)
-        packed = np.sort(np.concatenate(packed)) if packed else np.zeros(0, np.int64)
-        self.rel = (packed & 0xFFFFFFFF).astype(np.uint32).view(np.int32)
-        self.indptr = np.zeros(int(np.prod(read_shape)) + 1, dtype=np.int64)
-        np.cumsum(np.bincount(packed >> 32, minlength=self.indptr.size - 1), out=self.indptr[1:])
+                out = packed[at:at + rows.size]
+                np.bitwise_and(br - int(off @ self.strides) * self.n_u, 0xFFFFFFFF, out=out)
+                out |= bk + (int(off @ read_strides) << 32)
+                at += rows.size
+        del base_key, base_rel, shape_key, order, lo, ext
+        packed.sort()  # grouped by key, in place (4x a stable argsort of the keys)
+        low = 0 if np.little_endian else 1  # the rel half of each int64
+        self.rel = packed.view(np.int32)[low::2].copy()
+        keys = np.arange(int(np.prod(read_shape)) + 1, dtype=np.int64) << 32
+        self.indptr = np.searchsorted(packed, keys)  # where each key's run starts
         self.key = a.r_index  # a cell's read point is its stencil's key
 
     def _counters(self) -> None:
