@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 
-from . import bench_growth, bench_lazy, bench_parallel
+from . import bench_growth, bench_lazy, bench_parallel, bench_scots
 from .cases import RESULTS, abstraction_case, controller_build, controller_use, isolated, save_results, synthesis_case
 
 
@@ -89,6 +89,8 @@ def main(argv=None) -> int:
     save_results("lazy", lazy)
     print()  # the growth-bound game of SCOTS's vehicle on BDDs (baseline: SCOTS's BDD engine)
     __import__("benchmarks.bench_bdd").bench_bdd.main()  # writes results/bdd.json
+    print()  # faster than SCOTS: its binaries beside ncsbdd, alternating (baseline: SCOTS, same run)
+    bench_scots.main(["--rounds", "1" if args.quick else "3"])  # writes results/scots.json
     print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json, lazy.json")
     return 0
 

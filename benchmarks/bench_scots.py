@@ -1,0 +1,215 @@
+"""Faster than SCOTS on its own examples (issue 25): SCOTS v0.2's binaries and ncsbdd side by side,
+in the same run, alternating.
+
+Per round and case: SCOTS's binary in an empty temporary folder (when `../shared/anchors/scots/`
+holds it; it exits 1 when done), its "Elapsed time" lines (abstraction, synthesis), wall and
+peak RSS from `/usr/bin/time -v`; then `ncsbdd synth FILE --out DIR` as a whole process (the
+same measure); then, in a fresh process, abstraction + synthesis in-process with the default
+(linear-time) solver and with the sweeping reference (`solver="sweep"`, the same controller
+asserted), and the bare vectorized RK4 pass over the abstraction's own pairs (the flow floor).
+The start-up baselines `python -c pass` and `python -c "import ncsbdd"` run in the same rounds:
+whole-process figures are reported with and net of them. Figures are the median over rounds
+(`--rounds`, default 3); every ratio is to a baseline of the same run.
+
+Run ``python -m benchmarks.bench_scots [--rounds R] [--no-sense]``; it runs without SCOTS's
+binaries (their columns are then empty). Results: ``benchmarks/results/scots.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .cases import isolated, save_results
+
+ROOT = Path(__file__).resolve().parent.parent
+#: SCOTS v0.2's binaries, built from its public sources (see its README)
+SCOTS = (ROOT.parent / "shared" / "anchors" / "scots").resolve()
+#: (case, problem file, SCOTS binary or None, the issue's bounds)
+CASES = [
+    ("vehicle", "specs/scots_vehicle.ncs", "vehicle"),
+    ("dcdc", "specs/scots_dcdc.ncs", "dcdc"),
+    ("sense_ncs", "specs/sense_vehicle_ncs.ncs", None),
+]
+TIME = "/usr/bin/time"
+
+
+def _timed(cmd: list[str], cwd: str) -> dict:
+    """Run `cmd` in `cwd`: wall seconds, peak RSS (MB, from `/usr/bin/time -v` when present, else
+    None), exit status and output."""
+    verbose = os.path.exists(TIME)
+    full = [TIME, "-v", *cmd] if verbose else cmd
+    t0 = time.perf_counter()
+    proc = subprocess.run(full, cwd=cwd, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    peak = None
+    if verbose:
+        m = re.search(r"Maximum resident set size \(kbytes\): (\d+)", proc.stderr)
+        peak = int(m.group(1)) / 1024 if m else None
+    return {"wall": wall, "peak_mb": peak, "rc": proc.returncode, "out": proc.stdout, "err": proc.stderr}
+
+
+def scots_run(binary: str) -> dict | None:
+    """SCOTS's example in an empty folder: its own abstraction and synthesis seconds, wall, peak."""
+    path = SCOTS / binary
+    if not path.is_file() or not os.access(path, os.X_OK):
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        r = _timed([str(path)], tmp)
+    elapsed = [float(x) for x in re.findall(r"Elapsed time is ([0-9.eE+-]+) seconds", r["out"])]
+    transitions = re.search(r"Number of transitions: (\d+)", r["out"])
+    if r["rc"] not in (0, 1) or len(elapsed) < 2:
+        raise RuntimeError(f"SCOTS {binary} exited {r['rc']}: {r['err'][-500:]}")
+    return {"wall": r["wall"], "peak_mb": r["peak_mb"], "abstraction": elapsed[0], "synthesis": elapsed[1],
+            "seconds": elapsed[0] + elapsed[1],
+            "transitions": int(transitions.group(1)) if transitions else None}
+
+
+def _ncsbdd() -> list[str]:
+    """The `ncsbdd` command of this interpreter's environment."""
+    script = Path(sys.executable).with_name("ncsbdd")
+    return [str(script)] if script.exists() else [sys.executable, "-c", "from ncsbdd.cli import main; main()"]
+
+
+def synth_run(spec: str) -> dict:
+    """`ncsbdd synth FILE --out DIR --quiet` as a whole process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        r = _timed([*_ncsbdd(), "synth", str(ROOT / spec), "--out", f"{tmp}/ctrl", "--quiet"], tmp)
+    if r["rc"] != 0:
+        raise RuntimeError(f"ncsbdd synth {spec} exited {r['rc']}: {r['err'][-800:]}")
+    return {"wall": r["wall"], "peak_mb": r["peak_mb"]}
+
+
+def startup_run(code: str) -> dict:
+    with tempfile.TemporaryDirectory() as tmp:
+        return _timed([sys.executable, "-c", code], tmp)
+
+
+def inprocess_case(spec: str) -> dict:
+    """In a fresh process: load, abstraction and synthesis (default solver), then the sweeping
+    reference on the same model (the same controller), and the bare RK4 pass over the
+    abstraction's pairs; peak RSS net of the import."""
+    import numpy as np
+
+    import ncsbdd as nb
+    from ncsbdd.growth.abstraction import _read_grid, free_coordinates
+    from ncsbdd.synthesis.growth import synthesize_growth
+
+    base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    t0 = time.perf_counter()
+    problem = nb.load(ROOT / spec)
+    t1 = time.perf_counter()
+    model = nb.abstract(problem, backend="explicit")
+    t2 = time.perf_counter()
+    ctrl = nb.synthesize(model)
+    t3 = time.perf_counter()
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - base
+    automaton = problem.specs[ctrl.spec_name]
+    t4 = time.perf_counter()
+    sweep = synthesize_growth(model, automaton, ctrl.theta_s, solver="sweep")
+    t5 = time.perf_counter()
+    same = all(np.array_equal(getattr(ctrl, k), getattr(sweep, k)) for k in ("entries", "rank", "words", "path_bits"))
+    if not same:
+        raise AssertionError(f"{spec}: the linear and the sweeping solvers disagree")
+    # the flow floor: plant.flow over every (read point, input) pair, once per step of the tube
+    plant, gu = problem.plant, problem.grid_u
+    points = _read_grid(problem, free_coordinates(plant))
+    x = np.repeat(points, gu.size, axis=0)
+    u = np.tile(gu.points(gu.all_k()), (points.shape[0], 1))
+    t6 = time.perf_counter()
+    for _ in range(model.arrays.steps):
+        x = plant.flow(problem.tau, x, u)
+    t7 = time.perf_counter()
+    a = model.arrays
+    return {"load": t1 - t0, "abstraction": t2 - t1, "synthesis": t3 - t2, "seconds": t3 - t1,
+            "sweep_synthesis": t5 - t4, "bare_flow": t7 - t6, "peak_mb_net": peak,
+            "winning_domain": ctrl.initial_winning, "winning_entries": ctrl.winning,
+            "iterations": ctrl.info["iterations"], "cells": a.n_x, "inputs": a.n_u,
+            "transitions": model.transitions if hasattr(model, "transitions") else None}
+
+
+def _median(rows: list[dict], key: str):
+    vals = [r[key] for r in rows if r is not None and r.get(key) is not None]
+    return statistics.median(vals) if vals else None
+
+
+def run(rounds: int = 3, sense: bool = True) -> dict:
+    cases = [c for c in CASES if sense or c[2] is not None]
+    data = {name: {"scots": [], "synth": [], "inprocess": []} for name, _, _ in cases}
+    startup = {"pass": [], "import": []}
+    for _ in range(rounds):  # alternate the tools inside each round
+        startup["pass"].append(startup_run("pass"))
+        startup["import"].append(startup_run("import ncsbdd"))
+        for name, spec, binary in cases:
+            if binary:
+                data[name]["scots"].append(scots_run(binary))
+            data[name]["synth"].append(synth_run(spec))
+            data[name]["inprocess"].append(isolated(inprocess_case, spec))
+    out = {"rounds": rounds, "scots_present": (SCOTS / "vehicle").is_file(),
+           "python_pass_wall": _median(startup["pass"], "wall"),
+           "import_wall": _median(startup["import"], "wall"),
+           "import_peak_mb": _median(startup["import"], "peak_mb"), "cases": {}}
+    for name, spec, binary in cases:
+        d = data[name]
+        row = {"spec": spec, "rounds": {k: [{kk: vv for kk, vv in r.items() if kk not in ("out", "err")}
+                                            if r else None for r in v] for k, v in d.items()}}
+        ip = d["inprocess"]
+        for key in ("abstraction", "synthesis", "seconds", "sweep_synthesis", "bare_flow", "peak_mb_net"):
+            row[key] = _median(ip, key)
+        for key in ("winning_domain", "winning_entries", "iterations", "cells", "inputs", "transitions"):
+            row[key] = ip[-1][key]
+        row["synth_wall"] = _median(d["synth"], "wall")
+        row["synth_peak_mb"] = _median(d["synth"], "peak_mb")
+        if out["import_peak_mb"] is not None and row["synth_peak_mb"] is not None:
+            row["synth_peak_mb_net"] = row["synth_peak_mb"] - out["import_peak_mb"]
+        row["abstraction_over_flow"] = row["abstraction"] / row["bare_flow"]
+        row["linear_over_sweep"] = row["synthesis"] / row["sweep_synthesis"]
+        if d["scots"] and d["scots"][0] is not None:
+            for key in ("wall", "peak_mb", "abstraction", "synthesis", "seconds", "transitions"):
+                row[f"scots_{key}"] = _median(d["scots"], key)
+            row["wall_over_scots"] = row["synth_wall"] / row["scots_wall"]
+            row["inprocess_over_scots"] = row["seconds"] / row["scots_seconds"]
+            row["abstraction_over_scots"] = row["abstraction"] / row["scots_abstraction"]
+        out["cases"][name] = row
+    return out
+
+
+def table(out: dict) -> None:
+    print(f"start-up: python -c pass {out['python_pass_wall']:.2f} s, import ncsbdd {out['import_wall']:.2f} s "
+          f"wall (median of {out['rounds']} rounds)")
+    print(f"{'case':>10} {'abstr s':>8} {'synth s':>8} {'sweep s':>8} {'lin/swp':>7} {'abs/flow':>8} "
+          f"{'wall s':>7} {'MB net':>7} {'SCOTS abs+syn':>14} {'SCOTS wall':>10} {'SCOTS MB':>8} "
+          f"{'inproc/S':>8} {'wall/S':>7} {'winning':>9}")
+    for name, r in out["cases"].items():
+        s = (f"{r['scots_abstraction']:.2f}+{r['scots_synthesis']:.3f}" if "scots_seconds" in r else "-")
+        print(f"{name:>10} {r['abstraction']:>8.3f} {r['synthesis']:>8.3f} {r['sweep_synthesis']:>8.3f} "
+              f"{r['linear_over_sweep']:>7.2f} {r['abstraction_over_flow']:>8.2f} {r['synth_wall']:>7.2f} "
+              f"{r.get('synth_peak_mb_net') or 0:>7.0f} {s:>14} {r.get('scots_wall') or 0:>10.2f} "
+              f"{r.get('scots_peak_mb') or 0:>8.0f} {r.get('inprocess_over_scots') or 0:>8.2f} "
+              f"{r.get('wall_over_scots') or 0:>7.2f} {r['winning_domain']:>9,}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_scots")
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--no-sense", action="store_true", help="only SCOTS's two examples")
+    args = parser.parse_args(argv)
+    if not shutil.which(TIME) and not os.path.exists(TIME):
+        print("(no /usr/bin/time: whole-process peaks are not measured)")
+    out = run(args.rounds, not args.no_sense)
+    table(out)
+    print(f"results: {save_results('scots', out)}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
