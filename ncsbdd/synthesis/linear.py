@@ -480,8 +480,9 @@ class GrowthNcsSolver:
         words = np.zeros((size, self.words), dtype=np.uint64)
         cand = np.flatnonzero(open_)
         states = np.arange(self.n_s)
-        left = np.bincount(cand % self.n_s, minlength=self.n_s)  # open entries per state
+        left = np.bincount(cand % self.n_s, minlength=self.n_s).astype(np.int32)  # open entries per state
         ands = self._ands(z)
+        at = self.at
         pos = cand % self.n_s  # rows of the candidates' states in `states`
         k = iterations = 0
         while True:
@@ -492,8 +493,11 @@ class GrowthNcsSolver:
             q, s = np.divmod(cand, self.n_s)
             w = self.evaluate(q, s, ands, pos)
             moved = _any_bit(w) if attract else ~_any_bit(w)
-            words[cand] = w
             new = cand[moved]
+            if attract:
+                words[new] = w[moved]
+            else:
+                words[cand] = w
             if not new.size:
                 break
             k += 1
@@ -501,12 +505,13 @@ class GrowthNcsSolver:
             open_[new] = False
             if attract:
                 rank[new] = k
-            # the states that keep an open entry, their box indices and ANDs, compacted
-            left -= np.bincount(new % self.n_s, minlength=self.n_s)
+            np.subtract.at(left, new % self.n_s, np.ones(new.size, dtype=np.int32))
             keep = left[states] > 0
-            states = states[keep]
-            at = {n: self.at[n][states] for n in self.n_range}
-            old = {key: v[keep] for key, v in ands.items()}
+            if keep.size - np.count_nonzero(keep) > keep.size // 8:  # compact the states, their indices and ANDs
+                states = states[keep]
+                at = {n: v[keep] for n, v in at.items()}
+                ands = {key: v[keep] for key, v in ands.items()}
+            old = ands
             ands = self._ands(z, at)
             changed = np.zeros(states.size, dtype=bool)
             for key, v in ands.items():
@@ -516,8 +521,6 @@ class GrowthNcsSolver:
             pos = np.tile(rows, self.n_q + 1)
             hit = open_[cand]
             cand, pos = cand[hit], pos[hit]
-            order = np.argsort(cand, kind="stable")
-            cand, pos = cand[order], pos[order]
         if not attract:
             rank = np.where(z, 0, -1).astype(np.int64)
             words[~z] = 0
