@@ -380,3 +380,65 @@ def test_scots_dcdc_persist_and_recurrence_give_scots_domains(name):
     assert np.array_equal(e.words, d.words)
     report = simulate(p, e, runs=200, seed=0)
     assert report.summary()["violations"] == 0 and report.summary()["soundness_failures"] == 0
+
+
+@pytest.mark.parametrize("backend", ["explicit", "bdd"])
+def test_concise_persist_on_the_line_model(backend):
+    """The concise product (DESIGN.md Sec. 6) on test_synthesis's line `F(x, u) = x + u`: the
+    plant only moves right, so staying at 3 from some block on and visiting 3 infinitely often
+    are one condition: the persist and the Buchi games win the same states, x_N + b <= 3 (what
+    is held moves the next block), and the persist controller holds u = 0 once at 3."""
+    from test_synthesis import entries, line_model, tube_end, visit_three_forever
+
+    model = line_model(lambda x, u: x + u, backend)
+    stay = persist("x", [2.9], [3.1], name="stay")
+    won = {e[:4] for e in entries(nb.synthesize(model, stay))}
+    assert won == {e[:4] for e in entries(nb.synthesize(model, visit_three_forever()))}
+    assert won and all(tube_end(xi, b, n) + b <= 3 for xi, a, b, n in won)
+    ctrl = nb.synthesize(model, stay)
+    at_three = ctrl.decode(ctrl.key)[1] == 3
+    assert at_three.any() and not ctrl.enabled_table[at_three][:, 1].any()  # u = 1 leaves 3
+    assert ctrl.enabled_table[at_three][:, 0].all()
+
+
+@pytest.mark.heavy
+def test_recurrence_on_the_scots_vehicle_in_closed_loop():
+    """SCOTS's recurrence targets T1 = [9, 9.5] x [0, 0.5] and T2 = [0, 0.5] x [0, 0.5] on
+    specs/scots_vehicle.ncs's plant, without the obstacles (among them nothing wins without a
+    periodic heading: specs/scots_vehicle_recurrence.ncs): the controller drives between the
+    corners again and again, no sample outside its label, no real sample outside its box."""
+    p = nb.load(ROOT / "specs" / "scots_vehicle.ncs")
+    anywhere = BoxLabel((-INF, -INF), (INF, INF))
+    t1, t2 = BoxLabel((9, 0), (9.5, 0.5)), BoxLabel((0, 0), (0.5, 0.5))
+    spec = Automaton("patrol", ("x", "y"), ("to1", "at1", "to2", "at2"), (anywhere, t1, anywhere, t2),
+                     frozenset(["to1", "at1"]), (("to1", "to1"), ("to1", "at1"), ("at1", "to2"), ("at1", "at2"),
+                                                 ("to2", "to2"), ("to2", "at2"), ("at2", "to1"), ("at2", "at1")),
+                     accept=frozenset(["at2"]))
+    ctrl = nb.synthesize(nb.abstract(p, backend="explicit"), spec)
+    assert ctrl.info["initial_winning"] > 80_000  # 89,233 of the 91,035 cells
+    report = simulate(p, ctrl, runs=50, seed=0, horizon=400)
+    summary = report.summary()
+    assert summary["violations"] == 0 and summary["soundness_failures"] == 0
+    for run in report.runs:  # each corner three times at least in 400 samples (120 s)
+        states = np.asarray(run.spec_state)
+        assert (states == spec.index("at1")).sum() >= 3 and (states == spec.index("at2")).sum() >= 3
+
+
+def test_on_the_fly_synthesis_refuses_persistence():
+    """`synthesis.lazy` decides safety and reach games only: a persist spec is refused by name
+    (it would otherwise be searched as a reach game with no final state)."""
+    problem = nb.load(ROOT / "specs" / "borri2012_loop_b_coarse.ncs")
+    with pytest.raises(nb.SpecError, match="persist states .a co-Buchi game."):
+        nb.synthesize(problem, persist(("z1", "z2"), (-0.2, -0.2), (0.2, 0.2)), lazy=True, x0=[0.5, 0.5])
+
+
+def test_persist_states_a_run_cannot_stay_in_are_named():
+    """`Automaton.check`: a persist state with no way to stay among the persist states forever
+    (b -> a only, a not persisting) is named; one that leads into a persisting cycle is not."""
+    box = BoxLabel((0.0,), (1.0,))
+    spec = Automaton("p", ("x",), ("a", "b", "c", "d"), (box,) * 4, frozenset(["a"]),
+                     (("a", "b"), ("b", "a"), ("a", "c"), ("c", "d"), ("d", "d")),
+                     persist=frozenset(["b", "c", "d"]))
+    messages = spec.check()
+    assert any("persist states from which no run stays" in m and m.endswith(": b") for m in messages)
+    assert not persist("x", [0], [1]).check()

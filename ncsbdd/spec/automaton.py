@@ -543,7 +543,8 @@ class Automaton:
         list of str
             One message per finding, naming the states: states unreachable from `init`;
             blocking states (no successor; a `final` state may end a run and is not
-            reported); `accept` states on no cycle (they cannot be visited infinitely often).
+            reported); `accept` states on no cycle (they cannot be visited infinitely often);
+            `persist` states from which no run stays among them forever.
         """
         # a spec's graph is a handful of states: a search each, not networkx (0.3 s to import)
         succ = {q: [t for s, t in self.edges if s == q] for q in self.states}
@@ -572,6 +573,17 @@ class Automaton:
             if acyclic:
                 messages.append(f"{owner}: accept states on no cycle (cannot be visited "
                                 f"infinitely often): {', '.join(acyclic)}")
+        if self.persist:  # the greatest set of persist states each with a successor in it
+            stay = set(self.persist)
+            while True:
+                keep = {q for q in stay if any(t in stay for t in succ[q])}
+                if keep == stay:
+                    break
+                stay = keep
+            stuck = [q for q in self.states if q in self.persist and q not in stay]
+            if stuck:
+                messages.append(f"{owner}: persist states from which no run stays among the "
+                                f"persist states forever: {', '.join(stuck)}")
         return messages
 
     def validate(self) -> list[str]:

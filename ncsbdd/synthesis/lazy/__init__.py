@@ -91,8 +91,9 @@ def solve_lazy(problem, automaton, theta_s: float, x0=None, kind: str | None = N
     """
 
     kind = game_kind(automaton) if kind is None else kind
-    if kind == "accept":
-        raise SpecError(f"spec {automaton.name!r} has accept states (a Buchi game): on-the-fly synthesis "
+    if kind in ("accept", "persist"):
+        what = "accept states (a Buchi game)" if kind == "accept" else "persist states (a co-Buchi game)"
+        raise SpecError(f"spec {automaton.name!r} has {what}: on-the-fly synthesis "
                         "decides safety, tracking and final games; synthesize it without --lazy")
     if x0 is None:
         x0 = getattr(problem, "x0", None)
