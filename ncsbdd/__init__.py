@@ -30,6 +30,7 @@ _EXPORTS = {
     **dict.fromkeys(("Automaton", "BoxLabel", "PointLabel", "SpecWarning", "reach", "safe", "trajectory"), "spec"),
     **dict.fromkeys(("ConciseArrays", "FlowWarning", "compute_arrays"), "abstraction"),
     **dict.fromkeys(("Executor", "ExecutorError"), "executor"),
+    "FingerprintError": "fingerprint",
     "SymbolicModel": "api",  # through the front door, which loads every kind `SymbolicModel.load` reads
     **dict.fromkeys(("BddModel", "ConciseModel", "ExplicitModel"), "model"),
     "GrowthModel": "growth",
@@ -51,6 +52,7 @@ if TYPE_CHECKING:  # what a type checker and an editor see; at run time `__getat
                              GrowthController, Step, TableController)
     from .errors import ModelTooLargeError, NcsbddError, ParameterError, ProblemFileError, SpecError, StoreError
     from .executor import Executor, ExecutorError
+    from .fingerprint import FingerprintError
     from .grid import Box, Grid
     from .growth import GrowthModel
     from .model import BddModel, ConciseModel, ExplicitModel
