@@ -104,13 +104,16 @@ def inprocess_case(spec: str) -> dict:
     from ncsbdd.growth.abstraction import _read_grid, free_coordinates
     from ncsbdd.synthesis.growth import synthesize_growth
 
+    t_import = time.perf_counter()
+    load, abstract, synthesize = nb.load, nb.abstract, nb.synthesize  # `import ncsbdd` defers these
+    t_import = time.perf_counter() - t_import
     base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     t0 = time.perf_counter()
-    problem = nb.load(ROOT / spec)
+    problem = load(ROOT / spec)
     t1 = time.perf_counter()
-    model = nb.abstract(problem, backend="explicit")
+    model = abstract(problem, backend="explicit")
     t2 = time.perf_counter()
-    ctrl = nb.synthesize(model)
+    ctrl = synthesize(model)
     t3 = time.perf_counter()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - base
     automaton = problem.specs[ctrl.spec_name]
@@ -130,7 +133,7 @@ def inprocess_case(spec: str) -> dict:
         x = plant.flow(problem.tau, x, u)
     t7 = time.perf_counter()
     a = model.arrays
-    return {"load": t1 - t0, "abstraction": t2 - t1, "synthesis": t3 - t2, "seconds": t3 - t1,
+    return {"deferred_import": t_import, "load": t1 - t0, "abstraction": t2 - t1, "synthesis": t3 - t2, "seconds": t3 - t1,
             "sweep_synthesis": t5 - t4, "bare_flow": t7 - t6, "peak_mb_net": peak,
             "winning_domain": ctrl.initial_winning, "winning_entries": ctrl.winning,
             "iterations": ctrl.info["iterations"], "cells": a.n_x, "inputs": a.n_u,
@@ -163,7 +166,8 @@ def run(rounds: int = 3, sense: bool = True) -> dict:
         row = {"spec": spec, "rounds": {k: [{kk: vv for kk, vv in r.items() if kk not in ("out", "err")}
                                             if r else None for r in v] for k, v in d.items()}}
         ip = d["inprocess"]
-        for key in ("abstraction", "synthesis", "seconds", "sweep_synthesis", "bare_flow", "peak_mb_net"):
+        for key in ("deferred_import", "load", "abstraction", "synthesis", "seconds", "sweep_synthesis", "bare_flow",
+                    "peak_mb_net"):
             row[key] = _median(ip, key)
         for key in ("winning_domain", "winning_entries", "iterations", "cells", "inputs", "transitions"):
             row[key] = ip[-1][key]
