@@ -173,6 +173,27 @@ def test_tree_is_exact_on_every_row(concise, ideal):
         assert np.array_equal(build_tree(tab.x, one, tab.names).predict(tab.x), pick)
 
 
+def test_pruning_keeps_the_tree_exact_and_never_larger(ideal, concise, monkeypatch):
+    import ncsbdd.controller.tree as tree_module
+    for ctrl in (ideal[1], concise[1]):
+        tab = table(ctrl)
+        pruned = build_tree(tab.x, tab.enabled, tab.names, keep_options=True)
+        monkeypatch.setattr(tree_module, "LIFT_MAX", 0)
+        grown = build_tree(tab.x, tab.enabled, tab.names)
+        monkeypatch.undo()
+        assert pruned.nodes <= grown.nodes
+        for tree in (pruned, grown):
+            assert np.all(tab.enabled[np.arange(tab.rows), tree.predict(tab.x)])
+        # a leaf's inputs serve every row that reaches it
+        leaf_of = np.zeros(tab.rows, dtype=np.int64)
+        for r, row in enumerate(tab.x.tolist()):
+            i = 0
+            while pruned.feature[i] != LEAF:
+                i = i + 1 if row[pruned.feature[i]] <= pruned.threshold[i] else pruned.right[i]
+            leaf_of[r] = i
+        assert np.all(tab.enabled >= pruned.options[leaf_of]) and pruned.options[leaf_of].any(axis=1).all()
+
+
 def test_tree_refuses_rows_without_a_common_input():
     x = np.array([[0, 0], [0, 0]])
     with pytest.raises(ParameterError, match="common input"):

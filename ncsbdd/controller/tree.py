@@ -9,7 +9,8 @@ those labels (ID3/CART) plus the rows each side's best input leaves unserved, so
 can share an input are kept together; before that, a split whose two sides are leaves is
 taken, or one that splits off a leaf of at least half the rows (`_pure_split`). Each node costs
 O(rows x features) through `bincount` over the coordinates' few distinct values; no Python
-loop over rows.
+loop over rows. Grown, the tree is pruned bottom up: a child that serves all its parent's rows
+replaces the parent (`_lift`).
 
 The nodes are laid out in preorder: an inner node's left child (`x_f <= t`) is the next node,
 its right child is `right[i]`; the generated C and Python walk the same arrays.
@@ -191,14 +192,87 @@ def build_tree(x: np.ndarray, allowed: np.ndarray, names, *, prefer: np.ndarray 
         # pushed right first: the left child is popped next, so it is the next node (preorder)
         stack.append((rows[~left], node))
         stack.append((rows[left], -1))
-    opts = None
-    if keep_options:
-        opts = np.zeros((len(feature), n_u), dtype=bool)
-        for i, o in enumerate(options):
-            if o is not None:
-                opts[i] = o
+    opts = np.zeros((len(feature), n_u), dtype=bool)
+    for i, o in enumerate(options):
+        if o is not None:
+            opts[i] = o
+    nested = _lift(_nest(feature, threshold, right, opts), x, allowed, np.arange(r)) if r else None
+    if nested is not None:
+        feature, threshold, right, opts = _flatten(nested, order, n_u)
     return DecisionTree(tuple(names), np.array(feature, dtype=np.int64), np.array(threshold, dtype=np.int64),
-                        np.array(right, dtype=np.int64), opts)
+                        np.array(right, dtype=np.int64), opts if keep_options else None)
+
+
+# ---- pruning: a subtree that serves its parent's rows replaces the parent ----------------------
+
+#: the largest child tried in place of its parent (the vehicle's lifts are 49 nodes at most; the
+#: bound keeps the walks short on trees of 10^5 nodes)
+LIFT_MAX = 63
+
+
+def _nest(feature, threshold, right, options):
+    """The preorder arrays as nested lists: `[f, t, left, right]`, a leaf `[options]`."""
+    def node(i):
+        if feature[i] == LEAF:
+            return [options[i].copy()]
+        return [int(feature[i]), int(threshold[i]), node(i + 1), node(int(right[i]))]
+    return node(0)
+
+
+def _size(node) -> int:
+    return 1 if len(node) == 1 else 1 + _size(node[2]) + _size(node[3])
+
+
+def _serves(node, x: np.ndarray, allowed: np.ndarray, rows: np.ndarray) -> bool:
+    """Whether `node`, walked by `rows`, leaves every leaf an input admissible at all the rows
+    reaching it (then each leaf keeps those inputs only)."""
+    narrowed, stack = [], [(node, rows)]
+    while stack:
+        nd, rw = stack.pop()
+        if len(nd) == 1:
+            common = nd[0] & allowed[rw].all(axis=0)
+            if not common.any():
+                return False
+            narrowed.append((nd, common))
+            continue
+        left = x[rw, nd[0]] <= nd[1]
+        stack += [(nd[2], rw[left]), (nd[3], rw[~left])]
+    for nd, common in narrowed:
+        nd[0] = common
+    return True
+
+
+def _lift(node, x: np.ndarray, allowed: np.ndarray, rows: np.ndarray):
+    """Bottom up: an inner node is replaced by its smaller child where that child, as a tree,
+    serves all the node's rows (the leaves may narrow their inputs to do so; the tree stays
+    exact). The greedy grows splits a child's own splits make needless; SCOTS's vehicle:
+    7,269 -> 7,093 nodes."""
+    if len(node) == 1:
+        return node
+    left = x[rows, node[0]] <= node[1]
+    node = [node[0], node[1], _lift(node[2], x, allowed, rows[left]), _lift(node[3], x, allowed, rows[~left])]
+    for child in sorted(node[2:], key=_size):
+        if _size(child) <= LIFT_MAX and _serves(child, x, allowed, rows):
+            return child
+    return node
+
+
+def _flatten(node, order: np.ndarray, n_u: int):
+    """Nested lists back to preorder arrays; a leaf answers its most preferred input."""
+    feature, threshold, right, options = [], [], [], []
+    stack = [(node, -1)]
+    while stack:
+        nd, parent = stack.pop()
+        i = len(feature)
+        if parent >= 0:
+            right[parent] = i
+        if len(nd) == 1:
+            feature.append(LEAF); threshold.append(int(order[np.argmax(nd[0][order])])); right.append(0)
+            options.append(nd[0])
+            continue
+        feature.append(nd[0]); threshold.append(nd[1]); right.append(0); options.append(np.zeros(n_u, bool))
+        stack += [(nd[3], i), (nd[2], -1)]
+    return feature, threshold, right, np.array(options, dtype=bool).reshape(-1, n_u)
 
 
 def _cover_labels(sub: np.ndarray, rank_of: np.ndarray) -> np.ndarray:
