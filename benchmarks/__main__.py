@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 
-from . import bench_growth, bench_lazy, bench_parallel, bench_scots
+from . import bench_growth, bench_lazy, bench_parallel, bench_scots, bench_startup
 from .cases import RESULTS, abstraction_case, controller_build, controller_use, isolated, save_results, synthesis_case
 
 
@@ -91,6 +91,8 @@ def main(argv=None) -> int:
     __import__("benchmarks.bench_bdd").bench_bdd.main()  # writes results/bdd.json
     print()  # faster than SCOTS: its binaries beside ncsbdd, alternating (baseline: SCOTS, same run)
     bench_scots.main(["--rounds", "1" if args.quick else "3"])  # writes results/scots.json
+    print()  # start-up (baseline: python -c pass, same run)
+    bench_startup.main(["--repeat", "5" if args.quick else "15"])  # writes results/startup.json
     print(f"\nwritten: {RESULTS}/abstraction.json, synthesis.json, parallel.json, growth.json, lazy.json")
     return 0
 
