@@ -44,9 +44,13 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     game = (BddGrowthGame(arrays, problem, spec, problem.theta_s, order) if backend == "bdd"
             else GrowthGame(arrays, problem, spec, problem.theta_s))
     t2 = time.perf_counter()
-    win, layers = fixpoint.solve(game, game_kind(spec))
+    kind = game_kind(spec)
+    win, layers = fixpoint.solve(game, kind)
     t3 = time.perf_counter()
-    game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words
+    if backend == "bdd":
+        game.strategy(fixpoint.rules(layers, kind))
+    else:
+        fixpoint.strategy(game, layers, kind).words
     t4, c4 = time.perf_counter(), time.process_time()
     size = game.dense(win).size if backend == "bdd" else int(win.bits.sum())
     return {"backend": backend, "order": order, "arrays_s": t1 - t0, "relations_s": t2 - t1,
@@ -82,8 +86,12 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     else:
         automaton = problem.specs[spec]
         game = (BddGrowthGame if backend == "bdd" else GrowthGame)(model.arrays, problem, automaton, problem.theta_s)
-        win, layers = fixpoint.solve(game, game_kind(automaton))
-        (game.strategy(layers) if backend == "bdd" else fixpoint.strategy(game, layers).words)
+        kind = game_kind(automaton)
+        win, layers = fixpoint.solve(game, kind)
+        if backend == "bdd":
+            game.strategy(fixpoint.rules(layers, kind))
+        else:
+            fixpoint.strategy(game, layers, kind).words
         winning, iterations = None, len(layers)
     t2, c2 = time.perf_counter(), time.process_time()
     return {"spec": spec, "backend": backend, "stage": stage, "cells": problem.grid_x.size,
