@@ -146,7 +146,7 @@ def solve(game, kind: str, step: Callable[[], None] = _noop):
     return {"safety": safety, "final": reach, "accept": buchi, "persist": persist}[kind](game, step)
 
 
-def rules(layers, kind: str = "final") -> list:
+def rules(layers, kind: str) -> list:
     """The strategy of a solved game as `(target, layer, marked)` triples: at the entries of
     `layer` an input is enabled when it keeps every successor in `target` (or, by a marked
     move, in `marked`; None: no marked move counts).
@@ -156,6 +156,9 @@ def rules(layers, kind: str = "final") -> list:
       marked move: a play that stays at rank 0 moves marked infinitely often);
     - `persist`: layer `k` moves below `k` or by a marked move stays within layers `0..k` (a
       play that stays at layer `k` moves marked from then on).
+
+    `kind` is required: the reach rule on a Buchi game's layers would enable, at rank 0, inputs
+    that stay winning without ever marking.
     """
     win = layers[0]
     for layer in layers[1:]:
@@ -173,7 +176,7 @@ def rules(layers, kind: str = "final") -> list:
     return out
 
 
-def strategy(game, layers, kind: str = "final"):
+def strategy(game, layers, kind: str):
     """The maximal controller from the layers of a solved game: pairs `(entry, u)`, the union of
     `enabled(target, layer, marked)` over `rules(layers, kind)`."""
     controller = None
