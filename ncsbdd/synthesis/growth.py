@@ -97,14 +97,15 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool, so
             rank[layer.bits & (rank < 0)] = k
         idx = np.flatnonzero(win.bits)
         rank, words = rank[idx], enabled.words[idx]
-    q, s = np.divmod(idx, game.n_s)
+    s = idx % game.n_s
+    bounds = np.searchsorted(idx, np.arange(game.n_q + 2) * game.n_s)  # idx is sorted: a run per q
     path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
     for n in arrays.n_range:
         info, matched = game.paths[n], game._matched[n]
         for qq in range(game.n_q + 1):
-            sel = q == qq
+            run = slice(bounds[qq], bounds[qq + 1])
             for j, p in enumerate(info["starts"][qq]):
-                path_bits[sel, n - arrays.n_min] |= matched[p][s[sel]].astype(np.uint64) << np.uint64(j)
+                path_bits[run, n - arrays.n_min] |= matched[p][s[run]].astype(np.uint64) << np.uint64(j)
     return idx, rank, words, path_bits, iterations
 
 
