@@ -165,8 +165,11 @@ class GrowthGame:
                     c = np.asfortranarray((point[:, None, :] + a.delta[rr, :, i - 1]).reshape(-1, d)[:, self.cols])
                     r = np.broadcast_to(a.radius[:, i][:, self.cols], (xi.size, self.n_u, self.cols.size))
                     r = np.asfortranarray(r.reshape(-1, self.cols.size))
-                    inside = np.all((k[:, None] + a.lo_off[rr, :, i - 1] >= 0) &
-                                    (k[:, None] + a.hi_off[rr, :, i - 1] < shape), axis=-1).ravel()
+                    inside = np.ones((xi.size, self.n_u), dtype=bool)
+                    for e in range(d):  # per coordinate: a reduction over 2-3 of them is slow
+                        inside &= (k[:, None, e] + a.lo_off[rr, :, i - 1, e] >= 0) & \
+                            (k[:, None, e] + a.hi_off[rr, :, i - 1, e] < shape[e])
+                    inside = inside.ravel()
                     ok = {q: inside_label(labels[q], c, r, self.theta_s) & inside for q in np.unique(paths[:, i])}
                 for p in range(paths.shape[0]):
                     out[p, span] &= ok[paths[p, i]]
