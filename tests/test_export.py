@@ -409,8 +409,8 @@ SCOTS_FILE = Path("/work/shared/anchors/scots/vehicle.scs")
 
 @pytest.mark.heavy
 def test_scots_vehicle_tree_and_scots_own_file(tmp_path):
-    """SCOTS's vehicle: the exact tree on all 48,158 winning cells, half of dtControl's 13,235
-    nodes or less (measured: 7,269, 0.55x); SCOTS's own file: its 48,018 cells are ours less the
+    """SCOTS's vehicle: the exact tree on all 48,158 winning cells under 0.54x dtControl's 13,235
+    nodes (measured: 7,093; the issue asked for half, 6,617); SCOTS's own file: its 48,018 cells are ours less the
     140 target cells, each of its inputs one our maximal controller enables; our .scs reads back."""
     from ncsbdd.api import simulate
     from ncsbdd.controller.export import in_the_loop
@@ -418,7 +418,7 @@ def test_scots_vehicle_tree_and_scots_own_file(tmp_path):
     ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"))
     tab = table(ctrl)
     r = export(ctrl, "c", tmp_path / "vehicle.c")
-    assert r.mismatches == 0 and r.rows == 48_158 and r.nodes < 13_235 * 0.56
+    assert r.mismatches == 0 and r.rows == 48_158 and r.nodes < 13_235 * 0.54
     assert export(ctrl, "scs", tmp_path / "vehicle.scs").mismatches == 0
     if not SCOTS_FILE.exists():
         pytest.skip("SCOTS's vehicle.scs is not on this machine")
