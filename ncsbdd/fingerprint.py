@@ -41,9 +41,20 @@ def fingerprint(problem) -> dict:
 
     with np.errstate(all="ignore"):
         flow = plant.flow(problem.tau, probe(plant.states), probe(plant.inputs))
-    return {"semantics": SEMANTICS_VERSION, "grid_x": _grid(gx), "grid_u": _grid(gu),
-            "tau": float(problem.tau), "n_min": int(problem.n_min), "n_max": int(problem.n_max),
-            "substeps": int(plant.substeps), "flow_at_probes": [[None if not np.isfinite(v) else float(v) for v in row] for row in flow]}
+    out = {"semantics": SEMANTICS_VERSION, "grid_x": _grid(gx), "grid_u": _grid(gu),
+           "tau": float(problem.tau), "n_min": int(problem.n_min), "n_max": int(problem.n_max),
+           "substeps": int(plant.substeps), "flow_at_probes": [[None if not np.isfinite(v) else float(v) for v in row] for row in flow]}
+    # the growth-bound model's uncertainty (DESIGN.md Sec. 4c), recorded only where it is not the
+    # default, so that the records of plants without it stay as they were
+    for key in ("disturbance", "measurement_error"):
+        value = getattr(plant, key, None)
+        if value is not None and np.any(value):
+            out[key] = [float(v) for v in value]
+    if getattr(plant, "flow_error", None) is not None:
+        out["flow_error"] = [float(v) for v in plant.flow_error]
+    if tuple(getattr(plant, "integrator", ("rk4",))) != ("rk4",):
+        out["integrator"] = [plant.integrator[0], *(float(t) for t in plant.integrator[1:])]
+    return out
 
 
 def _differs(saved, current) -> bool:
@@ -89,7 +100,7 @@ def check_fingerprint(saved: dict | None, problem, what: str, path) -> None:
     if old.get("semantics") != current["semantics"]:
         raise FingerprintError(f"{path}: this {what} follows semantics version {old.get('semantics')}, this "
                                f"ncsbdd version {current['semantics']} (DESIGN.md Sec. 4); re-run to make it again")
-    for name in current:
-        if name not in old or _differs(old[name], current[name]):
+    for name in list(current) + [n for n in old if n not in current]:  # a field only one side records
+        if name not in old or name not in current or _differs(old[name], current[name]):
             raise FingerprintError(f"{path}: this {what} was saved for another problem: {name} is "
-                                   f"{old.get(name)!r} there and {current[name]!r} here")
+                                   f"{old.get(name)!r} there and {current.get(name)!r} here")

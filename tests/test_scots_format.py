@@ -274,3 +274,22 @@ def test_scots_examples_win_scots_domain(name, winning):
     p = nb.load(ROOT / f"specs/{name}.ncs")
     ctrl = nb.synthesize(nb.abstract(p, backend="explicit"))
     assert ctrl.initial_winning == winning
+
+
+def test_a_saved_record_names_the_uncertainty_it_was_made_for():
+    """A controller made for one measurement error (or disturbance, flow error bound,
+    integrator) is refused for another; plants without them record what they did before."""
+    from ncsbdd.errors import NcsbddError
+    from ncsbdd.fingerprint import check_fingerprint, fingerprint
+
+    base = problem("measurement_error = (0.01, 0)")
+    record = fingerprint(base)
+    check_fingerprint(record, problem("measurement_error = (0.01, 0)"), "controller", "saved")
+    z = "measurement_error = (0.01, 0)\n    "
+    for extra in ("measurement_error = (0.02, 0)", z + "disturbance = 0.01", z + "flow_error = 0",
+                  z + "integrator = dopri5(1e-9, 1e-9)", ""):
+        other = problem(extra)
+        with pytest.raises(NcsbddError, match="saved for another problem"):
+            check_fingerprint(record, other, "controller", "saved")
+    assert set(fingerprint(problem())) == {"semantics", "grid_x", "grid_u", "tau", "n_min", "n_max",
+                                           "substeps", "flow_at_probes"}
