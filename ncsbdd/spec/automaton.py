@@ -232,7 +232,10 @@ class BoxLabel:
         -------
         numpy.ndarray of bool, shape (M,)
             ``lo - 1e-9 <= x <= hi + 1e-9`` and, for every avoid box,
-            not ``a_lo - 1e-9 <= x <= a_hi + 1e-9``.
+            not ``a_lo - 1e-9 <= x <= a_hi + 1e-9``, and every where condition
+            ``g(x) >= -1e-9`` at the point itself (a point is its own centre: a
+            ``where_at = "centre"`` condition written for cells, with margins of its own, may
+            fail at a true state of a cell that satisfies it at its centre).
         """
         array = _as_points(points, self.dim, "BoxLabel")
         inside = _in_box(array, self.lo, self.hi)
