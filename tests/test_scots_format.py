@@ -293,3 +293,28 @@ def test_a_saved_record_names_the_uncertainty_it_was_made_for():
             check_fingerprint(record, other, "controller", "saved")
     assert set(fingerprint(problem())) == {"semantics", "grid_x", "grid_u", "tau", "n_min", "n_max",
                                            "substeps", "flow_at_probes"}
+
+
+NCS_NETWORK = """network {
+    sampling  = 0.1
+    bandwidth = 1000000
+    compute   = [0, 0]
+    delay     = [0.08, 0.12]
+    wait_max  = 0
+}"""
+
+
+def test_both_backends_agree_on_a_predicate_safe_set_behind_a_real_network():
+    """N = 2..3: the tube's later boxes (under the held input) meet the condition too."""
+    text = DECOUPLED.replace("EXTRA", "measurement_error = 0.01").replace(
+        "network {\n    ideal\n    sampling = 0.3\n}", NCS_NETWORK).replace(
+        "SPEC", "safe keep over x1, x2 { [-0.9, 0.9] x [-0.9, 0.9] where x1 + x2 <= 0.9 and x1 - x2 >= -1.2 }")
+    p = nb.problem.from_problem_file(parse_problem(text, "ncs.ncs"))
+    assert (p.n_min, p.n_max) == (2, 3)
+    wins = [np.sort(p.grid_x.flat(nb.synthesize(nb.abstract(p, backend=b), "keep").initial_points()))
+            for b in ("explicit", "bdd")]
+    assert np.array_equal(wins[0], wins[1]) and wins[0].size > 20
+    plain = nb.problem.from_problem_file(parse_problem(text.replace(
+        " where x1 + x2 <= 0.9 and x1 - x2 >= -1.2", ""), "ncs.ncs"))
+    free = nb.synthesize(nb.abstract(plain, backend="explicit"), "keep").initial_points()
+    assert wins[0].size < free.shape[0]  # the conditions cut the set
