@@ -289,14 +289,18 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     bar.close()
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
-    with np.errstate(invalid="ignore"):
-        r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
-        lo = np.ceil((delta - r_step) / mu - 0.5 - MEET_TOL)
-        hi = np.floor((delta + r_step) / mu + 0.5 + MEET_TOL)
-    bad = ~np.isfinite(lo) | ~np.isfinite(hi)
+    r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
     big = np.iinfo(np.int32).max // 4
-    lo_off = np.where(bad, big, np.clip(lo, -big, big)).astype(np.int32)
-    hi_off = np.where(bad, big, np.clip(hi, -big, big)).astype(np.int32)
+    lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
+    rows = max(1, CHUNK_PAIRS // n_u)
+    for first in range(0, n_r, rows):  # by blocks of read points: float temporaries of a block only
+        block = slice(first, first + rows)
+        with np.errstate(invalid="ignore"):
+            lo = np.ceil((delta[block] - r_step) / mu - 0.5 - MEET_TOL)
+            hi = np.floor((delta[block] + r_step) / mu + 0.5 + MEET_TOL)
+        bad = ~np.isfinite(lo) | ~np.isfinite(hi)
+        lo_off[block] = np.where(bad, big, np.clip(lo, -big, big))
+        hi_off[block] = np.where(bad, big, np.clip(hi, -big, big))
     if not np.all(np.isfinite(radius)):
         raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
     return GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,
