@@ -171,6 +171,7 @@ class GrowthIdealSolver:
                 base_key += (self.k_read[r, d] + lo[:, d]) * read_strides[d]
             base_rel -= lo[:, d] * (self.strides[d] * self.n_u)
             shape_key = shape_key * dims[d] + ext[:, d]
+        del lo, ext, r, u
         order = np.argsort(shape_key.astype(np.uint16) if dims.prod() < 1 << 16 else shape_key, kind="stable")
         cuts = np.flatnonzero(np.diff(shape_key[order])) + 1
         # (key, rel) packed in one int64 each, written in place: one array of the transitions
@@ -185,7 +186,7 @@ class GrowthIdealSolver:
                 np.bitwise_and(br - int(off @ self.strides) * self.n_u, 0xFFFFFFFF, out=out)
                 out |= bk + (int(off @ read_strides) << 32)
                 at += rows.size
-        del base_key, base_rel, shape_key, order, lo, ext
+        del base_key, base_rel, shape_key, order
         packed.sort()  # grouped by key, in place (4x a stable argsort of the keys)
         low = 0 if np.little_endian else 1  # the rel half of each int64
         self.rel = packed.view(np.int32)[low::2].copy()
