@@ -40,7 +40,11 @@ _EXPORTS = {
     **dict.fromkeys(("Certificate", "certify"), "stability"),
     **dict.fromkeys(("Draws", "FeedbackReport", "Report", "SharedReport", "SimulationReport", "SimulationWarning",
                      "hops", "simulate_shared"), "simulate"),
-    "plot_report": "plot",
+    **dict.fromkeys(("export", "ExportResult", "in_the_loop"), "controller.export"),
+    **dict.fromkeys(("DecisionTree", "build_tree"), "controller.tree"),
+    **dict.fromkeys(("ScotsController", "read_scs", "write_scs"), "controller.scots"),
+    "determinize": "controller.determinize",
+    **dict.fromkeys(("plot_report", "plot_inputs"), "plot"),
 }
 
 __all__ = list(_EXPORTS)
@@ -58,7 +62,11 @@ if TYPE_CHECKING:  # what a type checker and an editor see; at run time `__getat
     from .model import BddModel, ConciseModel, ExplicitModel
     from .network import HoldRange, Network, Timing, timing
     from .plant import FlowAccuracy, Plant
-    from .plot import plot_report
+    from .controller.determinize import determinize
+    from .controller.export import ExportResult, export, in_the_loop
+    from .controller.scots import ScotsController, read_scs, write_scs
+    from .controller.tree import DecisionTree, build_tree
+    from .plot import plot_inputs, plot_report
     from .problem import Problem, load
     from .simulate import (Draws, FeedbackReport, Report, SharedReport, SimulationReport, SimulationWarning, hops,
                            simulate_shared)
