@@ -152,3 +152,15 @@ def test_the_four_games_offer_the_written_protocol(growth, tiny_b):
         assert isinstance(game, Game) and isinstance(game.close, EntrySet), type(game).__name__
         z = game.cpre(game.close, game.close)  # a safety step, restricted to `among`
         assert (z & ~game.close) == game.false  # nothing outside `among`
+
+
+def test_every_public_name_resolves_and_import_ncsbdd_loads_nothing_heavy():
+    import subprocess
+    import sys
+
+    assert all(getattr(nb, name) is not None for name in nb.__all__)
+    assert callable(nb.simulate)  # the function, though a subpackage has its name
+    code = ("import sys, ncsbdd; heavy = ('numpy', 'scipy', 'lark', 'dd', 'matplotlib', 'tqdm', 'networkx'); "
+            "print(','.join(m for m in heavy if m in sys.modules))")
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert loaded == ""  # each name loads its module on first use (benchmarks/bench_startup.py)
