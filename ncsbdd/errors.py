@@ -19,6 +19,9 @@ class ParameterError(NcsbddError, ValueError):
         self.owner, self.parameter, self.why = owner, parameter, why
         super().__init__(f"{owner}: {parameter}: {why}")
 
+    def __reduce__(self):  # rebuilt from its three parts when it crosses a process boundary
+        return type(self), (self.owner, self.parameter, self.why)
+
 
 class ProblemFileError(NcsbddError):
     """A malformed problem file, located at a line and column.
@@ -30,6 +33,7 @@ class ProblemFileError(NcsbddError):
     def __init__(self, message: str, filename: str = "<string>", line: int = 0,
                  column: int = 0, source: str | None = None):
         self.message, self.filename, self.line, self.column = message, filename, line, column
+        self.source = source
         text = f"{filename}:{line}:{column}: {message}"
         if source is not None and line >= 1:
             lines = source.splitlines()
@@ -37,6 +41,9 @@ class ProblemFileError(NcsbddError):
                 shown = lines[line - 1].expandtabs(1)
                 text += f"\n    {shown}\n    {' ' * max(column - 1, 0)}^"
         super().__init__(text)
+
+    def __reduce__(self):
+        return type(self), (self.message, self.filename, self.line, self.column, self.source)
 
 
 class SpecError(NcsbddError, ValueError):
@@ -60,6 +67,9 @@ class StoreError(NcsbddError):
     def __init__(self, path, why: str):
         self.path, self.why = str(path), why
         super().__init__(f"{self.path}: {why}")
+
+    def __reduce__(self):
+        return type(self), (self.path, self.why)
 
 
 def require_finite(owner: str, parameter: str, value) -> None:

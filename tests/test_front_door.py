@@ -164,3 +164,14 @@ def test_every_public_name_resolves_and_import_ncsbdd_loads_nothing_heavy():
             "print(','.join(m for m in heavy if m in sys.modules))")
     loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert loaded == ""  # each name loads its module on first use (benchmarks/bench_startup.py)
+
+
+def test_errors_cross_a_process_boundary_intact():
+    import pickle
+
+    from ncsbdd.errors import ProblemFileError, StoreError
+
+    for err in (ParameterError("simulate", "runs", "must be positive"), StoreError("m/model.json", "edited"),
+                ProblemFileError("expected '='", "f.ncs", 2, 5, "plant p {\n    state x in [0, 1\n}")):
+        back = pickle.loads(pickle.dumps(err))  # as a worker process sends it back
+        assert type(back) is type(err) and str(back) == str(err)
