@@ -11,8 +11,10 @@ The start-up baselines `python -c pass` and `python -c "import ncsbdd"` run in t
 whole-process figures are reported with and net of them. Figures are the median over rounds
 (`--rounds`, default 3); every ratio is to a baseline of the same run.
 
-Run ``python -m benchmarks.bench_scots [--rounds R] [--no-sense]``; it runs without SCOTS's
-binaries (their columns are then empty). Results: ``benchmarks/results/scots.json``.
+Run ``python -m benchmarks.bench_scots [--rounds R] [--no-sense] [--concise]``; it runs without
+SCOTS's binaries (their columns are then empty). ``--concise`` adds the concise products'
+games by the linear solver against the sweep (CPU seconds in one process, the same
+controller asserted). Results: ``benchmarks/results/scots.json``.
 """
 
 from __future__ import annotations
@@ -140,6 +142,34 @@ def inprocess_case(spec: str) -> dict:
             "transitions": model.transitions if hasattr(model, "transitions") else None}
 
 
+#: the concise problems of the linear-against-sweep table (file, spec)
+CONCISE = [("borri2012_loop_a_coarse", "track_a"), ("borri2012_loop_b_coarse", "track_b"),
+           ("pendulum_safe", "stay"), ("pendulum_reach", "park"), ("pendulum_reach", "swing")]
+
+
+def concise_case(name: str, spec: str) -> dict:
+    """In a fresh process: the concise product's game by the sweep (the default, the baseline)
+    and by the linear solver on one model, CPU seconds, the same controller asserted."""
+    import numpy as np
+
+    import ncsbdd as nb
+    from ncsbdd.synthesis import synthesize_concise
+
+    problem = nb.load(ROOT / "specs" / f"{name}.ncs")
+    model = nb.abstract(problem, backend="explicit")
+    out = {}
+    for solver in ("sweep", "linear"):
+        t = time.process_time()
+        out[solver] = synthesize_concise(model, problem.specs[spec], problem.theta_s, solver=solver)
+        out[f"{solver}_cpu"] = time.process_time() - t
+    a, b = out["linear"], out["sweep"]
+    if not (np.array_equal(a.key, b.key) and np.array_equal(a.rank, b.rank) and np.array_equal(a.table, b.table)):
+        raise AssertionError(f"{name} {spec}: the linear and the sweeping solvers disagree")
+    return {"problem": name, "spec": spec, "game": a.kind, "iterations": a.info["iterations"],
+            "winning": a.winning, "sweep_cpu": out["sweep_cpu"], "linear_cpu": out["linear_cpu"],
+            "linear_over_sweep": out["linear_cpu"] / out["sweep_cpu"]}
+
+
 def _median(rows: list[dict], key: str):
     vals = [r[key] for r in rows if r is not None and r.get(key) is not None]
     return statistics.median(vals) if vals else None
@@ -206,11 +236,19 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_scots")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--no-sense", action="store_true", help="only SCOTS's two examples")
+    parser.add_argument("--concise", action="store_true", help="also the concise products: linear against sweep")
     args = parser.parse_args(argv)
     if not shutil.which(TIME) and not os.path.exists(TIME):
         print("(no /usr/bin/time: whole-process peaks are not measured)")
     out = run(args.rounds, not args.no_sense)
     table(out)
+    if args.concise:
+        print(f"\n{'concise problem':>24} {'spec':>8} {'game':>7} {'iter':>5} {'winning':>10} {'sweep s':>8} "
+              f"{'linear s':>8} {'lin/swp':>7}   (CPU seconds, one process)")
+        out["concise"] = [isolated(concise_case, name, spec) for name, spec in CONCISE]
+        for r in out["concise"]:
+            print(f"{r['problem']:>24} {r['spec']:>8} {r['game']:>7} {r['iterations']:>5} {r['winning']:>10,} "
+                  f"{r['sweep_cpu']:>8.2f} {r['linear_cpu']:>8.2f} {r['linear_over_sweep']:>7.2f}")
     print(f"results: {save_results('scots', out)}")
     return 0
 
