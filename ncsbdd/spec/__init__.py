@@ -18,7 +18,6 @@ from .automaton import (
     safe,
     trajectory,
 )
-from .parser import load_problem_file, parse_problem
 from .resolve import resolve_precision, resolve_spec, spec_columns
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
 
@@ -45,3 +44,12 @@ __all__ = [
     "spec_columns",
     "resolve_precision",
 ]
+
+
+def __getattr__(name: str):
+    # the parser (lark and its grammar) loads on first use, not with `import ncsbdd`
+    if name in ("parse_problem", "load_problem_file"):
+        from . import parser
+
+        return getattr(parser, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
