@@ -150,6 +150,16 @@ def _grid(lines: list[str], section: str, path: str) -> Grid:
 def read_scs(path: str | Path) -> ScotsController:
     """Read a SCOTS v0.2 `StaticController` file (either winning-domain form).
 
+    Parameters
+    ----------
+    path : str or Path
+        A `.scs` file as SCOTS's `write_to_file` (or `write_scs`) writes it.
+
+    Returns
+    -------
+    ScotsController
+        Its grids, winning cells and the inputs of each.
+
     Raises
     ------
     ProblemFileError
