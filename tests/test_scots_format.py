@@ -117,7 +117,7 @@ def test_measurement_error_widens_the_label_test():
     game = GrowthGame(arr, p, p.specs["home"], p.theta_s)
     target = p.specs["home"].index("target")
     paths = game.paths[1]["states"][:, 0]
-    matched = game._matched[1][np.flatnonzero(paths == target)[0]]
+    matched = game.matched[1][np.flatnonzero(paths == target)[0]]
     pts = p.grid_x.points(p.grid_x.all_k())
     half = p.grid_x.mu / 2 + np.array([0.06, 0])
     expect = np.all((pts - half >= -0.3 - 1e-9) & (pts + half <= 0.3 + 1e-9), axis=1)
@@ -162,7 +162,7 @@ def test_a_predicate_target_is_the_box_target_cut_by_the_condition():
     arr = compute_growth_arrays(p)
     game = GrowthGame(arr, p, p.specs["home"], p.theta_s)
     paths = game.paths[1]["states"][:, 0]
-    matched = game._matched[1][np.flatnonzero(paths == p.specs["home"].index("target"))[0]]
+    matched = game.matched[1][np.flatnonzero(paths == p.specs["home"].index("target"))[0]]
     pts = p.grid_x.points(p.grid_x.all_k())
     far = np.abs(pts) + p.grid_x.mu / 2
     expect = np.all(far <= 0.3 + 1e-9, axis=1) & ((far ** 2).sum(axis=1) <= 0.06 + 1e-9)

@@ -122,15 +122,15 @@ class GrowthGame:
         self.valid_u = np.zeros(self.words, dtype=np.uint64)
         for u in range(self.n_u):
             self.valid_u[u // 64] |= np.uint64(1) << np.uint64(u % 64)
-        self._matched = {n: self._match(n) for n in a.n_range}  # n -> (P, n_s) bool
+        self.matched = {n: self._match(n) for n in a.n_range}  # n -> (P, n_s) bool
         self._cpre = None
         self._tables: dict = {}  # (kind, q) -> (digest of z_q, its table), see `_table`
-        self._memo = InputMemo(self.size)  # the entries that joined a cpre, their input words
+        self.memo = InputMemo(self.size)  # the entries that joined a cpre, their input words
         # entries with a hold count that no path matches can never be in a CPre
         possible = np.ones((self.n_q + 1, self.n_s), dtype=bool)
         for n in a.n_range:
             info = self.paths[n]
-            possible &= np.stack([self._matched[n][info["starts"][q]].any(axis=0)
+            possible &= np.stack([self.matched[n][info["starts"][q]].any(axis=0)
                                   for q in range(self.n_q + 1)])
         self.possible = possible
 
@@ -260,7 +260,7 @@ class GrowthGame:
                 new_q, new_s = np.nonzero(hit & ~view[:, s])
                 view[:, s] = hit
                 # the entries that join: the strategy asks for their inputs at this same z
-                self._memo.keep(self.memo_key(z, zm), new_q * self.n_s + s[new_s], words[new_q, new_s])
+                self.memo.keep(self.memo_key(z, zm), new_q * self.n_s + s[new_s], words[new_q, new_s])
         self._cpre = (z.copy(), (z if zm is None else zm).copy(), result)
         return EntrySet(result.copy() if among is None else result & among.bits)
 
@@ -402,7 +402,7 @@ class GrowthGame:
         zmq = None if zm is None else zm.reshape(self.n_q + 1, self.n_s)
         acc = np.full((self.n_q + 1, s.size, self.words), ALL, dtype=np.uint64)
         for n in self.arrays.n_range:
-            info, matched = self.paths[n], self._matched[n][:, s]
+            info, matched = self.paths[n], self.matched[n][:, s]
             ok = {}
             hold = np.zeros((self.n_q + 1, s.size, self.words), dtype=np.uint64)
             for q in range(self.n_q + 1):

@@ -81,7 +81,7 @@ class LazyPairs:
         """Input words (len(entries), W) of the entries of flat indices `entries`."""
         g = self.game
         entries = np.asarray(entries, dtype=np.int64)
-        words = g._memo.get(g.memo_key(self.z, self.zm), entries)
+        words = g.memo.get(g.memo_key(self.z, self.zm), entries)
         if words is not None:  # the attractor's layer: computed by cpre already
             return words
         q, s = np.divmod(entries, g.n_s)

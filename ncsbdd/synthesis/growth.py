@@ -101,7 +101,7 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool, so
     bounds = np.searchsorted(idx, np.arange(game.n_q + 2) * game.n_s)  # idx is sorted: a run per q
     path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
     for n in arrays.n_range:
-        info, matched = game.paths[n], game._matched[n]
+        info, matched = game.paths[n], game.matched[n]
         for qq in range(game.n_q + 1):
             run = slice(bounds[qq], bounds[qq + 1])
             for j, p in enumerate(info["starts"][qq]):

@@ -100,7 +100,7 @@ class GrowthIdealSolver:
         paths = game.paths[1]
         self.last = paths["states"][:, -1].astype(np.int64)
         self.final = np.asarray(paths["final"], dtype=bool)
-        self.matched = game._matched[1]  # (P, n_x)
+        self.matched = game.matched[1]  # (P, n_x)
         self.in_start = np.zeros((self.n_q + 1, self.last.size), dtype=bool)
         for q, starts in enumerate(paths["starts"]):
             self.in_start[q, starts] = True
@@ -456,7 +456,7 @@ class GrowthNcsSolver:
         rows = s if rows is None else rows
         acc = np.full((q.size, self.words), np.uint64(0xFFFFFFFFFFFFFFFF), dtype=np.uint64)
         for n in self.n_range:
-            info, matched = g.paths[n], g._matched[n]
+            info, matched = g.paths[n], g.matched[n]
             hold = np.zeros_like(acc)
             for qq in range(self.n_q + 1):
                 at = np.flatnonzero(q == qq)
