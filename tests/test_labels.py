@@ -10,7 +10,7 @@ import pytest
 
 from ncsbdd.errors import SpecError
 from ncsbdd.spec import BoxLabel, PointLabel
-from ncsbdd.spec.automaton import label_from_dict
+from ncsbdd.spec.labels import label_from_dict
 
 INF = math.inf
 

@@ -1,4 +1,4 @@
-"""The linear-time explicit solvers (`synthesis/linear.py`) against the sweeping fixed points of
+"""The linear-time explicit solvers (`synthesis/linear/`) against the sweeping fixed points of
 `fixpoint.py`: the same winning entries, ranks, enabled inputs (matched paths) and iteration
 counts, on random small growth-bound games (ideal network and NCS, safety and reach-avoid), on
 small concise products (safety, reach, Buchi) and on the shipped problems (heavy)."""

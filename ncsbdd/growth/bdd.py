@@ -37,7 +37,7 @@ import numpy as np
 
 from ..bdd import BDD, Manager
 from ..spec.resolve import spec_columns
-from ..spec.automaton import TOLERANCE
+from ..spec.labels import TOLERANCE
 from .abstraction import GrowthArrays
 from .labels import where_holds
 from .game import spec_paths

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..spec.automaton import TOLERANCE
+from ..spec.labels import TOLERANCE
 from ..stability.interval import interval_eval
 
 __all__ = ["inside_label", "where_holds"]

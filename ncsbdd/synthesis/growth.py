@@ -78,7 +78,7 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
 
 def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool, solver: str = "linear"):
     """`(entries, rank, words, path_bits, iterations)` on the explicit game: by the linear-time
-    solvers (`linear.py`; safety and reach) or by sweeping `fixpoint.py` (`solver="sweep"`, the
+    solvers (`linear/`; safety and reach) or by sweeping `fixpoint.py` (`solver="sweep"`, the
     reference, and the games the linear solvers do not take yet)."""
     if solver not in SOLVERS:
         raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")

@@ -16,7 +16,7 @@ import numpy as np
 from ..bdd import BDD, BitVector, Manager
 from ..errors import SpecError
 from ..grid import Grid
-from ..spec.automaton import TOLERANCE
+from ..spec.labels import TOLERANCE
 
 __all__ = ["axis_points", "label_bdd", "domain_bdd", "initial_bdd", "label_columns"]
 

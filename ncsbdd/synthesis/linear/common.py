@@ -1,0 +1,38 @@
+"""What the linear-time solvers share: bit packing, deduplication and index ranges in bulk."""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: corners of a box beyond this mark a flow that is not finite (`growth.abstraction`)
+_BIG = np.iinfo(np.int32).max // 4
+
+
+def _noop() -> None:
+    pass
+
+
+def _pack(bits: np.ndarray, words: int) -> np.ndarray:
+    """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64`."""
+    packed = np.packbits(bits, axis=1, bitorder="little")
+    out = np.zeros((bits.shape[0], words * 8), dtype=np.uint8)
+    out[:, :packed.shape[1]] = packed
+    return out.view("<u8").astype(np.uint64)
+
+
+def _dedupe(keys: np.ndarray, size: int) -> np.ndarray:
+    """The distinct values of `keys` (in `[0, size)`), sorted: by a sort when they are few, by a
+    mask over `[0, size)` when they are many (numpy's hashed `unique` is slower than both)."""
+    if keys.size * 8 < size:
+        k = np.sort(keys)
+        return k[np.r_[True, k[1:] != k[:-1]]] if k.size else k
+    mask = np.zeros(size, dtype=bool)
+    mask[keys] = True
+    return np.flatnonzero(mask)
+
+
+def _ranges(start: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """The concatenation of `arange(s, s + l)` over the pairs, without a Python loop."""
+    total = int(lengths.sum())
+    shift = np.repeat(start - (np.cumsum(lengths) - lengths), lengths)
+    return np.arange(total, dtype=np.int64) + shift
