@@ -114,7 +114,9 @@ SHIPPED = [pytest.param("borri2012_loop_a_coarse.ncs", "track_a", marks=HEAVY),
            pytest.param("borri2012_loop_b_coarse.ncs", "track_b", marks=LOOPS),
            pytest.param("pendulum_reach.ncs", "park", marks=HEAVY),
            pytest.param("pendulum_reach.ncs", "swing", marks=HEAVY),
-           pytest.param("pendulum_safe.ncs", "stay", marks=PENDULUM_SAFE)]
+           # heavy since this stop, for the default suite's 60 s: BDD == explicit stays in it on loop b
+           # and on random small games (test_synthesis)
+           pytest.param("pendulum_safe.ncs", "stay", marks=[PENDULUM_SAFE, HEAVY])]
 
 
 #: the explicit side of the non-heavy entries, solved once per session (conftest): the same
