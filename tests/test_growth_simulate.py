@@ -45,18 +45,18 @@ reach home over x1, x2 { target [-0.3, 0.3] x [-0.3, 0.3] avoid [0.4, 0.6] x [-1
 synthesize { spec = box }
 """
 
-IDEAL = "network {\n    ideal\n    sampling = 0.1\n}"
+IDEAL = "network {\n    ideal\n    sampling = TAU\n}"
 
 
 def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS,
-            flow_error: bool = False) -> nb.Problem:
+            flow_error: bool = False, ideal_tau: float = 0.1) -> nb.Problem:
     text = (text.replace("A*", f"({a})*").replace("B*", f"({b})*").replace("DLO", str(delay[0]))
             .replace("DHI", str(delay[1])).replace("MU", str(mu)))
     if flow_error:  # SCOTS's semantics: no term for the integrator's own error
         text = text.replace("    abstraction = growth_bound\n", "    abstraction = growth_bound\n    flow_error = 0\n")
     if ideal:
         start = text.index("network {")
-        text = text[:start] + IDEAL + text[text.index("}", start) + 1:]
+        text = text[:start] + IDEAL.replace("TAU", str(ideal_tau)) + text[text.index("}", start) + 1:]
     return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
 
 

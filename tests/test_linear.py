@@ -14,44 +14,19 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 import ncsbdd as nb
 from ncsbdd.errors import ParameterError
 from ncsbdd.growth.game import GrowthGame
-from ncsbdd.spec.parser import parse_problem
 from ncsbdd.synthesis import synthesize_concise
 from ncsbdd.synthesis.growth import synthesize_growth
 from ncsbdd.synthesis.linear import GrowthIdealSolver
+from test_growth_simulate import NCS, problem
 
 ROOT = Path(__file__).resolve().parent.parent
 
-#: a 2-D linear plant, ideal network or N in a range of hold counts; 9 x 9 to 21 x 21 cells
-TEXT = """
-plant lin {
-    state x1 in [-1, 1]
-    state x2 in [-1, 1]
-    input u in [-2, 2]
-    der x1 = x2
-    der x2 = A*x1 + B*x2 + u
-    abstraction = growth_bound
-}
-NETWORK
-quantize {
-    state = MU
-    input = 1
-}
-safe box over x1, x2 { [-0.9, 0.9] x [-0.9, 0.9] }
-reach home over x1, x2 { target [-0.3, 0.3] x [-0.3, 0.3] avoid [0.4, 0.6] x [-1, 0.2] }
-synthesize { spec = box }
-"""
-IDEAL = "network {\n    ideal\n    sampling = 0.2\n}"
-NCS = ("network {\n    sampling = 0.1\n    bandwidth = 1000000\n    compute = [0, 0]\n"
-       "    delay = [DLO, DHI]\n    wait_max = 0\n}")
-
-
 def _problem(a: float, b: float, mu: float, delay, free: bool = False) -> nb.Problem:
-    """With `free`, `x2'` does not read `x1`: the flow translates `x1` (factored arrays)."""
-    net = IDEAL if delay is None else NCS.replace("DLO", str(delay[0])).replace("DHI", str(delay[1]))
-    text = TEXT.replace("A*x1 + ", "") if free else TEXT
-    text = (text.replace("NETWORK", net).replace("A*", f"({a})*").replace("B*", f"({b})*")
-            .replace("MU", str(mu)))
-    return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
+    """`test_growth_simulate`'s 2-D linear plant (9 x 9 to 21 x 21 cells), on the ideal network at
+    tau = 0.2 (`delay` None) or behind `delay`; with `free`, `x2'` does not read `x1`: the flow
+    translates `x1` (factored arrays)."""
+    text = NCS.replace("A*x1 + ", "") if free else NCS
+    return problem(a=a, b=b, delay=delay or (0.0, 0.0), mu=mu, ideal=delay is None, text=text, ideal_tau=0.2)
 
 
 def _both(problem: nb.Problem, spec: str):
