@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import abc
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -26,19 +27,12 @@ __all__ = ["Controller", "CONTROLLER_FILE", "Step"]
 CONTROLLER_FILE = "controller.json"
 
 
-class Step(tuple):
-    """`(entry, path, reached)`: where `Controller.advance` took the controller: the next winning
-    entry (-1 if none), the spec path matched by the block just played (-1 if unknown), and
-    whether that path ended a `final` game won."""
+class Step(NamedTuple):
+    """Where `Controller.advance` took the controller."""
 
-    __slots__ = ()
-
-    def __new__(cls, entry: int, path: int, reached: bool):
-        return super().__new__(cls, (int(entry), int(path), bool(reached)))
-
-    entry = property(lambda self: self[0])
-    path = property(lambda self: self[1])
-    reached = property(lambda self: self[2])
+    entry: int  # the next winning entry, -1 if none
+    path: int  # the spec path matched by the block just played, -1 if unknown
+    reached: bool  # that path ended a `final` game won
 
 
 class Controller(abc.ABC):

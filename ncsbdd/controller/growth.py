@@ -169,7 +169,7 @@ class GrowthController(Controller):
         matched = [p for j, p in enumerate(starts) if bits >> j & 1]
         done = [p for p in matched if info["final"][p]]
         if done:  # the one that visits a final state first
-            return Step(i, int(min(done, key=lambda p: info["first_final"][p])), True)
+            return Step(int(i), int(min(done, key=lambda p: info["first_final"][p])), True)
         if xi_next < 0:
             return Step(-1, -1, False)
         s_next = int(self.state_of(xi_next, u))

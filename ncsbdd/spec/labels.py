@@ -108,9 +108,7 @@ class PointLabel:
         """
         if not spec_precision >= 0.0:
             raise SpecError(f"PointLabel: spec_precision must be >= 0, got {spec_precision}")
-        array = _as_points(points, self.dim, "PointLabel")
-        distance = np.max(np.abs(array - np.asarray(self.point)), axis=1)
-        return distance <= spec_precision + TOLERANCE
+        return self.distance(points) <= spec_precision + TOLERANCE
 
     @property
     def is_point(self) -> bool:
