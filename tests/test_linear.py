@@ -16,7 +16,7 @@ from ncsbdd.errors import ParameterError
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.synthesis import synthesize_concise
 from ncsbdd.synthesis.growth import synthesize_growth
-from ncsbdd.synthesis.linear import GrowthIdealSolver
+from ncsbdd.synthesis.linear import GrowthIdealSolver, frontier
 from test_growth_simulate import NCS, problem
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -95,6 +95,54 @@ def test_stored_preimages_are_the_boxes_that_hold_a_cell(a, free):
         holds = inside & np.all((lo <= k) & (k <= hi), axis=-1)
         assert len(pairs) == len(set(pairs))
         assert set(pairs) == set(zip(*(c.tolist() for c in np.nonzero(holds))))
+
+
+@pytest.mark.parametrize("a", [0.5, -1.0])
+def test_first_cell_preimages_are_the_boxes_that_hold_a_cell(a):
+    """`frontier.GrowthCellSolver` (every coordinate read): its pre-images by first cell give
+    exactly the moves whose box lies in the grid and holds the cell, once each, for every cell,
+    and its counters are the stencil solver's."""
+    problem = _problem(a, -0.3, 0.25, None)
+    model = nb.abstract(problem, backend="explicit")
+    game = GrowthGame(model.arrays, problem, problem.specs["box"], problem.theta_s)
+    assert frontier.takes(game)
+    solver = frontier.GrowthCellSolver(game)
+    lo, hi, inside = _boxes(model.arrays)
+    for cell in range(model.arrays.n_x):
+        moves = solver.preimage(np.array([cell]))
+        pairs = list(zip((moves // solver.n_u).tolist(), (moves % solver.n_u).tolist()))
+        k = model.arrays.k_cells[cell]
+        holds = inside & np.all((lo <= k) & (k <= hi), axis=-1)
+        assert len(pairs) == len(set(pairs))
+        assert set(pairs) == set(zip(*(c.tolist() for c in np.nonzero(holds))))
+    reference = GrowthIdealSolver(game)
+    assert np.array_equal(solver.start, reference.start[reference.pad])
+
+
+@pytest.mark.parametrize("spec", ["box", "home"])
+def test_first_cell_solver_matches_the_stencil_solver(spec):
+    """Both linear solvers of the ideal network, on a model every coordinate of which is read:
+    the same ranks, input words and iteration counts (and the first-cell one is the default)."""
+    problem = _problem(0.5, -1.0, 0.1, None)
+    model = nb.abstract(problem, backend="explicit")
+    game = GrowthGame(model.arrays, problem, problem.specs[spec], problem.theta_s)
+    assert frontier.takes(game)
+    close = np.ones((game.n_q + 1) * game.n_s, dtype=bool)
+    run = ("safety", (close,)) if spec == "box" else ("attractor", (np.zeros_like(close), close))
+    got = getattr(frontier.GrowthCellSolver(game), run[0])(*run[1])
+    want = getattr(GrowthIdealSolver(game), run[0])(*run[1])
+    for g, w in zip(got, want):
+        assert np.array_equal(g, w)
+    assert (got[0] >= 0).any() and (got[0] < 0).any()
+
+
+def test_the_first_cell_solver_refuses_a_free_coordinate():
+    problem = _problem(0.0, -0.3, 0.25, None, free=True)
+    model = nb.abstract(problem, backend="explicit")
+    game = GrowthGame(model.arrays, problem, problem.specs["box"], problem.theta_s)
+    assert not frontier.takes(game)
+    with pytest.raises(ParameterError, match="every coordinate read"):
+        frontier.GrowthCellSolver(game)
 
 
 def test_an_unknown_solver_is_refused():

@@ -30,6 +30,7 @@ from typing import Callable
 import numpy as np
 
 from ...errors import ParameterError
+from . import frontier
 from .common import _noop
 from .concise import ConciseSolver
 from .growth import GrowthIdealSolver, GrowthNcsSolver
@@ -99,7 +100,10 @@ def solve_growth(game, kind: str, step: Callable[[], None] = _noop):
         of the winning entries (`(win.sum(), W)`, in entry order: `fixpoint.strategy`'s) and
         the sweeping fixed point's iteration count.
     """
-    solver = (GrowthIdealSolver if game.arrays.ideal else GrowthNcsSolver)(game)
+    if frontier.takes(game):  # every coordinate read: pre-images by first cell (frontier.py)
+        solver = frontier.GrowthCellSolver(game)
+    else:
+        solver = (GrowthIdealSolver if game.arrays.ideal else GrowthNcsSolver)(game)
     size = (game.n_q + 1) * game.n_s
     close = np.ones(size, dtype=bool)  # the growth game's Close is every entry
     if kind == "safety":

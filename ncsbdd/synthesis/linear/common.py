@@ -14,10 +14,26 @@ def _noop() -> None:
 
 def _pack(bits: np.ndarray, words: int) -> np.ndarray:
     """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64`."""
+    if words == 1 and bits.shape[1] <= 8:  # a few inputs: shifts of whole columns (packbits
+        out = np.zeros((bits.shape[0], 1), dtype=np.uint64)  # along a short axis is slow)
+        for u in range(bits.shape[1]):
+            out[:, 0] |= bits[:, u].astype(np.uint64) << np.uint64(u)
+        return out
     packed = np.packbits(bits, axis=1, bitorder="little")
     out = np.zeros((bits.shape[0], words * 8), dtype=np.uint8)
     out[:, :packed.shape[1]] = packed
-    return out.view("<u8").astype(np.uint64)
+    return out.view("<u8").astype(np.uint64, copy=False)
+
+
+def _any_input(bits: np.ndarray) -> np.ndarray:
+    """`bits.any(axis=-1)` as an OR of the last axis's columns when it is short (a reduction
+    along a short last axis is several times slower)."""
+    if bits.shape[-1] > 8:
+        return bits.any(axis=-1)
+    out = bits[..., 0].copy()
+    for u in range(1, bits.shape[-1]):
+        out |= bits[..., u]
+    return out
 
 
 def _dedupe(keys: np.ndarray, size: int) -> np.ndarray:

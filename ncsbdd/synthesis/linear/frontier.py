@@ -1,0 +1,250 @@
+"""The ideal network's growth game when every coordinate is read (no translation to factor):
+pre-images indexed by each box's first cell, safety by a frontier of lost entries.
+
+`GrowthIdealSolver` stores one pre-image per read point of a target, as offsets: compact when a
+few read points stand for the whole grid (the vehicle's 35), but on a model whose every cell is
+its own read point (the DC-DC converter) it lists every transition (3.8 M, sorted: most of
+its time). Here the moves `(xi, u)` are sorted by the first cell of their successor box (one
+entry per move, not per transition; a stable sort of nearly sorted keys); the moves whose box
+holds a cell `y` are those whose first cell is `y - o` for an offset `o` inside the largest box
+extent, and whose own extent passes `o`: each (cell, move) pair is found once, as by a stored
+pre-image.
+
+Safety keeps one flag per (counted spec state, move), "every successor still in `Z`" (a
+counter's `== 0`: it only ever flips once), and a layer that leaves `Z` clears the flags of its
+pre-images; only the entries of a move whose flag just cleared are evaluated again. The first
+evaluation, and the last one (the strategy), are done for every entry at once as dense masks.
+Attractors use `GrowthIdealSolver`'s counters over the same pre-images.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+
+from ...errors import ParameterError
+from .common import _BIG, _any_input, _dedupe, _noop, _pack, _ranges
+from .growth import GrowthIdealSolver
+
+__all__ = ["GrowthCellSolver", "takes"]
+
+
+def takes(game) -> bool:
+    """Whether `GrowthCellSolver` fits `game`: the ideal network, every coordinate read, one
+    box per move (no periodic coordinate's second interval)."""
+    a = game.arrays
+    return bool(a.ideal and not np.any(a.free) and a.lo_off.shape[0] == a.n_x and not getattr(a, "wrap", None))
+
+
+class GrowthCellSolver(GrowthIdealSolver):
+    """`GrowthIdealSolver`'s games on a model without free coordinates (`takes`), with
+    pre-images indexed by first cell (`preimage`) and a frontier safety game (`safety`).
+
+    Parameters
+    ----------
+    game : GrowthGame
+        Its arrays, spec paths and matched paths (the sets are not used).
+    """
+
+    def __init__(self, game):
+        if not takes(game):
+            raise ParameterError("synthesize", "solver", "the first-cell growth solver takes the ideal "
+                                 "network with every coordinate read")
+        super().__init__(game)
+
+    # ---- construction (replaces the parent's padded grid and per-read-point stencil) -----------
+
+    def _grid(self) -> None:
+        """Per move `(xi, u)`: whether its box is finite and inside the grid, its first cell and
+        its extent, input by input on grid-shaped views (each input's keys come out nearly
+        sorted, which the stable sort exploits)."""
+        a = self.arrays
+        shape = tuple(int(s) for s in a.grid_x.shape)
+        n, n_x = len(shape), a.n_x
+        self.shape = np.asarray(shape, dtype=np.int64)
+        self.read = np.ones(n, dtype=bool)
+        self.strides = np.cumprod((1,) + shape[:0:-1])[::-1].astype(np.int64)
+        itype = np.int32 if n_x < 1 << 30 else np.int64
+        axes = []
+        for d in range(n):
+            axis = [1] * n
+            axis[d] = shape[d]
+            axes.append(np.arange(shape[d], dtype=itype).reshape(axis))
+        self.ok = np.zeros((n_x, self.n_u), dtype=bool)
+        keys, moves, exts = [], [], []
+        for u in range(self.n_u):
+            ok = np.ones(shape, dtype=bool)
+            first = np.zeros(shape, dtype=itype)
+            ext = []
+            for d in range(n):  # a flow that is not finite has corners far out (abstraction)
+                lo = a.lo_off[:, u, 0, d].reshape(shape)
+                hi = a.hi_off[:, u, 0, d].reshape(shape)
+                k_lo = axes[d] + lo
+                e = hi - lo
+                ok &= (k_lo >= 0) & (k_lo + e <= shape[d] - 1) & (e >= 0)
+                k_lo *= int(self.strides[d])
+                first += k_lo  # wraps only where not ok
+                ext.append(e)
+            ok = ok.ravel()
+            self.ok[:, u] = ok
+            xi = np.flatnonzero(ok)
+            keys.append(first.ravel()[xi])
+            moves.append(xi * self.n_u + u)
+            exts.append([e.ravel()[xi] for e in ext])
+        keys, moves = np.concatenate(keys).astype(np.int64), np.concatenate(moves)
+        ext = [np.concatenate([e[d] for e in exts]) for d in range(n)]
+        self.extent = np.array([int(e.max(initial=-1)) + 1 for e in ext], dtype=np.int64)  # the largest box
+        # each move and its box's extent in one integer (`_bits` bits per dimension), sorted
+        # with its first cell in the high half when it fits: one sort, no gathers after it
+        self._bits = max(1, int(self.extent.max(initial=1) - 1).bit_length())
+        code = moves << (self._bits * n)
+        for d in range(n):
+            code |= ext[d].astype(np.int64) << (self._bits * (n - 1 - d))
+        del ext, exts
+        self.indptr = np.zeros(n_x + 1, dtype=np.int64)
+        np.cumsum(np.bincount(keys, minlength=n_x), out=self.indptr[1:])
+        if n_x * self.n_u << (self._bits * n) <= 1 << 32 and n_x < 1 << 31:
+            code |= keys << 32
+            code.sort(kind="stable")  # timsort: runs of nearly sorted keys
+            code &= 0xFFFFFFFF
+        else:
+            code = code[np.argsort(keys, kind="stable")]
+        self.code = code
+        self._offs = np.stack(np.unravel_index(np.arange(int(np.prod(self.extent))), tuple(self.extent)), axis=-1)
+        self.n_p = n_x
+        self.pad = self.unpad = np.arange(n_x, dtype=np.int64)
+
+    def _stencil(self) -> None:
+        """No stencil: `preimage` reads the first-cell index of `_grid`."""
+        self.key = None
+
+    def _counters(self) -> None:
+        """The attractor's counters are made on first use (`start`): safety uses flags."""
+        self._ones = np.ones(0, dtype=np.int16)
+
+    @property
+    def volume(self) -> np.ndarray:
+        """`(n_x, n_u)`: the box's cell count where it qualifies, else 0."""
+        a, vol = self.arrays, np.ones((self.arrays.n_x, self.n_u), dtype=np.int64)
+        for d in range(self.shape.size):
+            vol *= a.hi_off[:, :, 0, d].astype(np.int64) - a.lo_off[:, :, 0, d] + 1
+        return np.where(self.ok, vol, 0)
+
+    @property
+    def start(self) -> np.ndarray:
+        """`start[xi, u]`: the box's cell count, past any count where it never qualifies
+        (`GrowthIdealSolver._counters`), made once."""
+        if "_start" not in self.__dict__:
+            volume = self.volume
+            vmax = int(volume.max(initial=0))
+            self.dtype = np.int16 if vmax < (1 << 14) else np.int32
+            self.never = vmax + 1
+            self._start = np.where(self.ok, volume, self.never).astype(self.dtype)
+            self._ones = np.ones(0, dtype=self.dtype)
+        return self._start
+
+    # ---- pre-images -------------------------------------------------------------------------
+
+    def preimage(self, cells: np.ndarray) -> np.ndarray:
+        """Moves `xi * n_u + u` whose box holds one of `cells`, once per (cell, move)."""
+        cells = np.asarray(cells, dtype=np.int64)
+        n, offs = self.shape.size, self._offs
+        k = np.unravel_index(cells, tuple(self.shape))
+        key = (cells[None, :] - (offs @ self.strides)[:, None]).ravel()  # first cells y - o, per o
+        valid = np.ones((offs.shape[0], cells.size), dtype=bool)
+        for d in range(n):
+            valid &= k[d][None, :] >= offs[:, d:d + 1]
+        valid = valid.ravel()
+        which = np.repeat(np.arange(offs.shape[0]), cells.size)[valid]
+        key = key[valid]
+        start = self.indptr[key]
+        lengths = self.indptr[key + 1] - start
+        at = _ranges(start, lengths)
+        o = offs[np.repeat(which, lengths)]  # (T, n): the offset each candidate was looked up by
+        code = self.code[at]
+        keep = np.ones(at.size, dtype=bool)
+        mask = (1 << self._bits) - 1
+        for d in range(n):
+            keep &= (code >> (self._bits * (n - 1 - d))) & mask >= o[:, d]
+        return code[keep] >> (self._bits * n)
+
+    # ---- safety by a frontier ---------------------------------------------------------------
+
+    def _dense(self, good: dict) -> np.ndarray:
+        """`(n_q + 1, n_s, n_u)`: the inputs of every entry whose successors, at each counted
+        spec state `q'`, are as `good[q']` ((n_x, n_u) bool) says."""
+        out = np.zeros((self.n_q + 1, self.n_s, self.n_u), dtype=bool)
+        for p in range(self.last.size):
+            m = self.matched[p]
+            bits = m[:, None] if self.final[p] else m[:, None] & good[int(self.last[p])]
+            for q in np.flatnonzero(self.in_start[:, p]):
+                out[q] |= bits
+        return out
+
+    def _evaluate_good(self, q: np.ndarray, xi: np.ndarray, good: dict) -> np.ndarray:
+        """`(K, n_u)`: `evaluate` with flags in place of counters."""
+        out = np.zeros((q.size, self.n_u), dtype=bool)
+        for p in range(self.last.size):
+            rows = np.flatnonzero(self.in_start[q, p] & self.matched[p, xi])
+            if not rows.size:
+                continue
+            if self.final[p]:
+                out[rows] = True
+            else:
+                out[rows] |= good[int(self.last[p])][xi[rows]]
+        return out
+
+    def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
+        """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)` as `GrowthIdealSolver.safety`."""
+        size = (self.n_q + 1) * self.n_s
+        good = {qc: self.ok.copy() for qc in self.counted}  # Z starts as Close: every valid move
+        rank = np.where(close, 0, -1).astype(np.int64)
+        gone = np.flatnonzero(~close)
+        cand = None  # None: every entry of Close, evaluated densely
+        if gone.size:
+            cand = np.concatenate([self._clear(gone, good, rank, close), np.flatnonzero(close)])
+            cand = np.unique(cand)
+        iterations = 0
+        while True:
+            step()
+            iterations += 1
+            if cand is None:
+                ok = _any_input(self._dense(good)).ravel()
+                lost = np.flatnonzero(close & ~ok)
+            else:
+                if not cand.size:
+                    break
+                q, xi = np.divmod(cand, self.n_s)
+                lost = cand[~_any_input(self._evaluate_good(q, xi, good))]
+            if not lost.size:
+                break
+            rank[lost] = -1
+            cand = self._clear(lost, good, rank, close)
+        bits = self._dense(good).reshape(size, self.n_u)
+        bits &= (rank == 0)[:, None]
+        return rank, _pack(bits, self.words), iterations
+
+    def _clear(self, lost: np.ndarray, good: dict, rank: np.ndarray, close: np.ndarray) -> np.ndarray:
+        """Clear the flags of the moves whose box holds a cell of `lost` (entries that left `Z`)
+        at its spec state; the entries still in `Z` to evaluate again (sources of a cleared move)."""
+        q, xi = np.divmod(lost, self.n_s)
+        out = []
+        for qc in self.counted:
+            cells = xi[q == qc]
+            if not cells.size:
+                continue
+            moves = self.preimage(cells)
+            flat = good[qc].reshape(-1)
+            hit = moves[flat[moves]]
+            if hit.size:
+                flat[hit] = False
+                out.append(self._sources(hit, qc))
+        if not out:
+            return np.zeros(0, np.int64)
+        e = self._distinct(np.concatenate(out), rank.size)
+        return e[close[e] & (rank[e] == 0)]
+
+    def _distinct(self, idx: np.ndarray, size: int) -> np.ndarray:
+        """The distinct values of `idx`, sorted: by a sort when they are few beside `size`."""
+        return _dedupe(idx, size)
