@@ -52,6 +52,9 @@ def fingerprint(problem) -> dict:
             out[key] = [float(v) for v in value]
     if getattr(plant, "flow_error", None) is not None:
         out["flow_error"] = [float(v) for v in plant.flow_error]
+    if getattr(plant, "periodic", None):  # the wrap or SCOTS's fold of each periodic coordinate
+        out["periodic"] = {n: [float(p), None if f is None else [float(v) for v in f]]
+                           for n, (p, f) in plant.periodic.items()}
     if tuple(getattr(plant, "integrator", ("rk4",))) != ("rk4",):
         out["integrator"] = [plant.integrator[0], *(float(t) for t in plant.integrator[1:])]
     return out

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -12,7 +12,7 @@ from .errors import ParameterError, require_finite
 from .expr import Expr, Num
 from .grid import Box
 
-__all__ = ["Plant", "FlowAccuracy", "check_growth"]
+__all__ = ["Plant", "FlowAccuracy", "check_growth", "PeriodicAxis", "periodic_axes"]
 
 VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 #: the symbolic models a plant may ask for (DESIGN.md Sec. 4 and Sec. 4b)
@@ -54,6 +54,12 @@ class Plant:
     flow_error : sequence of float, optional
         A bound on the flow's own error per state, added to every growth-bound radius in
         place of the step-doubling estimate (zeros: SCOTS's semantics); default estimated.
+    periodic : mapping of str to (float, (float, float) or None), optional
+        Periodic state coordinates of the growth-bound model (DESIGN.md Sec. 4c): per state
+        name its period `P` and either None (the grid's cells tile one period and indices,
+        boxes and successors wrap modulo `P`) or SCOTS's fold interval `(a, a + P)` (a box
+        that pokes past the grid's edge on that coordinate is folded into `[a, a + P]`, as
+        SCOTS's vehicle_recurrence and khepera do; `growth.abstraction.fold_axis`).
 
     Raises
     ------
@@ -68,7 +74,7 @@ class Plant:
                  substeps: int = 10, exprs: Sequence[Expr] | None = None,
                  params: Mapping[str, float] | None = None, growth=None,
                  abstraction: str = "delta_gas", disturbance=None, measurement_error=None,
-                 integrator=("rk4",), flow_error=None):
+                 integrator=("rk4",), flow_error=None, periodic=None):
         self.f, self.states, self.inputs = f, states, inputs
         self.state_names = tuple(state_names or (f"x{i + 1}" for i in range(states.dim)))
         self.input_names = tuple(input_names or (f"u{i + 1}" for i in range(inputs.dim)))
@@ -91,6 +97,7 @@ class Plant:
         self.growth = check_growth(growth, states.dim, self.input_names, self.params)
         self.disturbance, self.measurement_error, self.integrator, self.flow_error = _check_uncertainty(
             states.dim, disturbance, measurement_error, integrator, flow_error)
+        self.periodic = _check_periodic(periodic or {}, self.state_names)
 
     @classmethod
     def from_exprs(cls, exprs: Sequence[Expr], states: Box, inputs: Box, state_names: Sequence[str],
@@ -112,7 +119,8 @@ class Plant:
             The names `exprs` read as constants; kept as `plant.params`, so that
             `ncsbdd.certify` differentiates `exprs` with them.
         growth, abstraction, **uncertainty
-            As for `Plant` (`disturbance`, `measurement_error`, `integrator`, `flow_error`).
+            As for `Plant` (`disturbance`, `measurement_error`, `integrator`, `flow_error`,
+            `periodic`).
 
         Returns
         -------
@@ -260,6 +268,91 @@ def _check_uncertainty(n: int, disturbance, measurement_error, integrator, flow_
             return w, z, ("dopri5", rtol, atol), e
     raise ParameterError("Plant", "integrator", f"expected ('rk4',) or ('dopri5', rtol, atol) with "
                          f"positive tolerances, got {integrator!r}")
+
+
+def _check_periodic(periodic: Mapping, state_names: tuple[str, ...]) -> dict:
+    """`{state: (P, fold)}` checked: a state's name, a finite period > 0, and a fold interval
+    None or `(a, b)` finite with `b - a = P` (within a relative 1e-9)."""
+    out = {}
+    for name, value in periodic.items():
+        if name not in state_names:
+            raise ParameterError("Plant", f"periodic {name}", f"is not a state ({', '.join(state_names)})")
+        period, fold = value if isinstance(value, (tuple, list)) and len(value) == 2 else (value, None)
+        try:
+            period = float(period)
+        except (TypeError, ValueError):
+            raise ParameterError("Plant", f"periodic {name}", f"the period must be a number, got {period!r}") from None
+        if not (np.isfinite(period) and period > 0):
+            raise ParameterError("Plant", f"periodic {name}", f"the period must be a finite number > 0, got {period!r}")
+        if fold is not None:
+            a, b = (float(v) for v in fold)
+            if not (np.isfinite(a) and np.isfinite(b) and a < b and abs((b - a) - period) <= 1e-9 * period):
+                raise ParameterError("Plant", f"periodic {name}", f"the fold interval [{a:g}, {b:g}] must be "
+                                     f"one period ({period:g}) long")
+            fold = (a, b)
+        out[str(name)] = (period, fold)
+    return out
+
+
+class PeriodicAxis(NamedTuple):
+    """A periodic state coordinate on a grid (`periodic_axes`).
+
+    Attributes
+    ----------
+    d : int
+        The coordinate.
+    period : float
+    fold : (float, float) or None
+        SCOTS's fold interval `[a, a + P]`, or None: the cells tile one period and wrap.
+    n : int
+        Cells along the coordinate.
+    low, high : float
+        The edges of the grid's cells along it.
+    first, last : int
+        0-based cells of `a` and `a + P` (fold), else 0 and `n - 1`.
+    """
+
+    d: int
+    period: float
+    fold: tuple | None
+    n: int
+    low: float
+    high: float
+    first: int
+    last: int
+
+
+def periodic_axes(periodic: Mapping, state_names: Sequence[str], grid) -> tuple[PeriodicAxis, ...]:
+    """The periodic coordinates of `Plant.periodic` on the state grid `grid`, checked.
+
+    Raises
+    ------
+    ParameterError
+        When the cells of a wrapping coordinate do not tile exactly one period, or a fold
+        interval does not lie in the grid's cells (the message names the coordinate).
+    """
+    out = []
+    for name, (period, fold) in periodic.items():
+        d = list(state_names).index(name)
+        mu, k_lo, k_hi = float(grid.mu[d]), int(grid.k_lo[d]), int(grid.k_hi[d])
+        n = k_hi - k_lo + 1
+        low, high = (k_lo - 0.5) * mu, (k_hi + 0.5) * mu
+        tol = 1e-9 * max(period, abs(low), abs(high))
+        if fold is None:
+            if abs(n * mu - period) > tol:
+                raise ParameterError("periodic", name, f"the grid's {n} cells of {mu:g} span {n * mu:g}, not one "
+                                     f"period ({period:g}): the wrap needs cells that tile the period exactly "
+                                     f"(or SCOTS's rule: 'fold [a, a + P]')")
+            out.append(PeriodicAxis(d, float(period), None, n, low, high, 0, n - 1))
+            continue
+        a, b = fold
+        if a < low - tol or b > high + tol:
+            raise ParameterError("periodic", name, f"the fold interval [{a:g}, {b:g}] does not lie in the grid's "
+                                 f"cells [{low:g}, {high:g}]")
+        first = min(max(int(np.floor(a / mu + 0.5)) - k_lo, 0), n - 1)
+        last = min(max(int(np.floor(b / mu + 0.5)) - k_lo, 0), n - 1)
+        out.append(PeriodicAxis(d, float(period), (float(a), float(b)), n, low, high, first, last))
+    return tuple(out)
 
 
 def _dopri5_flow(f: VectorField, tau: float, x: np.ndarray, u: np.ndarray, rtol: float,

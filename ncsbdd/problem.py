@@ -161,7 +161,8 @@ def from_problem_file(pf) -> Problem:
                              growth=getattr(pd, "growth", None),
                              abstraction=getattr(pd, "abstraction", None) or "delta_gas",
                              disturbance=pd.disturbance, measurement_error=pd.measurement_error,
-                             integrator=pd.integrator or ("rk4",), flow_error=pd.flow_error)
+                             integrator=pd.integrator or ("rk4",), flow_error=pd.flow_error,
+                             periodic={n: (p, f) for n, p, f in (getattr(pd, "periodic", None) or ())})
     network = Network(sampling=nd.sampling, bandwidth=nd.bandwidth, compute=tuple(nd.compute),
                       delay=tuple(nd.delay), wait_max=nd.wait_max, dropouts_max=nd.dropouts_max,
                       ideal=bool(getattr(nd, "ideal", False)))

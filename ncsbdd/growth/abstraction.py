@@ -22,7 +22,7 @@ shifted to every cell: `lo(xi, v, j) = k(xi) + lo_off[r(xi), v, j]`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,8 +31,9 @@ from ..errors import ParameterError
 from ..grid import Grid
 from ..memory import guard
 from ..progress import progress
-from .affine import affine_deltas, affine_flow, read_axes, read_points
+from .affine import affine_flow
 from .bound import flow_error, growth_matrix, radii
+from .periodic import apply_periodic, refuse_periodic
 
 __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_table", "growth_parameters",
            "estimate_bytes"]
@@ -48,10 +49,10 @@ ERROR_SAMPLES = 2048
 
 def free_coordinates(plant) -> np.ndarray:
     """States no `der` expression reads: the flow is a translation in them (all False for a
-    callable plant)."""
+    callable plant). A periodic coordinate is never free: its fold depends on where the box is."""
     if plant.exprs is None:
         return np.zeros(plant.n, dtype=bool)
-    read = set().union(*(e.names() for e in plant.exprs))
+    read = set().union(*(e.names() for e in plant.exprs)) | set(getattr(plant, "periodic", None) or ())
     return np.array([name not in read for name in plant.state_names])
 
 
@@ -79,6 +80,11 @@ class GrowthArrays:
     lo_off, hi_off : ndarray (n_r, n_u, steps, n) int32
         Cell-index corners of `B_{j+2}` widened by `z` relative to the cell's own index (the
         successors, and the tube's test of lying in the cells: sound, and exact when `z = 0`).
+        Along a periodic coordinate (`growth/periodic.py`) the first of its intervals.
+    wrap : dict of int to (ndarray, ndarray)
+        Per periodic coordinate `d`, the second interval of cells `(lo2, hi2)` (n_r, n_u, steps)
+        int32 relative to the cell (none where `lo2 > hi2`): the successors of a pair are the
+        boxes that take, on each periodic coordinate, one of its intervals (`boxes`).
     """
 
     grid_x: Grid
@@ -94,6 +100,7 @@ class GrowthArrays:
     hi_off: np.ndarray
     flow_seconds: float
     seconds: float
+    wrap: dict = field(default_factory=dict)
 
     @property
     def n_x(self) -> int:
@@ -145,6 +152,26 @@ class GrowthArrays:
         inside = np.all((lo >= 0) & (hi < np.asarray(self.grid_x.shape)), axis=-1)
         return lo, hi, inside
 
+    def boxes(self, j: int = 0, wide: bool = True) -> list[tuple[np.ndarray, np.ndarray, np.ndarray | None]]:
+        """The successor boxes `(lo, hi, present)` of every pair, step `j` (0-based: `B_{j+2}`),
+        (n_r, n_u, n) corners relative to the cell (int64 when `wide`, else the main box's int32
+        views): the main box (`present` None: every pair's), then one per choice of second
+        intervals on the periodic coordinates (`present` (n_r, n_u) bool). Disjoint: their
+        volumes add up to the pair's cells."""
+        lo, hi = self.lo_off[:, :, j], self.hi_off[:, :, j]
+        if wide:
+            lo, hi = lo.astype(np.int64), hi.astype(np.int64)
+        out = [(lo, hi, None)]
+        for d, (lo2, hi2) in self.wrap.items():
+            more = []
+            for b_lo, b_hi, b_ok in out:
+                has = lo2[:, :, j] <= hi2[:, :, j]
+                c_lo, c_hi = b_lo.copy(), b_hi.copy()
+                c_lo[..., d], c_hi[..., d] = lo2[:, :, j], hi2[:, :, j]
+                more.append((c_lo, c_hi, has if b_ok is None else b_ok & has))
+            out += more
+        return out
+
     def centres(self, j: int, xi, v) -> np.ndarray:
         """Centres (..., n) of `B_j` (1-based; `B_1` is the cell) of cells `xi` under `v`."""
         xi, v = np.broadcast_arrays(np.asarray(xi), np.asarray(v))
@@ -162,8 +189,6 @@ class GrowthArrays:
         per dimension; a read coordinate is fixed by `r`, a free one ranges over its axis, so
         the cells that qualify are a product of per-dimension counts.
         """
-        if self.ideal and not getattr(self, "wrap", None):  # one box per pair: no (n_r, n_u, n) copies
-            return self.n_states, _ideal_transitions(self)
         shape = np.asarray(self.grid_x.shape, dtype=np.int64)
         lo, hi = self.lo_off.astype(np.int64), self.hi_off.astype(np.int64)  # (n_r, n_u, steps, n)
         k_min = np.maximum.accumulate(np.maximum(-lo, 0), axis=2)  # the tube so far inside: every step
@@ -173,39 +198,14 @@ class GrowthArrays:
         k = k_read[:, None, None, :]
         per_dim = np.where(self.free, np.maximum(k_max - k_min + 1, 0), (k >= k_min) & (k <= k_max))
         cells = np.prod(per_dim, axis=-1)  # (n_r, n_u, steps): cells whose boxes B_2..B_{j+2} lie inside
-        volume = np.prod(hi - lo + 1, axis=-1)
+        span = hi - lo + 1
+        for d, (lo2, hi2) in self.wrap.items():  # a periodic coordinate's second interval
+            span[..., d] += np.maximum(hi2.astype(np.int64) - lo2 + 1, 0)
+        volume = np.prod(span, axis=-1)
         if self.ideal:
             return self.n_states, int(np.sum(cells[:, :, 0] * volume[:, :, 0]))
         per_n = np.sum(cells * volume, axis=(0, 1))  # per step j: hold count n = j + 1
         return self.n_states, int(self.n_u * per_n[self.n_min - 1:self.n_max].sum())
-
-
-def _ideal_transitions(a: GrowthArrays) -> int:
-    """`GrowthArrays.counts`' transitions on the ideal network (one step, one box per pair), input
-    by input on views shaped as the read grid: per read coordinate whether the box lies in the
-    grid, per free one the cells whose box does, times the box's volume."""
-    shape = tuple(int(s) for s in a.grid_x.shape)
-    read = ~np.asarray(a.free, dtype=bool)
-    sub = tuple(s for s, r in zip(shape, read) if r) or (1,)
-    total = 0
-    for u in range(a.n_u):
-        cells = np.ones(sub, dtype=np.int64)
-        volume = np.ones(sub, dtype=np.int64)
-        at = 0
-        for d, size in enumerate(shape):
-            lo, hi = a.lo_off[:, u, 0, d].reshape(sub), a.hi_off[:, u, 0, d].reshape(sub)  # int32
-            if read[d]:
-                view = [1] * len(sub)
-                view[at] = size
-                k = np.arange(size, dtype=np.int32).reshape(view)
-                cells *= (k + lo >= 0) & (k <= size - 1 - hi)
-                at += 1
-            else:  # k in [max(-lo, 0), min(size - 1 - hi, size - 1)]
-                top = np.minimum(size - 1 - hi.astype(np.int64), size - 1)
-                cells *= np.maximum(top - np.maximum(-lo.astype(np.int64), 0) + 1, 0)
-            volume *= (hi - lo).astype(np.int64) + 1
-        total += int(np.sum(np.where(cells > 0, cells * volume, 0)))
-    return total
 
 
 def estimate_bytes(problem, steps: int, n_r: int) -> int:
@@ -298,37 +298,27 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     t0 = time.perf_counter()
     plant, gx, gu = problem.plant, problem.grid_x, problem.grid_u
     ideal = bool(getattr(problem.network, "ideal", False))
+    if not ideal:
+        refuse_periodic(problem, "growth-bound model (NCS network)")
     steps = 1 if ideal else problem.n_max
     free = free_coordinates(plant)
-    n_u = gu.size
-    affine = affine_flow(plant, problem.tau, gu.points(gu.all_k())) if plant.integrator[0] == "rk4" else None
-    if affine is None:
-        points = _read_grid(problem, free)
-        n_r = points.shape[0]
-    else:  # one RK4 map per input: from the read grid's axes, not its (n_r, n) points
-        axes, sub = read_axes(gx, free)
-        n_r = int(np.prod(sub))
+    points = _read_grid(problem, free)
+    n_r, n_u = points.shape[0], gu.size
     guard(estimate_bytes(problem, steps, n_r), f"the growth-bound model of {problem.name} ({n_r:,} "
           f"read-grid points x {n_u:,} inputs x {steps} steps)", "coarsen mu_x or mu_u, or shrink X")
-    if affine is not None:  # the same floats as the loop below (`affine.affine_deltas`)
-        sample = read_points(gx, free, np.linspace(0, n_r - 1, min(n_r, ERROR_SAMPLES)).astype(np.int64))
-        L, error = growth_parameters(problem, sample)  # the flow error on the loop's own sample
-        delta = affine_deltas(*affine, axes, sub, steps)
-        radius = box_table(problem, np.repeat(sample[:1], n_u, axis=0), np.arange(n_u), steps, L, error)[1]
-    else:
-        L, error = growth_parameters(problem, points)
-        delta = np.empty((n_r, n_u, steps, plant.n))
-        radius = np.empty((n_u, steps + 1, plant.n))
-        pairs = n_r * n_u
-        chunk = max(1, CHUNK_PAIRS // n_u) * n_u
-        bar = progress(total=pairs, desc="growth boxes", quiet=quiet, unit="pair")
-        for start in range(0, pairs, chunk):
-            idx = np.arange(start, min(start + chunk, pairs))
-            d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
-            delta.reshape(pairs, steps, plant.n)[idx[0]:idx[-1] + 1] = d  # a chunk is a run of pairs
-            radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
-            bar.update(idx.size)
-        bar.close()
+    L, error = growth_parameters(problem, points)
+    delta = np.empty((n_r, n_u, steps, plant.n))
+    radius = np.empty((n_u, steps + 1, plant.n))
+    pairs = n_r * n_u
+    chunk = max(1, CHUNK_PAIRS // n_u) * n_u
+    bar = progress(total=pairs, desc="growth boxes", quiet=quiet, unit="pair")
+    for start in range(0, pairs, chunk):
+        idx = np.arange(start, min(start + chunk, pairs))
+        d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
+        delta.reshape(pairs, steps, plant.n)[idx[0]:idx[-1] + 1] = d  # a chunk is a run of pairs
+        radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
+        bar.update(idx.size)
+    bar.close()
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
     r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
@@ -345,6 +335,8 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
         hi_off[block] = np.where(bad, big, np.clip(hi, -big, big))
     if not np.all(np.isfinite(radius)):
         raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
-    return GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,
-                        steps, free, delta, radius, lo_off, hi_off, flow_seconds,
-                        time.perf_counter() - t0)
+    arrays = GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,
+                          steps, free, delta, radius, lo_off, hi_off, flow_seconds, 0.0)
+    apply_periodic(arrays, problem)  # the boxes along periodic coordinates: wrapped or folded
+    arrays.seconds = time.perf_counter() - t0
+    return arrays

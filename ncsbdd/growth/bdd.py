@@ -221,6 +221,11 @@ class BddGrowthGame:
                 sel = self._sel((lo == l) & (hi == h), input_vec) & mgr.range(self.x[d], k_lo, k_hi)
                 ok |= sel
                 rel |= sel & self._offset(d, l, h)
+            if d in a.wrap:  # a periodic coordinate: the second interval (inside by construction)
+                lo2, hi2 = a.wrap[d][0][:, :, j].astype(np.int64), a.wrap[d][1][:, :, j].astype(np.int64)
+                has = lo2 <= hi2
+                for l, h in np.unique(np.stack([lo2[has], hi2[has]], axis=1), axis=0).tolist():
+                    rel |= self._sel(has & (lo2 == l) & (hi2 == h), input_vec) & self._offset(d, l, h)
             succ.append(rel)
             inside &= ok
         return succ, inside

@@ -190,6 +190,11 @@ class GrowthGame:
         ok = (lo < big) & (hi < big)
         self.dlo = np.where(ok, lo, big).min(axis=(0, 1, 2))
         self.dhi = np.where(ok, hi, -big).max(axis=(0, 1, 2))
+        for d, (lo2, hi2) in a.wrap.items():  # a periodic coordinate's second intervals (ideal only)
+            has = (lo2 <= hi2) & ok[..., d]
+            if has.any():
+                self.dlo[d] = min(self.dlo[d], int(lo2[has].min()))
+                self.dhi[d] = max(self.dhi[d], int(hi2[has].max()))
         if np.any(self.dlo > self.dhi):  # no successor box anywhere
             self.dlo = self.dhi = np.zeros(a.grid_x.dim, dtype=np.int64)
 
@@ -293,8 +298,6 @@ class GrowthGame:
         t = self._ideal_static()
         shape = np.asarray(a.grid_x.shape, dtype=np.int64)
         strides = np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64)
-        lo = a.lo_off[:, :, 0].astype(np.int64)
-        ext = a.hi_off[:, :, 0].astype(np.int64) - lo + 1
         succ, pred, total = [], [], 0
         step = max(1, CHUNK // self.n_u)
         for first in range(0, a.n_x, step):  # every box's cells: a box's j-th cell by divmod of j
@@ -304,19 +307,21 @@ class GrowthGame:
             for d in range(k.shape[1]):
                 kd = k[:, d:d + 1]
                 inside &= (kd >= t["k_min"][d][r]) & (kd <= t["k_max"][d][r])
-            row, u = np.nonzero(inside)
-            e = ext[r[row], u]
-            vol = np.prod(e, axis=1)
-            total += int(vol.sum())
-            if total > PREIMAGE_MAX:  # too many to store: the window stays
-                return None
-            start = np.repeat(k[row].astype(np.int64) @ strides + lo[r[row], u] @ strides, vol)
-            j = np.arange(int(vol.sum())) - np.repeat(np.cumsum(vol) - vol, vol)
-            for d in range(k.shape[1] - 1, -1, -1):
-                j, off = np.divmod(j, np.repeat(e[:, d], vol))
-                start += off * strides[d]
-            succ.append(start.astype(np.int32))
-            pred.append(np.repeat(xi[row], vol).astype(np.int32))
+            for lo, hi, present in a.boxes(0):  # a periodic coordinate's pairs have more boxes
+                ext = np.maximum(hi - lo + 1, 1)
+                row, u = np.nonzero(inside if present is None else inside & present[r])
+                e = ext[r[row], u]
+                vol = np.prod(e, axis=1)
+                total += int(vol.sum())
+                if total > PREIMAGE_MAX:  # too many to store: the window stays
+                    return None
+                start = np.repeat(k[row].astype(np.int64) @ strides + lo[r[row], u] @ strides, vol)
+                j = np.arange(int(vol.sum())) - np.repeat(np.cumsum(vol) - vol, vol)
+                for d in range(k.shape[1] - 1, -1, -1):
+                    j, off = np.divmod(j, np.repeat(e[:, d], vol))
+                    start += off * strides[d]
+                succ.append(start.astype(np.int32))
+                pred.append(np.repeat(xi[row], vol).astype(np.int32))
         succ = np.concatenate(succ) if succ else np.zeros(0, np.int32)
         pred = np.concatenate(pred).astype(np.int32) if pred else np.zeros(0, np.int32)
         order = np.argsort(succ, kind="stable")
@@ -459,26 +464,32 @@ class GrowthGame:
         dim, shape = a.grid_x.dim, np.asarray(a.grid_x.shape, dtype=np.int64)
         padded = tuple(int(x) + 1 for x in shape)
         strides = np.cumprod((1,) + padded[:0:-1])[::-1].astype(np.int64)
-        lo = a.lo_off[:, :, 0].astype(np.int64)  # (n_r, n_u, n)
-        hi = a.hi_off[:, :, 0].astype(np.int64)
-        k_min, k_max = -lo, shape - 1 - hi  # the box lies in the grid for k in [k_min, k_max]
-        valid = np.all(k_min <= k_max, axis=-1)
-        corners = np.zeros((1 << dim,) + lo.shape[:2], dtype=np.int64)
-        signs = []
-        for c in range(1 << dim):  # inclusion-exclusion: sat[hi + 1] on upper sides, sat[lo] else
-            upper = [c >> d & 1 for d in range(dim)]
-            corners[c] = sum((hi[..., d] + 1 if upper[d] else lo[..., d]) * strides[d] for d in range(dim))
-            signs.append((dim - sum(upper)) % 2 == 0)
+        signs = [(dim - sum(c >> d & 1 for d in range(dim))) % 2 == 0 for c in range(1 << dim)]
         big = np.iinfo(np.int32).max
-        t = self.__dict__["_ideal_t"] = {
-            "corners": np.where(valid, corners, 0).astype(np.int32), "signs": signs,
-            "volume": np.where(valid, np.prod(hi - lo + 1, axis=-1), -1).astype(np.int32),
-            "k_min": np.moveaxis(np.clip(k_min, -big, big), -1, 0).astype(np.int32),
-            "k_max": np.moveaxis(np.clip(k_max, -big, big), -1, 0).astype(np.int32),
-            "base": (a.k_cells.astype(np.int64) @ strides).astype(np.int32),
-            "extent": np.where(valid[..., None], hi - lo + 1, 1),
-            "offset": lo @ np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64)}
-        t["mean_volume"] = float(np.mean(t["volume"][valid])) if valid.any() else 1.0
+        boxes = []
+        for lo, hi, present in a.boxes(0):  # (n_r, n_u, n); more than one on a periodic coordinate
+            k_min, k_max = -lo, shape - 1 - hi  # the box lies in the grid for k in [k_min, k_max]
+            valid = np.all(k_min <= k_max, axis=-1) if present is None else present
+            corners = np.zeros((1 << dim,) + lo.shape[:2], dtype=np.int64)
+            for c in range(1 << dim):  # inclusion-exclusion: sat[hi + 1] on upper sides, sat[lo] else
+                upper = [c >> d & 1 for d in range(dim)]
+                corners[c] = sum((hi[..., d] + 1 if upper[d] else lo[..., d]) * strides[d] for d in range(dim))
+            # a second box that a pair has not: no cells, no bound (the main box bounds the pair)
+            none = -1 if present is None else 0
+            boxes.append({
+                "corners": np.where(valid, corners, 0).astype(np.int32),
+                "volume": np.where(valid, np.prod(hi - lo + 1, axis=-1), none).astype(np.int32),
+                "k_min": np.moveaxis(np.clip(np.where(valid[..., None] | (present is None), k_min, -big),
+                                             -big, big), -1, 0).astype(np.int32),
+                "k_max": np.moveaxis(np.clip(np.where(valid[..., None] | (present is None), k_max, big),
+                                             -big, big), -1, 0).astype(np.int32),
+                "extent": np.where(valid[..., None], hi - lo + 1, 1), "present": present,
+                "offset": np.where(valid, lo @ np.cumprod((1,) + tuple(shape[:0:-1]))[::-1].astype(np.int64), 0)})
+        t = self.__dict__["_ideal_t"] = {**boxes[0], "boxes": boxes, "signs": signs,
+                                         "base": (a.k_cells.astype(np.int64) @ strides).astype(np.int32)}
+        valid = boxes[0]["volume"] >= 0
+        total = sum(np.maximum(b["volume"], 0) for b in boxes)
+        t["mean_volume"] = float(np.mean(total[valid])) if valid.any() else 1.0
         return t
 
     def _all_in_ideal_direct(self, zq: np.ndarray, xi: np.ndarray) -> np.ndarray:
@@ -490,11 +501,13 @@ class GrowthGame:
         for d in range(k.shape[1]):
             kd = k[:, d:d + 1]
             full &= (kd >= t["k_min"][d][r]) & (kd <= t["k_max"][d][r])
-        row, u = np.nonzero(full)
-        if row.size:
-            e = t["extent"][r[row], u]
+        for tb in t["boxes"]:  # every successor box of the pair in zq (one, off periodic coordinates)
+            row, u = np.nonzero(full if tb["present"] is None else full & tb["present"][r])
+            if not row.size:
+                continue
+            e = tb["extent"][r[row], u]
             vol = np.prod(e, axis=1)
-            cell = np.repeat(xi[row] + t["offset"][r[row], u], vol)
+            cell = np.repeat(xi[row] + tb["offset"][r[row], u], vol)
             j = np.arange(int(vol.sum())) - np.repeat(np.cumsum(vol) - vol, vol)
             stride = 1
             for d in range(k.shape[1] - 1, -1, -1):
@@ -510,11 +523,14 @@ class GrowthGame:
         t = self._ideal_static()
         r = self.arrays.r_index[xi]
         base = t["base"][xi][:, None]
-        count = None
-        for c, positive in enumerate(t["signs"]):
-            v = np.take(sat, base + t["corners"][c][r], mode="clip")  # clip: boxes outside, masked below
-            count = (v if positive else -v) if count is None else (count + v if positive else count - v)
-        full = count == t["volume"][r]
+        full = None
+        for tb in t["boxes"]:  # every successor box of the pair (one, off periodic coordinates)
+            count = None
+            for c, positive in enumerate(t["signs"]):
+                v = np.take(sat, base + tb["corners"][c][r], mode="clip")  # clip: boxes outside, masked below
+                count = (v if positive else -v) if count is None else (count + v if positive else count - v)
+            ok = count == tb["volume"][r]
+            full = ok if full is None else full & ok
         k = self.arrays.k_cells[xi]
         for d in range(k.shape[1]):
             kd = k[:, d:d + 1]

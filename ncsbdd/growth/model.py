@@ -17,8 +17,8 @@ from ..tolerance import RECORD_ATOL, RECORD_RTOL
 from ..errors import ParameterError
 from ..fingerprint import FingerprintError, check_fingerprint, fingerprint
 from ..symbolic import SymbolicModel
-from .abstraction import GrowthArrays, compute_growth_arrays, free_coordinates
-from .bound import growth_matrix
+from .abstraction import GrowthArrays, compute_growth_arrays, free_coordinates, growth_parameters
+from .periodic import apply_periodic
 
 __all__ = ["GrowthModel", "abstract_growth", "growth_fingerprint", "check_growth_fingerprint", "MODEL_ARTEFACT"]
 
@@ -29,8 +29,7 @@ MODEL_ARTEFACT = "growth_model"
 def growth_fingerprint(problem) -> dict:
     """The problem's fingerprint plus what the growth-bound model adds: the network kind and
     `L(u)` at every input grid point."""
-    gu = problem.grid_u
-    L = growth_matrix(problem.plant, gu.points(gu.all_k()))  # growth_parameters' L, not its flow error
+    L, _ = growth_parameters(problem)
     return {"base": fingerprint(problem), "ideal": bool(problem.network.ideal),
             "growth": np.round(L, 12).tolist()}
 
@@ -149,6 +148,7 @@ class GrowthModel(SymbolicModel):
         arrays = GrowthArrays(problem.grid_x, problem.grid_u, holds[0], holds[1], ideal, steps, a["free"],
                               a["delta"], a["radius"], a["lo_off"], a["hi_off"],
                               f("flow_seconds", float, lo=0), f("seconds", float, lo=0))
+        apply_periodic(arrays, problem)  # the second intervals of periodic coordinates, from delta
         return cls(problem, arrays, f("backend", str, choices=("explicit", "bdd")))
 
 

@@ -26,6 +26,13 @@ Scoring (the guarantee is exact: no `theta`)
   *violation*. The guarantee holds at the samples, as SCOTS's does; between samples nothing is
   claimed.
 
+Periodic coordinates (DESIGN.md Sec. 4c, `growth/periodic.py`): `x` and `x + k P` are one
+physical state. At each iteration start the plant's state is moved to the representative whose
+cell lies in the successor cells the model claimed for the block (the folded or wrapped
+intervals), and the controller reads that cell; the block's samples are scored in the frame
+it started in, and the labels see the representative. A sample none of whose representatives
+lies in the claimed cells counts as outside its box (a soundness failure).
+
 Runs end `"reached"` (final game), `"horizon"` (the first iteration start at or after the
 horizon), `"no_input"`, `"lost"` (no winning successor entry: only after a soundness
 failure) or `"outside_model"` (a realized hold count outside `[N_min, N_max]`). The default
@@ -42,6 +49,7 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..growth.abstraction import box_table, growth_parameters
+from ..growth.periodic import axes as periodic_axes, fold_axis
 from ..network import Network
 from ..problem import Problem
 from ..tolerance import BOX_RTOL, LABEL_TOL
@@ -314,6 +322,42 @@ class _Setup:
         self.tau = problem.tau
         self.trace_points, self.rtol, self.atol = int(trace_points), float(rtol), float(atol)
         self._choice: dict = {}
+        self.periodic = periodic_axes(problem)
+
+    def represent(self, states: list, due: list, j: int, x: np.ndarray) -> None:
+        """Move the periodic coordinates of the runs `due` (at an iteration start `j`, after a
+        block) to the representative `x + m P` whose cell is among the block's claimed successor
+        cells, in place; record the shift, or the sample as unrepresented when none is."""
+        due = [r for r in due if states[r].blocks]
+        if not due or not self.periodic:
+            return
+        gx = self.problem.grid_x
+        xi = np.array([states[r].blocks[-1][2] for r in due])
+        v = np.array([states[r].blocks[-1][3] for r in due])
+        n = np.array([states[r].blocks[-1][1] for r in due])
+        points = gx.points(gx.unflat(xi))
+        delta, radius = box_table(self.problem, points, v, int(n.max()), self.L, self.error)
+        rows = np.arange(len(due))
+        z = self.problem.plant.measurement_error
+        found = np.ones(len(due), dtype=bool)
+        shift = np.zeros((len(due), gx.dim))
+        for ax in self.periodic:
+            d, mu, k_lo = ax.d, float(gx.mu[ax.d]), int(gx.k_lo[ax.d])
+            k = gx.unflat(xi)[:, d] - k_lo
+            lo, hi, lo2, hi2, ok = fold_axis(ax, k, k_lo, mu, delta[rows, n - 1, d], radius[rows, n, d] + z[d])
+            best = np.full(len(due), np.nan)
+            for m in (0, -1, 1, -2, 2):  # the nearest representative first
+                cell = np.floor((x[due, d] + m * ax.period) / mu + 0.5) - k_lo
+                hit = ok & np.isnan(best) & (((cell >= lo) & (cell <= hi)) | ((cell >= lo2) & (cell <= hi2)))
+                best[hit] = m * ax.period
+            found &= ~np.isnan(best)
+            shift[:, d] = np.nan_to_num(best)
+        for i, r in enumerate(due):
+            x[r] += shift[i]
+            if np.any(shift[i]):
+                states[r].shifts.append((j, shift[i].copy()))
+            if not found[i]:
+                states[r].unrepresented.append(j)
 
     def choose(self, entry: int, held: int) -> int:
         key = (entry, held)
@@ -336,7 +380,7 @@ class _State:
     """The controller side of one run."""
 
     __slots__ = ("entry", "held", "pending", "played", "n", "k", "next_event", "end", "last", "blocks",
-                 "holds", "switch_at", "switch_u", "reached_at")
+                 "holds", "switch_at", "switch_u", "reached_at", "shifts", "unrepresented")
 
     def __init__(self, a0: int):
         self.entry, self.held, self.pending, self.played, self.n, self.k = -1, a0, -1, -1, 0, 0
@@ -344,6 +388,8 @@ class _State:
         self.blocks: list = []  # [start, n, xi, box input, path]
         self.holds: list = []
         self.switch_at, self.switch_u = [], []
+        self.shifts: list = []  # (sample, shift) of the periodic representative
+        self.unrepresented: list = []  # samples with no representative in the claimed cells
 
 
 def _event(sim: _Setup, st: _State, j: int, xi: int, holds: np.ndarray) -> None:
@@ -402,6 +448,7 @@ class _Side:
     def act(self, j: int, x: np.ndarray) -> None:
         due = [r for r, st in enumerate(self.states) if st.next_event == j]
         if due:
+            self.sim.represent(self.states, due, j, x)  # periodic coordinates: the claimed representative
             for r, xi in zip(due, self.sim.problem.grid_x.locate(x[due])):
                 _event(self.sim, self.states[r], j, int(xi), self.holds[r])
 
@@ -462,10 +509,15 @@ def _simulate_chunk(sim: _Setup, run_ids, x0s: np.ndarray, holds: list) -> list[
             excess = np.abs(xs - c) - rad
             ratio = np.nanmax(np.where(rad > 0, np.abs(xs - c) / rad, np.where(excess > 0, np.inf, 0.0)), axis=1)
         in_box = np.all(excess <= BOX_TOL * (1 + np.abs(c)), axis=1)
+        in_box[[j for j in st.unrepresented if j < S]] = False
+        seen = xs.copy()  # the labels see the periodic representative
+        for j, moved in st.shifts:
+            if j < S:
+                seen[j] += moved
         ok = np.ones(S, dtype=bool)
         for q in np.unique(qs[qs >= 0]):
             sel = qs == q
-            ok[sel] = labels[q].contains(xs[sel][:, sim.cols], sim.ctrl.theta_s)
+            ok[sel] = labels[q].contains(seen[sel][:, sim.cols], sim.ctrl.theta_s)
         t_trace, x_trace = plant_run.trace(r, S)
         results.append(FeedbackRun(
             run=int(run_ids[r]), x0=np.asarray(x0s[r], float), end=st.end, x=xs, box_c=c, box_r=rad,

@@ -22,6 +22,7 @@ from ..expr import CONSTANTS, FUNCTIONS, Binary, Call, Expr, Num, Unary, Var
 from ..tolerance import LABEL_TOL
 from .automaton import Automaton
 from .growth_block import compile_growth
+from .periodic import check_periodic_grid, compile_periodic
 from .spec_block import SpecBlocks, counted
 from .diagnostics import KEYED_BLOCKS, TOP_LEVEL, Reporter, Where, utf8_error
 from .problem_file import NetworkDef, PlantDef, ProblemFile, QuantizeDef, SynthesizeDef
@@ -37,7 +38,8 @@ _BINARY = {"add": "+", "sub": "-", "mul": "*", "div": "/", "pow": "^"}
 
 # words that start a statement are reserved everywhere (elsewhere the lexer is contextual):
 # a line continued by mistake into the next statement then fails at its first word
-_RESERVED = TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept", "growth", "let"}
+_RESERVED = TOP_LEVEL | {"state", "input", "der", "substeps", "init", "final", "accept", "growth", "let",
+                          "periodic"}
 
 
 class _Layout(PostLex):
@@ -275,6 +277,8 @@ class _Compiler(SpecBlocks, Reporter):
                             **{n: "an input of the plant" for n in plant.input_names}}
         network = self.network(blocks["network"][0], params)
         quantize = self.quantize(blocks["quantize"][0], params, plant)
+        if self.periodic_lines:
+            check_periodic_grid(self, plant, self.periodic_lines, quantize.state)
         specs: dict[str, Automaton] = {}
         spec_items = [item for item in tree.children
                       if item.data in ("trajectory", "automaton", "safe", "reach", "persist")]
@@ -325,6 +329,7 @@ class _Compiler(SpecBlocks, Reporter):
         substeps: Optional[int] = None
         abstraction: Optional[str] = None
         growth_blocks: list[Tree] = []
+        periodic_lines: list[Tree] = []
         settings: dict[str, tuple[Token, Tree]] = {}
         integrator: Optional[tuple] = None
         vectors: dict[str, tuple[Tree, tuple[float, ...]]] = {}
@@ -367,6 +372,8 @@ class _Compiler(SpecBlocks, Reporter):
                     self.fail(statement, f"a second growth block in {owner} (the first is on line "
                                          f"{growth_blocks[0].meta.line})")
                 growth_blocks.append(statement)
+            elif kind == "periodic":
+                periodic_lines.append(statement)
         if not states:
             self.fail(block, f"{owner} has no state; expected 'state NAME in [lo, hi)'")
         if not inputs:
@@ -394,6 +401,8 @@ class _Compiler(SpecBlocks, Reporter):
                                  f"'der {token} = ...' in {owner}")
         checked = {key: self.state_vector(value, numbers, key, state_names, owner)
                    for key, (value, numbers) in vectors.items()}
+        # kept with their lines: the grid they are checked on is the quantize block's
+        self.periodic_lines = compile_periodic(self, periodic_lines, params, state_names, declared, owner)
         return PlantDef(
             name=plant_name,
             state_names=tuple(state_names),
@@ -414,6 +423,7 @@ class _Compiler(SpecBlocks, Reporter):
             measurement_error=checked.get("measurement_error"),
             integrator=integrator,
             flow_error=checked.get("flow_error"),
+            periodic=tuple(p[:3] for p in self.periodic_lines) if self.periodic_lines else None,
         )
 
     def state_vector(self, value: Tree, numbers: tuple[float, ...], key: str,

@@ -58,6 +58,9 @@ class PlantDef:
         ``flow_error = (e_1, ..., e_n)`` (or one number): the bound on the flow's own error
         added to every radius, instead of the step-doubling estimate; ``flow_error = 0`` is
         SCOTS's semantics (the integrator trusted). None: estimated.
+    periodic : tuple or None
+        The ``periodic NAME = P [fold [a, b]]`` lines as ``(name, P, (a, b) or None)``
+        (DESIGN.md Sec. 4c); None: none.
     """
 
     name: str
@@ -78,6 +81,7 @@ class PlantDef:
     measurement_error: Optional[tuple[float, ...]] = None
     integrator: Optional[tuple] = None
     flow_error: Optional[tuple[float, ...]] = None
+    periodic: Optional[tuple] = None
 
     #: the keys of the plant's ``key = value`` lines (its other lines are statements)
     KEYS: ClassVar[tuple[str, ...]] = ("substeps", "abstraction", "disturbance", "measurement_error",

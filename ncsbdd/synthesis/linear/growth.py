@@ -67,7 +67,8 @@ class GrowthIdealSolver:
             ok &= (lo_d > -_BIG) & (hi_d < _BIG) & (lo_d <= hi_d)
             if read[d]:  # off the grid along a read coordinate: so for every cell of the read point
                 ok &= (k_read[:, d:d + 1] + lo_d >= 0) & (k_read[:, d:d + 1] + hi_d <= shape[d] - 1)
-            volume *= hi_d - lo_d + 1
+            volume *= hi_d - lo_d + 1 + (np.maximum(a.wrap[d][1][:, :, 0] - a.wrap[d][0][:, :, 0] + 1, 0)
+                                          if d in a.wrap else 0)  # a periodic coordinate's second interval
         margin = np.zeros((2, shape.size), dtype=np.int64)  # padding before and after, per dimension
         for d in np.flatnonzero(~read):
             if ok.any():
@@ -94,9 +95,15 @@ class GrowthIdealSolver:
         read_strides = np.zeros(n, dtype=np.int64)
         read_strides[self.read] = np.cumprod((1,) + read_shape[:0:-1])[::-1]
         pairs = np.flatnonzero(self.ok.ravel())
+        lo, ext, rows = [], [], []
+        for b_lo, b_hi, present in a.boxes(0, wide=False):  # one, or more on periodic coordinates
+            p = pairs if present is None else pairs[present.ravel()[pairs]]
+            lo.append(b_lo.reshape(-1, n)[p])
+            ext.append(b_hi.reshape(-1, n)[p] - lo[-1])
+            rows.append(p)
+        pairs, lo, ext = (rows[0], lo[0], ext[0]) if len(rows) == 1 else \
+            (np.concatenate(rows), np.concatenate(lo), np.concatenate(ext))  # (rows, n)
         r, u = np.divmod(pairs, self.n_u)
-        lo = self.lo.reshape(-1, n)[pairs]  # (pairs, n) int32
-        ext = self.hi.reshape(-1, n)[pairs] - lo
         base_key = np.zeros(pairs.size, dtype=np.int64)  # the target read point of the box's first cell
         base_rel = u.copy()  # and the move relative to it
         shape_key = np.zeros(pairs.size, dtype=np.int64)
