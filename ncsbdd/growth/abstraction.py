@@ -31,7 +31,7 @@ from ..errors import ParameterError
 from ..grid import Grid
 from ..memory import guard
 from ..progress import progress
-from .affine import affine_flow
+from .affine import affine_deltas, affine_flow, read_axes, read_points
 from .bound import flow_error, growth_matrix, radii
 from .periodic import apply_periodic, refuse_periodic
 
@@ -189,6 +189,8 @@ class GrowthArrays:
         per dimension; a read coordinate is fixed by `r`, a free one ranges over its axis, so
         the cells that qualify are a product of per-dimension counts.
         """
+        if self.ideal and not getattr(self, "wrap", None):  # one box per pair: no (n_r, n_u, n) copies
+            return self.n_states, _ideal_transitions(self)
         shape = np.asarray(self.grid_x.shape, dtype=np.int64)
         lo, hi = self.lo_off.astype(np.int64), self.hi_off.astype(np.int64)  # (n_r, n_u, steps, n)
         k_min = np.maximum.accumulate(np.maximum(-lo, 0), axis=2)  # the tube so far inside: every step
@@ -206,6 +208,34 @@ class GrowthArrays:
             return self.n_states, int(np.sum(cells[:, :, 0] * volume[:, :, 0]))
         per_n = np.sum(cells * volume, axis=(0, 1))  # per step j: hold count n = j + 1
         return self.n_states, int(self.n_u * per_n[self.n_min - 1:self.n_max].sum())
+
+
+def _ideal_transitions(a: GrowthArrays) -> int:
+    """`GrowthArrays.counts`' transitions on the ideal network (one step, one box per pair), input
+    by input on views shaped as the read grid: per read coordinate whether the box lies in the
+    grid, per free one the cells whose box does, times the box's volume."""
+    shape = tuple(int(s) for s in a.grid_x.shape)
+    read = ~np.asarray(a.free, dtype=bool)
+    sub = tuple(s for s, r in zip(shape, read) if r) or (1,)
+    total = 0
+    for u in range(a.n_u):
+        cells = np.ones(sub, dtype=np.int64)
+        volume = np.ones(sub, dtype=np.int64)
+        at = 0
+        for d, size in enumerate(shape):
+            lo, hi = a.lo_off[:, u, 0, d].reshape(sub), a.hi_off[:, u, 0, d].reshape(sub)  # int32
+            if read[d]:
+                view = [1] * len(sub)
+                view[at] = size
+                k = np.arange(size, dtype=np.int32).reshape(view)
+                cells *= (k + lo >= 0) & (k <= size - 1 - hi)
+                at += 1
+            else:  # k in [max(-lo, 0), min(size - 1 - hi, size - 1)]
+                top = np.minimum(size - 1 - hi.astype(np.int64), size - 1)
+                cells *= np.maximum(top - np.maximum(-lo.astype(np.int64), 0) + 1, 0)
+            volume *= (hi - lo).astype(np.int64) + 1
+        total += int(np.sum(np.where(cells > 0, cells * volume, 0)))
+    return total
 
 
 def estimate_bytes(problem, steps: int, n_r: int) -> int:
@@ -302,23 +332,35 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
         refuse_periodic(problem, "growth-bound model (NCS network)")
     steps = 1 if ideal else problem.n_max
     free = free_coordinates(plant)
-    points = _read_grid(problem, free)
-    n_r, n_u = points.shape[0], gu.size
+    n_u = gu.size
+    affine = affine_flow(plant, problem.tau, gu.points(gu.all_k())) if plant.integrator[0] == "rk4" else None
+    if affine is None:
+        points = _read_grid(problem, free)
+        n_r = points.shape[0]
+    else:  # one RK4 map per input: from the read grid's axes, not its (n_r, n) points
+        axes, sub = read_axes(gx, free)
+        n_r = int(np.prod(sub))
     guard(estimate_bytes(problem, steps, n_r), f"the growth-bound model of {problem.name} ({n_r:,} "
           f"read-grid points x {n_u:,} inputs x {steps} steps)", "coarsen mu_x or mu_u, or shrink X")
-    L, error = growth_parameters(problem, points)
-    delta = np.empty((n_r, n_u, steps, plant.n))
-    radius = np.empty((n_u, steps + 1, plant.n))
-    pairs = n_r * n_u
-    chunk = max(1, CHUNK_PAIRS // n_u) * n_u
-    bar = progress(total=pairs, desc="growth boxes", quiet=quiet, unit="pair")
-    for start in range(0, pairs, chunk):
-        idx = np.arange(start, min(start + chunk, pairs))
-        d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
-        delta.reshape(pairs, steps, plant.n)[idx[0]:idx[-1] + 1] = d  # a chunk is a run of pairs
-        radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
-        bar.update(idx.size)
-    bar.close()
+    if affine is not None:  # the same floats as the loop below (`affine.affine_deltas`)
+        sample = read_points(gx, free, np.linspace(0, n_r - 1, min(n_r, ERROR_SAMPLES)).astype(np.int64))
+        L, error = growth_parameters(problem, sample)  # the flow error on the loop's own sample
+        delta = affine_deltas(*affine, axes, sub, steps)
+        radius = box_table(problem, np.repeat(sample[:1], n_u, axis=0), np.arange(n_u), steps, L, error)[1]
+    else:
+        L, error = growth_parameters(problem, points)
+        delta = np.empty((n_r, n_u, steps, plant.n))
+        radius = np.empty((n_u, steps + 1, plant.n))
+        pairs = n_r * n_u
+        chunk = max(1, CHUNK_PAIRS // n_u) * n_u
+        bar = progress(total=pairs, desc="growth boxes", quiet=quiet, unit="pair")
+        for start in range(0, pairs, chunk):
+            idx = np.arange(start, min(start + chunk, pairs))
+            d, rad = box_table(problem, points[idx // n_u], idx % n_u, steps, L, error)
+            delta.reshape(pairs, steps, plant.n)[idx[0]:idx[-1] + 1] = d  # a chunk is a run of pairs
+            radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
+            bar.update(idx.size)
+        bar.close()
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
     r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor

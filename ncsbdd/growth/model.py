@@ -17,7 +17,8 @@ from ..tolerance import RECORD_ATOL, RECORD_RTOL
 from ..errors import ParameterError
 from ..fingerprint import FingerprintError, check_fingerprint, fingerprint
 from ..symbolic import SymbolicModel
-from .abstraction import GrowthArrays, compute_growth_arrays, free_coordinates, growth_parameters
+from .abstraction import GrowthArrays, compute_growth_arrays, free_coordinates
+from .bound import growth_matrix
 from .periodic import apply_periodic
 
 __all__ = ["GrowthModel", "abstract_growth", "growth_fingerprint", "check_growth_fingerprint", "MODEL_ARTEFACT"]
@@ -29,7 +30,8 @@ MODEL_ARTEFACT = "growth_model"
 def growth_fingerprint(problem) -> dict:
     """The problem's fingerprint plus what the growth-bound model adds: the network kind and
     `L(u)` at every input grid point."""
-    L, _ = growth_parameters(problem)
+    gu = problem.grid_u
+    L = growth_matrix(problem.plant, gu.points(gu.all_k()))  # growth_parameters' L, not its flow error
     return {"base": fingerprint(problem), "ideal": bool(problem.network.ideal),
             "growth": np.round(L, 12).tolist()}
 
