@@ -32,6 +32,14 @@ def _refuse(call: str, model: str, **given) -> None:
             raise ParameterError(call, name, f"does not apply to the {model} model")
 
 
+def _refuse_periodic(problem, call: str) -> None:
+    """The concise model has no periodic coordinates (DESIGN.md Sec. 4c): refused by name."""
+    periodic = getattr(problem.plant, "periodic", None)
+    if periodic:
+        raise ParameterError(call, "periodic", f"periodic coordinates ({', '.join(periodic)}) are supported "
+                             "by the growth-bound model only (abstraction = growth_bound, ideal network)")
+
+
 def _kind(problem, abstraction: str | None) -> str:
     kind = abstraction or problem.plant.abstraction
     if kind not in ABSTRACTIONS:
@@ -81,6 +89,7 @@ def abstract(problem, backend: str | None = None, order: str | None = None,
         _refuse("abstract", "growth-bound", order=order, reordering=reordering, workers=workers,
                 scheduler=scheduler, dask_local=dask_local)
         return abstract_growth(problem, "explicit" if backend is None else backend, quiet)
+    _refuse_periodic(problem, "abstract")
     return abstract_concise(problem, "bdd" if backend is None else backend, order or ORDERS[0],
                             bool(reordering), quiet, workers, scheduler, dask_local)
 
@@ -133,6 +142,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None, quiet: boo
             raise ParameterError("synthesize", "lazy", "the growth-bound model is not decided on the fly; "
                                  "build it (ncsbdd.abstract) and synthesize on it")
         _refuse("synthesize", "on-the-fly", order=order)
+        _refuse_periodic(problem, "synthesize")
         return synthesize_lazy(problem, automaton, theta_s, quiet, x0, time_limit)
     _refuse("synthesize", "whole", x0=x0, time_limit=time_limit)  # both say where to start a search
     if not growth:

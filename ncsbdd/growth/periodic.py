@@ -7,12 +7,15 @@ Two rules (`plant.periodic_axes`), both sound because `x` and `x + k P` are one 
 - *wrap* (``periodic theta = P``; the cells tile exactly one period): the cells a box meets,
   counted on the integers, taken modulo the cell count `n`; `n` of them or more: every cell.
 - *fold* (``periodic theta = P fold [a, a + P]``, SCOTS's vehicle_recurrence and khepera): a box
-  `[left, right]` that lies in the grid's cells is kept as is (even past `a + P`); one that
-  covers them all has no successors (the pair is not admissible), and so has one wider than
-  `P` (where SCOTS's code converts negative indices, undefined); otherwise, with `idx` the cell
-  of a value: `right > a + P` gives `idx(left)..idx(a + P)` and `idx(a)..idx(right - P)`,
+  `[left, right]` that lies in the grid's cells is kept as is (even past `a + P`; touching an
+  edge counts as inside, SCOTS's `>=`); one that covers them all (edge to edge) has no
+  successors (the pair is not admissible); otherwise, with `idx` the
+  cell of a value: `right > a + P` gives `idx(left)..idx(a + P)` and `idx(a)..idx(right - P)`,
   `left < a` gives `idx(a)..idx(right)` and `idx(left + P)..idx(a + P)` (both may hold; their
-  union, clipped to the grid, is what is claimed).
+  union is what is claimed). Where one of those bounds leaves the grid (`idx(left) < 0` or
+  `idx(right) >= n`: a box nearly as wide as the grid, never in SCOTS's examples, where its code
+  casts a negative index to unsigned or names cells that do not exist) the pair is not
+  admissible either.
 
 The intervals are made disjoint here (merged when they touch), so a successor set's cells are
 counted once: the main box (`lo_off`, `hi_off`) holds the first interval, `GrowthArrays.wrap`
@@ -85,10 +88,16 @@ def fold_axis(ax, k: np.ndarray, k_lo: int, mu: float, delta: np.ndarray, r: np.
             a, b = ax.fold
             point = (k + k_lo) * mu
             left, right = point + delta - r, point + delta + r
-            within = (lo >= 0) & (hi <= n - 1)
-            cover = ((lo < 0) & (hi > n - 1)) | (right - left >= P)
+            # SCOTS compares the box with the grid's edges inclusively: a box that touches an edge
+            # lies within (its cells clipped to the grid), one from edge to edge covers it
+            eps = MEET_TOL * mu
+            within = (left >= ax.low - eps) & (right <= ax.high + eps)
+            cover = (left <= ax.low + eps) & (right >= ax.high - eps)
+            within &= ~cover
+            lo_in, hi_in = np.maximum(lo, 0), np.minimum(hi, n - 1)
             up = (right > b) & (right - P <= ax.high)
             down = (left < a) & (left + P >= ax.low)
+            cover |= ~within & ((up & (lo < 0)) | (down & (hi > n - 1)))  # SCOTS's bounds off the grid
             hi_p = meets(-P)[1]
             lo_p = meets(P)[0]
             s0, e0 = ax.first, ax.last
@@ -100,7 +109,7 @@ def fold_axis(ax, k: np.ndarray, k_lo: int, mu: float, delta: np.ndarray, r: np.
             two = l_ok & h_ok & ~merged
             f_lo = np.where(merged, np.minimum(s0, h_lo), np.where(l_ok, s0, h_lo))
             f_hi = np.where(merged, np.maximum(l_hi, e0), np.where(l_ok, l_hi, e0))
-            out = (np.where(within, lo, f_lo), np.where(within, hi, f_hi),
+            out = (np.where(within, lo_in, f_lo), np.where(within, hi_in, f_hi),
                    np.where(within | ~two, empty[0], h_lo), np.where(within | ~two, empty[1], e0))
             ok = finite & ~cover & (within | l_ok | h_ok)
     lo1, hi1, lo2, hi2 = (np.broadcast_to(v, ok.shape) for v in out)
