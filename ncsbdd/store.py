@@ -34,10 +34,11 @@ import numpy as np
 
 from .errors import StoreError
 
-__all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "peek", "npz_bytes"]
+__all__ = ["FORMAT_VERSION", "ArraySpec", "Stored", "write", "open_artefact", "peek", "npz_bytes", "npz_fast"]
 
+#: 4: a growth-bound controller's table packed (a bit per entry, narrow rows; `controller.growth`);
 #: 3: every file's sha256 and size and the manifest's own sha256 (2: a problem fingerprint; 1: none)
-FORMAT_VERSION = 3
+FORMAT_VERSION = 4
 #: a manifest holds grids, the spec and the fingerprint (a growth bound's `L(u)`: n^2 floats per
 #: input, a few MB at 10^4-10^5 inputs); a file past this is not one, and is not read whole
 MANIFEST_LIMIT = 16 << 20
@@ -59,6 +60,17 @@ def npz_bytes(**arrays: np.ndarray) -> bytes:
     """A compressed ``.npz`` archive of `arrays`, as bytes (nothing object-typed)."""
     buf = io.BytesIO()
     np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def npz_fast(**arrays: np.ndarray) -> bytes:
+    """`npz_bytes` at deflate level 1: several times faster to write than `savez_compressed`'s
+    default level (what `np.load` reads is the same), for tables of millions of entries."""
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
+        for name, arr in arrays.items():
+            with zf.open(name + ".npy", "w", force_zip64=True) as member:
+                np.lib.format.write_array(member, np.asanyarray(arr), allow_pickle=False)
     return buf.getvalue()
 
 

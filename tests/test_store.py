@@ -193,8 +193,10 @@ def _arrays(path: Path) -> dict:
     ("growth_model_ideal_bdd", "arrays.npz", lambda a: {"delta": a["delta"] + np.inf}, "not finite"),
     ("growth_controller_ncs_explicit", "controller.npz", lambda a: {"words": a["words"].astype(np.int64)},
      "dtype int64"),
-    ("growth_controller_ideal_bdd", "controller.npz", lambda a: {"entries": a["entries"][::-1]},
-     "not strictly increasing"),
+    ("growth_controller_ideal_bdd", "controller.npz", lambda a: {"winning": a["winning"][:-1]}, "shape"),
+    ("growth_controller_ideal_explicit", "controller.npz", lambda a: {"rank": a["rank"][:-1]}, "'rank' has"),
+    ("growth_controller_ncs_explicit", "controller.npz", lambda a: {"path_bits": a["path_bits"].astype(np.uint16)},
+     "expected uint8"),
 ])
 def test_each_kind_refuses_forged_arrays(saved, tmp_path, name, file, change, says):
     item = saved[name]
@@ -237,6 +239,28 @@ def test_a_file_swapped_in_from_another_save_is_refused_even_when_recorded(saved
     resign(folder, "model.json")
     with pytest.raises(StoreError, match="another saved artefact"):
         mine["loader"](folder, mine["problem"])
+
+
+@pytest.mark.parametrize("name", ["growth_controller_ideal_explicit", "growth_controller_ncs_explicit"])
+def test_growth_controller_table_is_packed_and_read_back_whole(saved, tmp_path, name):
+    """Format 4: a bit per entry, narrow rows, read back in the narrow types `synthesize` makes;
+    a bit set past the last entry (forged, re-signed) is refused."""
+    item = saved[name]
+    back = item["loader"](item["path"], item["problem"])
+    arrays = _arrays(item["path"] / "controller.npz")
+    assert arrays["winning"].dtype == np.uint8 and arrays["words"].dtype == np.uint8
+    assert int(np.unpackbits(arrays["winning"]).sum()) == back.entries.size
+    assert back.entries.dtype == np.int32 and back.rank.dtype.kind == "i"  # narrow, as synthesized
+    assert back.words.dtype == (np.uint8 if back.grid_u.size <= 8 else np.uint64) and back.path_bits.dtype.kind == "u"
+    size = (back.n_q + 1) * back.n_s
+    if size % 8:
+        folder = _copy(item, tmp_path)
+        mask = arrays["winning"].copy()
+        mask[-1] |= np.uint8(0x80)
+        np.savez_compressed(folder / "controller.npz", **{**arrays, "winning": mask})
+        resign(folder, "controller.json")
+        with pytest.raises(StoreError, match="past the last entry"):
+            item["loader"](folder, item["problem"])
 
 
 def test_growth_model_round_trip_and_refused_for_another_problem(saved, tmp_path):

@@ -25,7 +25,8 @@ from .base import Controller, Step, automaton_from, automaton_meta, grid_from, g
 
 __all__ = ["GrowthController", "FORMAT_VERSION", "CONTROLLER_ARTEFACT"]
 
-#: the format of a saved controller (`ncsbdd.store`: 3, every file's sha256; 1, a problem fingerprint)
+#: the format of a saved controller (`ncsbdd.store`: 4, the table packed; 3, every file's sha256; 1, a
+#: problem fingerprint)
 FORMAT_VERSION = store.FORMAT_VERSION
 #: what a saved growth-bound controller's manifest says it holds
 CONTROLLER_ARTEFACT = "growth_controller"
@@ -36,7 +37,12 @@ _ARRAYS = ("entries", "rank", "words", "path_bits")
 class GrowthController(Controller):
     """Winning entries `(q, s)` (flat `q * n_s + s`, sorted), their attractor rank, enabled input
     words and matched paths per hold count (`path_bits[i, N - n_min]`, bit `j`: path
-    `spec_paths(...)[N]["starts"][q][j]`)."""
+    `spec_paths(...)[N]["starts"][q][j]`).
+
+    The words hold bit `u % 64` of word `u // 64` (uint64; from `synthesize` and `load`, one
+    uint8 column when there are at most 8 inputs, the same bits); `synthesize` and `load` give
+    entries, ranks and paths in their narrowest integer types (`narrow_entries`, ...): a table
+    of millions of entries, several times smaller."""
 
     grid_x: Grid
     grid_u: Grid
@@ -89,11 +95,11 @@ class GrowthController(Controller):
     @property
     def winning(self) -> int:
         """Winning entries `(q, s)` with a spec state `q` (the virtual `q_init` left out)."""
-        return int(np.sum(self.entries < self.n_q * self.n_s))
+        return int(np.searchsorted(self.entries, self.n_q * self.n_s))  # sorted: q_init's run is last
 
     def _initial_cells(self) -> np.ndarray:
-        q, s = np.divmod(self.entries, self.n_s)
-        s = s[q == self.q_init]
+        start = self.q_init * self.n_s
+        s = self.entries[np.searchsorted(self.entries, start):] - start
         if self.ideal:
             return s
         return s[s % self.grid_u.size == self.a0] // self.grid_u.size
@@ -231,7 +237,7 @@ class GrowthController(Controller):
                 "ideal": self.ideal, "n_min": self.n_min, "n_max": self.n_max, "kind": self.kind,
                 "theta_s": self.theta_s, "a0": self.a0, "spec": automaton_meta(self.spec),
                 "info": {k: v for k, v in self.info.items() if k != "saved_to"}}
-        files = {"controller.npz": store.npz_bytes(**{k: getattr(self, k) for k in _ARRAYS})}
+        files = {"controller.npz": store.npz_fast(**_packed_table(self))}
         return store.write(directory, "controller.json", CONTROLLER_ARTEFACT, meta, files)
 
     @classmethod
@@ -253,17 +259,7 @@ class GrowthController(Controller):
         n_max = f("n_max", int, lo=n_min)
         spec = stored.parse("spec", automaton_from, f("spec", dict))
         n_s = grid_x.size if ideal else grid_x.size * grid_u.size
-        file, a = "controller.npz", store.ArraySpec
-        arrays = stored.arrays(file, {"entries": a("i", (None,), lo=0, hi=(len(spec.states) + 1) * n_s - 1),
-                                      "rank": a("i", (None,), lo=0), "words": a("u", (None, (grid_u.size + 63) // 64)),
-                                      "path_bits": a("u", (None, n_max - n_min + 1))})
-        w = arrays["entries"].size
-        stored.sorted_unique(file, "entries", arrays["entries"])
-        for name in ("rank", "words", "path_bits"):
-            stored.require(arrays[name].shape[0] == w, f"{name!r} has {arrays[name].shape[0]} rows, 'entries' {w}",
-                           file)
-            stored.require(name == "rank" or arrays[name].dtype == np.uint64,
-                           f"{name!r} has dtype {arrays[name].dtype}, expected uint64", file)
+        arrays = _unpacked_table(stored, (len(spec.states) + 1) * n_s, grid_u.size, n_max - n_min + 1)
         saved_for = f("fingerprint", dict)
         if problem is not None:  # before the spec's paths of up to N_max blocks are enumerated for it
             check_growth_fingerprint(saved_for, problem, "controller", str(directory))
@@ -272,6 +268,93 @@ class GrowthController(Controller):
             kind=f("kind", str, choices=("safety", "final", "accept", "persist")), spec=spec,
             theta_s=f("theta_s", float, lo=0), a0=f("a0", int, lo=0, hi=grid_u.size - 1),
             fingerprint=saved_for, info=dict(f("info", dict), saved_to=str(directory)), **arrays))
+
+
+def narrow_rank(rank: np.ndarray) -> np.ndarray:
+    """`rank` in the narrowest signed type that holds it (the table's ranks, a byte each on a
+    safety game)."""
+    rank = np.asarray(rank)
+    top, low = int(rank.max(initial=0)), int(rank.min(initial=0))
+    t = next(t for t in (np.int8, np.int16, np.int32, np.int64) if np.iinfo(t).min <= low and top <= np.iinfo(t).max)
+    return rank.astype(t, copy=False)
+
+
+def narrow_entries(entries: np.ndarray, size: int) -> np.ndarray:
+    """Sorted entry keys in `[0, size)` as int32 when they fit (int64 otherwise)."""
+    return np.asarray(entries).astype(np.int32 if size <= np.iinfo(np.int32).max else np.int64, copy=False)
+
+
+def narrow_words(words: np.ndarray, n_u: int) -> np.ndarray:
+    """Input words `(K, W)`: one uint8 column when `n_u <= 8` (bit `u` of it, as of the
+    uint64 word), else uint64."""
+    words = np.asarray(words)
+    if n_u <= 8:
+        return np.ascontiguousarray(words[:, :1]).astype(np.uint8)
+    return words.astype(np.uint64, copy=False)
+
+
+def path_dtype(paths: int) -> np.dtype:
+    """The unsigned type of `path_bits` for at most `paths` paths per entry state (1..64)."""
+    return np.dtype(next(t for t, bits in ((np.uint8, 8), (np.uint16, 16), (np.uint32, 32), (np.uint64, 64))
+                         if paths <= bits))
+
+
+def _packed_table(ctrl: GrowthController) -> dict:
+    """The table as `controller.npz` holds it (format 4): `winning`, a bit per entry `(q, s)`
+    (little-endian bit order); per winning entry in key order its `rank` (the narrowest signed
+    type), the bytes of its input words that inputs use (`words`, (K, ceil(n_u / 8)) uint8) and
+    of its matched paths (`path_bits`, (K, holds, B) uint8, `B` bytes hold the largest)."""
+    size = (ctrl.n_q + 1) * ctrl.n_s
+    mask = np.zeros(size, dtype=bool)
+    mask[ctrl.entries] = True
+    rank = np.asarray(ctrl.rank)
+    top = int(rank.max(initial=0))
+    narrow = next(t for t in (np.int8, np.int16, np.int32, np.int64) if top <= np.iinfo(t).max)
+    k = len(ctrl.entries)
+    words = _little(ctrl.words).view(np.uint8).reshape(k, -1)  # little-endian bytes of the words
+    paths = _little(ctrl.path_bits)
+    width = max(1, (int(paths.max(initial=0)).bit_length() + 7) // 8)
+    paths = paths.view(np.uint8).reshape(k, paths.shape[1], -1)
+    return {"winning": np.packbits(mask, bitorder="little"), "rank": rank.astype(narrow),
+            "words": np.ascontiguousarray(words[:, :(ctrl.grid_u.size + 7) // 8]),
+            "path_bits": np.ascontiguousarray(paths[:, :, :width])}
+
+
+def _little(a: np.ndarray) -> np.ndarray:
+    """`a` contiguous and little-endian (its bytes, lowest first)."""
+    a = np.ascontiguousarray(a)
+    return a.astype(a.dtype.newbyteorder("<"), copy=False)
+
+
+def _unpacked_table(stored, size: int, n_u: int, holds: int) -> dict:
+    """`_packed_table` read back and checked: the four arrays of `GrowthController`, as narrow
+    as `synthesize` makes them (`narrow_entries`, `narrow_rank`, `narrow_words`, `path_dtype`)."""
+    file, a = "controller.npz", store.ArraySpec
+    got = stored.arrays(file, {"winning": a("u", ((size + 7) // 8,)), "rank": a("i", (None,), lo=0),
+                               "words": a("u", (None, (n_u + 7) // 8)), "path_bits": a("u", (None, holds, None))})
+    for name in ("winning", "words", "path_bits"):
+        stored.require(got[name].dtype == np.uint8, f"{name!r} has dtype {got[name].dtype}, expected uint8", file)
+    bits = np.unpackbits(got["winning"], bitorder="little")
+    stored.require(not bits[size:].any(), "'winning' sets a bit past the last entry", file)
+    entries = np.flatnonzero(bits[:size])
+    k = entries.size
+    for name in ("rank", "words", "path_bits"):
+        stored.require(got[name].shape[0] == k, f"{name!r} has {got[name].shape[0]} rows, 'winning' {k} entries", file)
+    stored.require(1 <= got["path_bits"].shape[2] <= 8, "'path_bits' rows are not 1 to 8 bytes wide", file)
+
+    def wide(b: np.ndarray, shape: tuple) -> np.ndarray:  # little-endian bytes -> uint64
+        out = np.zeros(shape + (8,), dtype=np.uint8)
+        out[..., :b.shape[-1]] = b
+        return out.view("<u8").reshape(shape).astype(np.uint64, copy=False)
+
+    words = got["words"]
+    if n_u > 8:
+        padded = np.zeros((k, (n_u + 63) // 64 * 8), dtype=np.uint8)
+        padded[:, :words.shape[1]] = words
+        words = padded.view("<u8").astype(np.uint64, copy=False)
+    bits = wide(got["path_bits"], (k, holds))
+    return {"entries": narrow_entries(entries, size), "rank": narrow_rank(got["rank"]), "words": words,
+            "path_bits": bits.astype(path_dtype(max(1, int(bits.max(initial=0)).bit_length())))}
 
 
 def check_held(ctrl: GrowthController, u) -> None:

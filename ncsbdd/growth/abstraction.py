@@ -131,9 +131,14 @@ class GrowthArrays:
     def k_cells(self) -> np.ndarray:
         """Grid-index coordinates (n_x, n) int32 of every cell (0-based per dimension), cached."""
         k = self.__dict__.get("_k_cells")
-        if k is None:
-            k = self.__dict__["_k_cells"] = (self.grid_x.unflat(np.arange(self.n_x)) -
-                                             self.grid_x.k_lo).astype(np.int32)
+        if k is None:  # C order, one broadcast per axis: no (n_x, n) int64 on the way
+            shape = tuple(int(s) for s in self.grid_x.shape)
+            k = np.empty(shape + (len(shape),), dtype=np.int32)
+            for d, size in enumerate(shape):
+                view = [1] * len(shape)
+                view[d] = size
+                k[..., d] = np.arange(size, dtype=np.int32).reshape(view)
+            k = self.__dict__["_k_cells"] = k.reshape(self.n_x, len(shape))
         return k
 
     def cell_k(self, xi) -> np.ndarray:
@@ -212,29 +217,36 @@ class GrowthArrays:
 
 def _ideal_transitions(a: GrowthArrays) -> int:
     """`GrowthArrays.counts`' transitions on the ideal network (one step, one box per pair), input
-    by input on views shaped as the read grid: per read coordinate whether the box lies in the
-    grid, per free one the cells whose box does, times the box's volume."""
+    by input on views shaped as the read grid, by blocks of its first axis (small temporaries):
+    per read coordinate whether the box lies in the grid, per free one the cells whose box does,
+    times the box's volume."""
     shape = tuple(int(s) for s in a.grid_x.shape)
     read = ~np.asarray(a.free, dtype=bool)
     sub = tuple(s for s, r in zip(shape, read) if r) or (1,)
+    rows = max(1, (1 << 16) // max(1, int(np.prod(sub[1:]))))
     total = 0
     for u in range(a.n_u):
-        cells = np.ones(sub, dtype=np.int64)
-        volume = np.ones(sub, dtype=np.int64)
-        at = 0
-        for d, size in enumerate(shape):
-            lo, hi = a.lo_off[:, u, 0, d].reshape(sub), a.hi_off[:, u, 0, d].reshape(sub)  # int32
-            if read[d]:
-                view = [1] * len(sub)
-                view[at] = size
-                k = np.arange(size, dtype=np.int32).reshape(view)
-                cells *= (k + lo >= 0) & (k <= size - 1 - hi)
-                at += 1
-            else:  # k in [max(-lo, 0), min(size - 1 - hi, size - 1)]
-                top = np.minimum(size - 1 - hi.astype(np.int64), size - 1)
-                cells *= np.maximum(top - np.maximum(-lo.astype(np.int64), 0) + 1, 0)
-            volume *= (hi - lo).astype(np.int64) + 1
-        total += int(np.sum(np.where(cells > 0, cells * volume, 0)))
+        for first in range(0, sub[0], rows):
+            block = slice(first, min(first + rows, sub[0]))
+            part = (block.stop - block.start,) + sub[1:]
+            cells = np.ones(part, dtype=np.int64)
+            volume = np.ones(part, dtype=np.int64)
+            at = 0
+            for d, size in enumerate(shape):
+                lo = a.lo_off[:, u, 0, d].reshape(sub)[block]  # int32
+                hi = a.hi_off[:, u, 0, d].reshape(sub)[block]
+                if read[d]:
+                    view = [1] * len(sub)
+                    view[at] = size
+                    k = np.arange(size, dtype=np.int32).reshape(view)
+                    k = k[block] if at == 0 else k
+                    cells *= (k + lo >= 0) & (k <= size - 1 - hi)
+                    at += 1
+                else:  # k in [max(-lo, 0), min(size - 1 - hi, size - 1)]
+                    top = np.minimum(size - 1 - hi.astype(np.int64), size - 1)
+                    cells *= np.maximum(top - np.maximum(-lo.astype(np.int64), 0) + 1, 0)
+                volume *= (hi - lo).astype(np.int64) + 1
+            total += int(np.sum(np.where(cells > 0, cells * volume, 0)))
     return total
 
 

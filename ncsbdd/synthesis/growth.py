@@ -10,14 +10,14 @@ import numpy as np
 
 from ..errors import ParameterError
 from ..memory import guard
-from ..controller.growth import GrowthController
+from ..controller.growth import GrowthController, narrow_entries, narrow_rank, narrow_words, path_dtype
 from ..controller.growth_bdd import BddGrowthController
 from ..growth.bdd import BddGrowthGame
 from ..growth.game import GrowthGame
 from ..growth.model import growth_fingerprint
 from ..progress import progress
 from . import fixpoint
-from .linear import LINEAR_KINDS, SOLVERS, solve_growth
+from .linear import LINEAR_KINDS, SOLVERS, frontier, solve_growth
 from .product import game_kind
 
 __all__ = ["synthesize_growth"]
@@ -84,29 +84,43 @@ def _solve_explicit(model, automaton, theta_s: float, kind: str, quiet: bool, so
         raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
     arrays = model.arrays
     game = GrowthGame(arrays, model.problem, automaton, theta_s)
+    if solver == "linear" and kind in LINEAR_KINDS and frontier.takes(game):
+        _drop_cell_index(arrays)  # the matched paths are made; the first-cell solver reads neither
     if solver == "linear" and kind in LINEAR_KINDS:
         bar = progress(desc=f"fixed point ({kind}, growth bound, linear)", quiet=quiet, unit="iter")
         win, rank, words, iterations = solve_growth(game, kind, bar.update)
         bar.close()
-        idx = np.flatnonzero(win)
-        rank, words = rank[idx], words
+        idx = narrow_entries(np.flatnonzero(win), game.size)
+        del win
+        rank = rank[idx]
     else:
         win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, growth bound)", quiet)
         rank = np.full(game.size, -1, dtype=np.int64)
         for k, layer in enumerate(layers):
             rank[layer.bits & (rank < 0)] = k
-        idx = np.flatnonzero(win.bits)
+        idx = narrow_entries(np.flatnonzero(win.bits), game.size)
         rank, words = rank[idx], enabled.words[idx]
-    s = idx % game.n_s
+    rank = narrow_rank(rank)
     bounds = np.searchsorted(idx, np.arange(game.n_q + 2) * game.n_s)  # idx is sorted: a run per q
-    path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=np.uint64)
-    for n in arrays.n_range:
-        info, matched = game.paths[n], game.matched[n]
-        for qq in range(game.n_q + 1):
-            run = slice(bounds[qq], bounds[qq + 1])
+    most = max(len(st) for n in arrays.n_range for st in game.paths[n]["starts"])
+    path_bits = np.zeros((idx.size, arrays.n_max - arrays.n_min + 1), dtype=path_dtype(most))
+    for qq in range(game.n_q + 1):  # one spec state's run at a time: no (entries,) temporaries
+        run = slice(bounds[qq], bounds[qq + 1])
+        s = idx[run] - qq * game.n_s
+        for n in arrays.n_range:
+            info, matched, col = game.paths[n], game.matched[n], n - arrays.n_min
             for j, p in enumerate(info["starts"][qq]):
-                path_bits[run, n - arrays.n_min] |= matched[p][s[run]].astype(np.uint64) << np.uint64(j)
-    return idx, rank, words, path_bits, iterations
+                bit = matched[p][s].astype(path_bits.dtype)
+                bit <<= path_bits.dtype.type(j)
+                path_bits[run, col] |= bit
+    return idx, rank, narrow_words(words, arrays.n_u), path_bits, iterations
+
+
+def _drop_cell_index(arrays) -> None:
+    """Forget `GrowthArrays`' cached per-cell index arrays (`k_cells`, `r_index`: 8 bytes and
+    more per cell), remade on first use, when the rest of the synthesis reads neither."""
+    for name in ("_k_cells", "_r_index"):
+        arrays.__dict__.pop(name, None)
 
 
 def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):

@@ -12,13 +12,15 @@ def _noop() -> None:
     pass
 
 
-def _pack(bits: np.ndarray, words: int) -> np.ndarray:
-    """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64`."""
+def _pack(bits: np.ndarray, words: int, narrow: bool = False) -> np.ndarray:
+    """`(K, n_u)` booleans -> `(K, words)` uint64, bit `u % 64` of word `u // 64` (with
+    `narrow`, uint8 when `n_u <= 8`: the same values, an eighth of the bytes)."""
     if words == 1 and bits.shape[1] <= 8:  # a few inputs: shifts of whole columns (packbits
-        out = np.zeros((bits.shape[0], 1), dtype=np.uint64)  # along a short axis is slow)
+        out = np.zeros((bits.shape[0], 1), dtype=np.uint8)  # along a short axis is slow)
         for u in range(bits.shape[1]):
-            out[:, 0] |= bits[:, u].astype(np.uint64) << np.uint64(u)
-        return out
+            col = bits[:, u].view(np.uint8) if bits.dtype == bool else bits[:, u].astype(np.uint8)
+            out[:, 0] |= col << np.uint8(u)
+        return out if narrow else out.astype(np.uint64)
     packed = np.packbits(bits, axis=1, bitorder="little")
     out = np.zeros((bits.shape[0], words * 8), dtype=np.uint8)
     out[:, :packed.shape[1]] = packed

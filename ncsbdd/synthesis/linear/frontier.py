@@ -30,6 +30,16 @@ from .growth import GrowthIdealSolver
 __all__ = ["GrowthCellSolver", "takes"]
 
 
+class _Identity:
+    """`pad` and `unpad` of a grid without padding: a cell's move-space index is its own."""
+
+    def __getitem__(self, idx):
+        return np.asarray(idx)
+
+
+_IDENTITY = _Identity()
+
+
 def takes(game) -> bool:
     """Whether `GrowthCellSolver` fits `game`: the ideal network, every coordinate read, one
     box per move (no periodic coordinate's second interval)."""
@@ -56,12 +66,13 @@ class GrowthCellSolver(GrowthIdealSolver):
     # ---- construction (replaces the parent's padded grid and per-read-point stencil) -----------
 
     def _grid(self) -> None:
-        """Per move `(xi, u)`: whether its box is finite and inside the grid, its first cell and
-        its extent, input by input on grid-shaped views (each input's keys come out nearly
-        sorted, which the stable sort exploits)."""
+        """Per move `(xi, u)`: whether its box is finite and inside the grid, and the index of
+        `preimage`: each move `xi * n_u + u` with its box's extent in one integer (`_bits` bits
+        per dimension) and its first cell in the high half, sorted (one sort of nearly sorted
+        runs, input by input on grid-shaped views: no (moves, n) array, no gathers after it)."""
         a = self.arrays
         shape = tuple(int(s) for s in a.grid_x.shape)
-        n, n_x = len(shape), a.n_x
+        n, n_x, n_u = len(shape), a.n_x, self.n_u
         self.shape = np.asarray(shape, dtype=np.int64)
         self.read = np.ones(n, dtype=bool)
         self.strides = np.cumprod((1,) + shape[:0:-1])[::-1].astype(np.int64)
@@ -71,49 +82,79 @@ class GrowthCellSolver(GrowthIdealSolver):
             axis = [1] * n
             axis[d] = shape[d]
             axes.append(np.arange(shape[d], dtype=itype).reshape(axis))
-        self.ok = np.zeros((n_x, self.n_u), dtype=bool)
-        keys, moves, exts = [], [], []
-        for u in range(self.n_u):
-            ok = np.ones(shape, dtype=bool)
-            first = np.zeros(shape, dtype=itype)
-            ext = []
-            for d in range(n):  # a flow that is not finite has corners far out (abstraction)
-                lo = a.lo_off[:, u, 0, d].reshape(shape)
-                hi = a.hi_off[:, u, 0, d].reshape(shape)
-                k_lo = axes[d] + lo
-                e = hi - lo
-                ok &= (k_lo >= 0) & (k_lo + e <= shape[d] - 1) & (e >= 0)
-                k_lo *= int(self.strides[d])
-                first += k_lo  # wraps only where not ok
-                ext.append(e)
-            ok = ok.ravel()
-            self.ok[:, u] = ok
-            xi = np.flatnonzero(ok)
-            keys.append(first.ravel()[xi])
-            moves.append(xi * self.n_u + u)
-            exts.append([e.ravel()[xi] for e in ext])
-        keys, moves = np.concatenate(keys).astype(np.int64), np.concatenate(moves)
-        ext = [np.concatenate([e[d] for e in exts]) for d in range(n)]
-        self.extent = np.array([int(e.max(initial=-1)) + 1 for e in ext], dtype=np.int64)  # the largest box
-        # each move and its box's extent in one integer (`_bits` bits per dimension), sorted
-        # with its first cell in the high half when it fits: one sort, no gathers after it
-        self._bits = max(1, int(self.extent.max(initial=1) - 1).bit_length())
-        code = moves << (self._bits * n)
+        lo_all, hi_all = a.lo_off[:, :, 0], a.hi_off[:, :, 0]  # (n_x, n_u, n) int32 views
+        top = 0  # the largest extent of a finite box bounds every move's
         for d in range(n):
-            code |= ext[d].astype(np.int64) << (self._bits * (n - 1 - d))
-        del ext, exts
-        self.indptr = np.zeros(n_x + 1, dtype=np.int64)
-        np.cumsum(np.bincount(keys, minlength=n_x), out=self.indptr[1:])
-        if n_x * self.n_u << (self._bits * n) <= 1 << 32 and n_x < 1 << 31:
-            code |= keys << 32
-            code.sort(kind="stable")  # timsort: runs of nearly sorted keys
+            for u in range(n_u):
+                lo, hi = lo_all[:, u, d], hi_all[:, u, d]
+                e = np.where((lo > -_BIG) & (hi < _BIG), hi - lo, 0)
+                top = max(top, int(e.max(initial=0)))
+        self._bits = max(1, top.bit_length())
+        fits = n_x * n_u << (self._bits * n) <= 1 << 32 and n_x < 1 << 31
+        self.ok = np.zeros((n_x, n_u), dtype=bool)
+        code = np.empty(n_x * n_u, dtype=np.int64)  # trimmed below
+        keys = None if fits else np.empty(n_x * n_u, dtype=np.int64)
+        counts = np.zeros(n_x, dtype=np.int32 if n_x * n_u < 1 << 31 else np.int64)
+        extent = np.zeros(n, dtype=np.int64)
+        rows = max(1, (1 << 16) // max(1, n_x // shape[0]))  # blocks of the first axis: small temporaries
+        at = 0
+        for u in range(n_u):
+            for r0 in range(0, shape[0], rows):
+                block = slice(r0, min(r0 + rows, shape[0]))
+                part = (block.stop - block.start,) + shape[1:]
+                ok = np.ones(part, dtype=bool)
+                first = np.zeros(part, dtype=itype)
+                ext = []
+                for d in range(n):  # a flow that is not finite has corners far out (abstraction)
+                    lo = lo_all[:, u, d].reshape(shape)[block]
+                    hi = hi_all[:, u, d].reshape(shape)[block]
+                    k_lo = (axes[d][block] if d == 0 else axes[d]) + lo
+                    e = hi - lo
+                    ok &= (k_lo >= 0) & (k_lo + e <= shape[d] - 1) & (e >= 0)
+                    k_lo *= int(self.strides[d])
+                    first += k_lo  # wraps only where not ok
+                    ext.append(e)
+                ok = ok.ravel()
+                base = r0 * (n_x // shape[0])  # the block's first cell
+                self.ok[base:base + ok.size, u] = ok
+                xi = np.flatnonzero(ok)
+                out = code[at:at + xi.size]
+                np.add(xi, base, out=out)
+                out *= n_u
+                out += u
+                out <<= self._bits * n
+                for d in range(n):
+                    tmp = ext[d].ravel()[xi].astype(np.int64)
+                    extent[d] = max(extent[d], int(tmp.max(initial=-1)) + 1)
+                    tmp <<= self._bits * (n - 1 - d)
+                    out |= tmp
+                key = first.ravel()[xi]
+                if key.size:
+                    k0 = int(key.min())
+                    band = np.bincount(key - k0)
+                    counts[k0:k0 + band.size] += band.astype(counts.dtype, copy=False)
+                if fits:
+                    tmp = key.astype(np.int64)
+                    tmp <<= 32
+                    out |= tmp
+                else:
+                    keys[at:at + key.size] = key
+                at += key.size
+        self.extent = extent  # the largest box, per dimension
+        self.indptr = np.zeros(n_x + 1, dtype=counts.dtype)
+        np.cumsum(counts, out=self.indptr[1:])
+        del counts
+        code = code[:at]
+        if fits:
+            code.sort()  # the keys' runs are nearly sorted; each value is distinct
             code &= 0xFFFFFFFF
+            self.code = code.astype(np.uint32)  # half the bytes kept
         else:
-            code = code[np.argsort(keys, kind="stable")]
-        self.code = code
+            self.code = code[np.argsort(keys[:at], kind="stable")]
+        del code, keys
         self._offs = np.stack(np.unravel_index(np.arange(int(np.prod(self.extent))), tuple(self.extent)), axis=-1)
         self.n_p = n_x
-        self.pad = self.unpad = np.arange(n_x, dtype=np.int64)
+        self.pad = self.unpad = _IDENTITY
 
     def _stencil(self) -> None:
         """No stencil: `preimage` reads the first-cell index of `_grid`."""
@@ -162,7 +203,7 @@ class GrowthCellSolver(GrowthIdealSolver):
         lengths = self.indptr[key + 1] - start
         at = _ranges(start, lengths)
         o = offs[np.repeat(which, lengths)]  # (T, n): the offset each candidate was looked up by
-        code = self.code[at]
+        code = self.code[at].astype(np.int64)
         keep = np.ones(at.size, dtype=bool)
         mask = (1 << self._bits) - 1
         for d in range(n):
@@ -196,10 +237,11 @@ class GrowthCellSolver(GrowthIdealSolver):
         return out
 
     def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
-        """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)` as `GrowthIdealSolver.safety`."""
+        """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)` as `GrowthIdealSolver.safety`
+        (`rank` int8; `words` uint8 when there are at most 8 inputs: the same bits)."""
         size = (self.n_q + 1) * self.n_s
         good = {qc: self.ok.copy() for qc in self.counted}  # Z starts as Close: every valid move
-        rank = np.where(close, 0, -1).astype(np.int64)
+        rank = np.where(close, 0, -1).astype(np.int8)  # 0 on Z, -1 elsewhere: a byte each
         gone = np.flatnonzero(~close)
         cand = None  # None: every entry of Close, evaluated densely
         if gone.size:
@@ -223,7 +265,7 @@ class GrowthCellSolver(GrowthIdealSolver):
             cand = self._clear(lost, good, rank, close)
         bits = self._dense(good).reshape(size, self.n_u)
         bits &= (rank == 0)[:, None]
-        return rank, _pack(bits, self.words), iterations
+        return rank, _pack(bits, self.words, narrow=True), iterations
 
     def _clear(self, lost: np.ndarray, good: dict, rank: np.ndarray, close: np.ndarray) -> np.ndarray:
         """Clear the flags of the moves whose box holds a cell of `lost` (entries that left `Z`)
