@@ -4,7 +4,8 @@ For each case (SCOTS's vehicle, the coarse loops a and b, SENSE's NCS vehicle) t
 is synthesized (explicit backend), then measured in one process: the maximal controller as a
 packed table (the baseline every size is a ratio to) and as a BDD over the same coordinates
 (sifted), the BDD of the determinized controller (`most-shared`, sifted), the exact decision
-tree (nodes, bytes of its arrays) and the compiled C object (`size`: text + data + bss; on the
+tree (nodes, bytes of its arrays, seconds; beside it the greedy tree without the lookahead,
+`lookahead=0`) and the compiled C object (`size`: text + data + bss; on the
 concise model it includes the winning-key table of the state update). Every representation is
 written by `export` and read back by it (the BDD loaded, the tree parsed, the C compiled with
 `-Werror` and called through ctypes on every row, the Python module imported and called on
@@ -77,6 +78,9 @@ def export_case(spec: str, out: Path, runs: int, dtcontrol: str | None) -> dict:
     row.update(det_bdd_nodes=r.nodes, det_bdd_bytes=r.bytes, det_bdd_mismatches=r.mismatches,
                det_bdd_seconds=r.info["seconds"])
     tree, row["tree_seconds"] = _timed(lambda: build_tree(tab.x, tab.enabled, tab.names))
+    # the greedy alone (no lookahead), for comparison
+    greedy, row["tree_greedy_seconds"] = _timed(lambda: build_tree(tab.x, tab.enabled, tab.names, lookahead=0))
+    row["tree_greedy_nodes"] = greedy.nodes
     for fmt, suffix in (("tree", ".tree.json"), ("c", ".c"), ("python", ".py")):
         r = export(ctrl, fmt, out / f"{name}{suffix}", force=True, tree=tree)
         row[f"{fmt}_mismatches"] = r.mismatches
@@ -100,6 +104,7 @@ def export_case(spec: str, out: Path, runs: int, dtcontrol: str | None) -> dict:
         row.update(_scots_reading(problem, ctrl, tab, runs))
         row["dtcontrol_scots_nodes_issue"] = DTCONTROL_SCOTS_NODES
         row["tree_over_dtcontrol"] = tree.nodes / DTCONTROL_SCOTS_NODES
+        row["tree_at_most_half_dtcontrol"] = tree.nodes <= DTCONTROL_SCOTS_NODES // 2
         if dtcontrol:
             # on SCOTS's file (one input a cell) and on ours (every enabled input: its
             # MaxFreq determinizer applies)
@@ -214,12 +219,14 @@ def main(argv=None) -> int:
             rows.append(row)
             print(json.dumps(row, default=float))
     save_results("export", rows)
-    head = ("case", "entries", "rows", "table B", "max BDD", "det BDD", "tree", "tree B", "C obj B", "mismatches")
+    head = ("case", "entries", "rows", "table B", "max BDD", "det BDD", "tree", "tree s", "greedy tree", "tree B",
+            "C obj B", "mismatches")
     print(" | ".join(head))
     for r in rows:
         mism = sum(r[k] for k in r if k.endswith("_mismatches"))
         print(" | ".join(str(v) for v in (Path(r["spec"]).stem, r["entries"], r["rows"], r["table_bytes"],
                                           r["maximal_bdd_nodes"], r["det_bdd_nodes"], r["tree_nodes"],
+                                          f"{r['tree_seconds']:.1f}", r["tree_greedy_nodes"],
                                           r["tree_array_bytes"], r["c_object_bytes"], mism)))
     return 0
 

@@ -194,6 +194,57 @@ def test_pruning_keeps_the_tree_exact_and_never_larger(ideal, concise, monkeypat
         assert np.all(tab.enabled >= pruned.options[leaf_of]) and pruned.options[leaf_of].any(axis=1).all()
 
 
+def test_lookahead_keeps_the_tree_exact_and_never_larger_than_the_greedy(ideal, concise):
+    for ctrl in (ideal[1], concise[1]):
+        tab = table(ctrl)
+        greedy = build_tree(tab.x, tab.enabled, tab.names, lookahead=0)
+        looked = build_tree(tab.x, tab.enabled, tab.names)
+        assert looked.nodes <= greedy.nodes
+        for tree in (greedy, looked):
+            got = [_walk(tree, r) for r in tab.x.tolist()]  # every row, walked in plain Python
+            assert np.all(tab.enabled[np.arange(tab.rows), got])
+
+
+def _brute_min_leaves(x, allowed) -> int:
+    """1, 2 or 3 (meaning more): the fewest leaves of an exact tree, by trying every split."""
+    def leaf(rows):
+        return allowed[rows].all(axis=0).any()
+    rows = np.arange(x.shape[0])
+    if leaf(rows):
+        return 1
+    for f in range(x.shape[1]):
+        for t in np.unique(x[:, f])[:-1]:
+            left = x[:, f] <= t
+            if leaf(rows[left]) and leaf(rows[~left]):
+                return 2
+    return 3
+
+
+def test_tree_on_random_tables_with_dont_cares_is_exact_and_finds_the_small_optimum():
+    """Random sparse tables (the cells absent are don't-cares) and admissible sets: the tree
+    answers an admissible input at every row (a walk in plain Python), and where one leaf or
+    one split suffices (brute force over every split) the tree is that small."""
+    rng = np.random.default_rng(7)
+    small = 0
+    for trial in range(20):
+        f, n_u = int(rng.integers(1, 4)), int(rng.integers(2, 9))
+        x = np.unique(rng.integers(0, 7, size=(int(rng.integers(2, 60)), f)), axis=0)
+        allowed = rng.random((x.shape[0], n_u)) < rng.uniform(0.2, 0.9)
+        if trial % 3 == 0:  # regions: the inputs follow a threshold on one coordinate
+            allowed[:] = False
+            allowed[:, 0] = x[:, 0] <= 3
+            allowed[:, 1] = x[:, 0] >= 2
+        allowed[np.arange(x.shape[0]), rng.integers(0, n_u, x.shape[0])] |= ~allowed.any(axis=1)
+        tree = build_tree(x, allowed, [f"c{i}" for i in range(f)], keep_options=True)
+        got = np.array([_walk(tree, r) for r in x.tolist()])
+        assert np.all(allowed[np.arange(x.shape[0]), got]) and np.array_equal(got, tree.predict(x))
+        best = _brute_min_leaves(x, allowed)
+        if best < 3:
+            small += 1
+            assert tree.leaves == best
+    assert small >= 5  # the optimum check ran
+
+
 def test_tree_refuses_rows_without_a_common_input():
     x = np.array([[0, 0], [0, 0]])
     with pytest.raises(ParameterError, match="common input"):
@@ -409,16 +460,17 @@ SCOTS_FILE = Path("/work/shared/anchors/scots/vehicle.scs")
 
 @pytest.mark.heavy
 def test_scots_vehicle_tree_and_scots_own_file(tmp_path):
-    """SCOTS's vehicle: the exact tree on all 48,158 winning cells under 0.54x dtControl's 13,235
-    nodes (measured: 7,093; the issue asked for half, 6,617); SCOTS's own file: its 48,018 cells are ours less the
-    140 target cells, each of its inputs one our maximal controller enables; our .scs reads back."""
+    """SCOTS's vehicle: the exact tree on all 48,158 winning cells at most half dtControl's 13,235
+    nodes, 6,617 (measured: 6,219; the greedy alone 7,093); SCOTS's own file: its 48,018 cells are
+    ours less the 140 target cells, each of its inputs one our maximal controller enables; our
+    .scs reads back."""
     from ncsbdd.api import simulate
     from ncsbdd.controller.export import in_the_loop
     problem = nb.load(ROOT / "specs/scots_vehicle.ncs")
     ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"))
     tab = table(ctrl)
     r = export(ctrl, "c", tmp_path / "vehicle.c")
-    assert r.mismatches == 0 and r.rows == 48_158 and r.nodes < 13_235 * 0.54
+    assert r.mismatches == 0 and r.rows == 48_158 and r.nodes <= 13_235 // 2
     assert export(ctrl, "scs", tmp_path / "vehicle.scs").mismatches == 0
     if not SCOTS_FILE.exists():
         pytest.skip("SCOTS's vehicle.scs is not on this machine")
