@@ -9,7 +9,13 @@ same measure); then, in a fresh process, abstraction + synthesis in-process with
 asserted), and the bare vectorized RK4 pass over the abstraction's own pairs (the flow floor).
 The start-up baselines `python -c pass` and `python -c "import ncsbdd"` run in the same rounds:
 whole-process figures are reported with and net of them. Figures are the median over rounds
-(`--rounds`, default 3); every ratio is to a baseline of the same run.
+(`--rounds`, default 3); every ratio is to a baseline of the same run, and the 1-minute load
+average is recorded before and after each round.
+
+The ncsbdd processes keep their modules' bytecode between runs (`_env`: as an installed package
+has it, in a temporary `PYTHONPYCACHEPREFIX`, even where `PYTHONDONTWRITEBYTECODE` is set), after
+one warm-up run per case; `synth_wall_cold` is the same command under `PYTHONDONTWRITEBYTECODE`
+with no cache of ncsbdd's own: its modules compiled from source at each start. Peaks are net of `python -c "import ncsbdd, numpy"` (`IMPORT`).
 
 Run ``python -m benchmarks.bench_scots [--rounds R] [--no-sense] [--concise]``; it runs without
 SCOTS's binaries (their columns are then empty). ``--concise`` adds the concise products'
@@ -45,13 +51,35 @@ CASES = [
 TIME = "/usr/bin/time"
 
 
-def _timed(cmd: list[str], cwd: str) -> dict:
+#: where the ncsbdd processes keep their bytecode (`PYTHONPYCACHEPREFIX`), made on first use
+_PYCACHE: list[str] = []
+
+
+def _env(cached: bool) -> dict:
+    """The environment of a Python process of the benchmark: with `cached`, its modules' bytecode
+    kept between runs (as an installed package has it: pip compiles on install) in a temporary
+    folder, whatever `PYTHONDONTWRITEBYTECODE` says; else none written (a module without a
+    `__pycache__`, as ncsbdd's in a working tree under `PYTHONDONTWRITEBYTECODE`, is compiled
+    from source at each start)."""
+    env = dict(os.environ)
+    env.pop("PYTHONPYCACHEPREFIX", None)
+    if cached:
+        if not _PYCACHE:
+            _PYCACHE.append(tempfile.mkdtemp(prefix="ncsbdd-pycache-"))
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = _PYCACHE[0]
+    else:  # the installed packages' own __pycache__ still read (numpy's, lark's)
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
+
+
+def _timed(cmd: list[str], cwd: str, env: dict | None = None) -> dict:
     """Run `cmd` in `cwd`: wall seconds, peak RSS (MB, from `/usr/bin/time -v` when present, else
     None), exit status and output."""
     verbose = os.path.exists(TIME)
     full = [TIME, "-v", *cmd] if verbose else cmd
     t0 = time.perf_counter()
-    proc = subprocess.run(full, cwd=cwd, capture_output=True, text=True)
+    proc = subprocess.run(full, cwd=cwd, capture_output=True, text=True, env=env)
     wall = time.perf_counter() - t0
     peak = None
     if verbose:
@@ -82,18 +110,22 @@ def _ncsbdd() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-c", "from ncsbdd.cli import main; main()"]
 
 
-def synth_run(spec: str) -> dict:
-    """`ncsbdd synth FILE --out DIR --quiet` as a whole process."""
+def synth_run(spec: str, cached: bool = True) -> dict:
+    """`ncsbdd synth FILE --out DIR --quiet` as a whole process (`_env`: bytecode cached or not)."""
     with tempfile.TemporaryDirectory() as tmp:
-        r = _timed([*_ncsbdd(), "synth", str(ROOT / spec), "--out", f"{tmp}/ctrl", "--quiet"], tmp)
+        r = _timed([*_ncsbdd(), "synth", str(ROOT / spec), "--out", f"{tmp}/ctrl", "--quiet"], tmp, _env(cached))
     if r["rc"] != 0:
         raise RuntimeError(f"ncsbdd synth {spec} exited {r['rc']}: {r['err'][-800:]}")
     return {"wall": r["wall"], "peak_mb": r["peak_mb"]}
 
 
-def startup_run(code: str) -> dict:
+def startup_run(code: str, cached: bool = True) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
-        return _timed([sys.executable, "-c", code], tmp)
+        return _timed([sys.executable, "-c", code], tmp, _env(cached))
+
+
+#: the import baseline of the peak bounds: what a process that loads ncsbdd and numpy peaks at
+IMPORT = "import ncsbdd, numpy"
 
 
 def inprocess_case(spec: str) -> dict:
@@ -177,19 +209,25 @@ def _median(rows: list[dict], key: str):
 
 def run(rounds: int = 3, sense: bool = True) -> dict:
     cases = [c for c in CASES if sense or c[2] is not None]
-    data = {name: {"scots": [], "synth": [], "inprocess": []} for name, _, _ in cases}
+    data = {name: {"scots": [], "synth": [], "synth_cold": [], "inprocess": []} for name, _, _ in cases}
     startup = {"pass": [], "import": []}
+    for _, spec, _ in cases:  # the bytecode cache and the parser's tables, once before the rounds
+        synth_run(spec)
+    loads = [os.getloadavg()]
     for _ in range(rounds):  # alternate the tools inside each round
         startup["pass"].append(startup_run("pass"))
-        startup["import"].append(startup_run("import ncsbdd"))
+        startup["import"].append(startup_run(IMPORT))
         for name, spec, binary in cases:
             if binary:
                 data[name]["scots"].append(scots_run(binary))
             data[name]["synth"].append(synth_run(spec))
+            data[name]["synth_cold"].append(synth_run(spec, cached=False))
             data[name]["inprocess"].append(isolated(inprocess_case, spec))
+        loads.append(os.getloadavg())
     out = {"rounds": rounds, "scots_present": (SCOTS / "vehicle").is_file(),
+           "load_average": [round(x[0], 2) for x in loads],  # 1-minute, before and after each round
            "python_pass_wall": _median(startup["pass"], "wall"),
-           "import_wall": _median(startup["import"], "wall"),
+           "import": IMPORT, "import_wall": _median(startup["import"], "wall"),
            "import_peak_mb": _median(startup["import"], "peak_mb"), "cases": {}}
     for name, spec, binary in cases:
         d = data[name]
@@ -202,6 +240,7 @@ def run(rounds: int = 3, sense: bool = True) -> dict:
         for key in ("winning_domain", "winning_entries", "iterations", "cells", "inputs", "transitions"):
             row[key] = ip[-1][key]
         row["synth_wall"] = _median(d["synth"], "wall")
+        row["synth_wall_cold"] = _median(d["synth_cold"], "wall")
         row["synth_peak_mb"] = _median(d["synth"], "peak_mb")
         if out["import_peak_mb"] is not None and row["synth_peak_mb"] is not None:
             row["synth_peak_mb_net"] = row["synth_peak_mb"] - out["import_peak_mb"]
@@ -211,6 +250,9 @@ def run(rounds: int = 3, sense: bool = True) -> dict:
             for key in ("wall", "peak_mb", "abstraction", "synthesis", "seconds", "transitions"):
                 row[f"scots_{key}"] = _median(d["scots"], key)
             row["wall_over_scots"] = row["synth_wall"] / row["scots_wall"]
+            row["wall_cold_over_scots"] = row["synth_wall_cold"] / row["scots_wall"]
+            if row.get("synth_peak_mb_net") is not None and row["scots_peak_mb"]:
+                row["peak_net_over_scots"] = row["synth_peak_mb_net"] / row["scots_peak_mb"]
             row["inprocess_over_scots"] = row["seconds"] / row["scots_seconds"]
             row["abstraction_over_scots"] = row["abstraction"] / row["scots_abstraction"]
         out["cases"][name] = row
@@ -218,18 +260,21 @@ def run(rounds: int = 3, sense: bool = True) -> dict:
 
 
 def table(out: dict) -> None:
-    print(f"start-up: python -c pass {out['python_pass_wall']:.2f} s, import ncsbdd {out['import_wall']:.2f} s "
-          f"wall (median of {out['rounds']} rounds)")
+    print(f"start-up: python -c pass {out['python_pass_wall']:.2f} s, {out['import']} {out['import_wall']:.2f} s "
+          f"wall, {out['import_peak_mb'] or 0:.0f} MB (median of {out['rounds']} rounds); load average "
+          f"{' '.join(str(x) for x in out['load_average'])}")
     print(f"{'case':>10} {'abstr s':>8} {'synth s':>8} {'sweep s':>8} {'lin/swp':>7} {'abs/flow':>8} "
-          f"{'wall s':>7} {'MB net':>7} {'SCOTS abs+syn':>14} {'SCOTS wall':>10} {'SCOTS MB':>8} "
-          f"{'inproc/S':>8} {'wall/S':>7} {'winning':>9}")
+          f"{'wall s':>7} {'cold s':>7} {'MB net':>7} {'SCOTS abs+syn':>14} {'SCOTS wall':>10} {'SCOTS MB':>8} "
+          f"{'inproc/S':>8} {'wall/S':>7} {'cold/S':>7} {'MB/S':>5} {'winning':>9}")
     for name, r in out["cases"].items():
         s = (f"{r['scots_abstraction']:.2f}+{r['scots_synthesis']:.3f}" if "scots_seconds" in r else "-")
         print(f"{name:>10} {r['abstraction']:>8.3f} {r['synthesis']:>8.3f} {r['sweep_synthesis']:>8.3f} "
               f"{r['linear_over_sweep']:>7.2f} {r['abstraction_over_flow']:>8.2f} {r['synth_wall']:>7.2f} "
-              f"{r.get('synth_peak_mb_net') or 0:>7.0f} {s:>14} {r.get('scots_wall') or 0:>10.2f} "
-              f"{r.get('scots_peak_mb') or 0:>8.0f} {r.get('inprocess_over_scots') or 0:>8.2f} "
-              f"{r.get('wall_over_scots') or 0:>7.2f} {r['winning_domain']:>9,}")
+              f"{r['synth_wall_cold']:>7.2f} {r.get('synth_peak_mb_net') or 0:>7.0f} {s:>14} "
+              f"{r.get('scots_wall') or 0:>10.2f} {r.get('scots_peak_mb') or 0:>8.0f} "
+              f"{r.get('inprocess_over_scots') or 0:>8.2f} {r.get('wall_over_scots') or 0:>7.2f} "
+              f"{r.get('wall_cold_over_scots') or 0:>7.2f} {r.get('peak_net_over_scots') or 0:>5.2f} "
+              f"{r['winning_domain']:>9,}")
 
 
 def main(argv=None) -> int:

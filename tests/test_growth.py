@@ -121,6 +121,36 @@ def test_factored_boxes_match_a_cell_by_cell_construction():
         assert np.array_equal(got_lo, lo) and np.array_equal(got_hi, hi), (xi, v, lo, hi, got_lo, got_hi)
 
 
+@pytest.mark.parametrize("network", [None, "network {\n    sampling = 0.1\n    bandwidth = 1000000\n"
+                                     "    compute = [0, 0]\n    delay = [0.08, 0.12]\n    wait_max = 0\n}"])
+def test_corners_rounded_by_columns_are_those_rounded_by_blocks(monkeypatch, network):
+    """The two roundings of `compute_growth_arrays` (by blocks of read points, by columns in
+    place past `COLUMN_ROWS` read points) give the same integer corners, on both networks."""
+    from ncsbdd.growth import abstraction
+    p = tiny(-0.5, network)
+    monkeypatch.setattr(abstraction, "COLUMN_ROWS", 1 << 30)
+    blocks = compute_growth_arrays(p)
+    monkeypatch.setattr(abstraction, "COLUMN_ROWS", 1)
+    columns = compute_growth_arrays(p)
+    assert np.array_equal(blocks.lo_off, columns.lo_off) and np.array_equal(blocks.hi_off, columns.hi_off)
+    assert np.array_equal(blocks.delta, columns.delta) and np.ptp(blocks.lo_off) > 0
+
+
+def test_column_rounding_marks_a_flow_that_is_not_finite_as_blocks_do():
+    from ncsbdd.growth.abstraction import _round_blocks, _round_columns
+    rng = np.random.default_rng(0)
+    delta = rng.normal(0, 3, (50, 3, 2, 2))
+    delta[3, 1, 0, 0], delta[7, 2, 1, 1], delta[9, 0, 0, 1] = np.nan, np.inf, 1e300
+    r_step = rng.uniform(0.1, 1.0, (1, 3, 2, 2))
+    mu = np.array([0.2, 0.5])
+    out = [np.empty(delta.shape, dtype=np.int32) for _ in range(4)]
+    _round_blocks(delta, r_step, mu, out[0], out[1])
+    _round_columns(delta, r_step, mu, out[2], out[3])
+    assert np.array_equal(out[0], out[2]) and np.array_equal(out[1], out[3])
+    big = np.iinfo(np.int32).max // 4
+    assert out[0][3, 1, 0, 0] == out[1][3, 1, 0, 0] == big and out[1][9, 0, 0, 1] == big
+
+
 @settings(max_examples=15, deadline=None)
 @given(a=st.floats(-2.0, 1.0), b=st.floats(-1.0, 1.0))
 def test_growth_successors_contain_the_delta_gas_successors(a, b):

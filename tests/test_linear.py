@@ -120,9 +120,15 @@ def test_first_cell_preimages_are_the_boxes_that_hold_a_cell(a):
 
 
 @pytest.mark.parametrize("spec", ["box", "home"])
-def test_first_cell_solver_matches_the_stencil_solver(spec):
+@pytest.mark.parametrize("packed", [True, False])
+def test_first_cell_solver_matches_the_stencil_solver(spec, packed, monkeypatch):
     """Both linear solvers of the ideal network, on a model every coordinate of which is read:
-    the same ranks, input words and iteration counts (and the first-cell one is the default)."""
+    the same ranks, input words and iteration counts (and the first-cell one is the default);
+    also with the index built by its fallback (the keys sorted apart from the codes)."""
+    if not packed:
+        build = frontier.GrowthCellSolver._index
+        monkeypatch.setattr(frontier.GrowthCellSolver, "_index",
+                            lambda self, *args, fits: build(self, *args, fits=False) if not fits else False)
     problem = _problem(0.5, -1.0, 0.1, None)
     model = nb.abstract(problem, backend="explicit")
     game = GrowthGame(model.arrays, problem, problem.specs[spec], problem.theta_s)
@@ -133,6 +139,7 @@ def test_first_cell_solver_matches_the_stencil_solver(spec):
     want = getattr(GrowthIdealSolver(game), run[0])(*run[1])
     for g, w in zip(got, want):
         assert np.array_equal(g, w)
+    assert packed == (frontier.GrowthCellSolver(game).code.dtype == np.uint32)
     assert (got[0] >= 0).any() and (got[0] < 0).any()
 
 

@@ -41,6 +41,9 @@ __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_tab
 #: (read-grid point, input) pairs integrated per numpy call: half the concise pass's chunk, as
 #: each pair also carries its radii over every step of the tube ((pairs, steps, n) arrays)
 CHUNK_PAIRS = 1 << 17
+#: read points from which the integer corners are rounded a column (input, step, coordinate)
+#: at a time, in place (fewer passes and no fresh temporaries per block; below, by blocks)
+COLUMN_ROWS = 1 << 14
 #: points per input on which the flow error is estimated by step doubling: three flows of 2048
 #: points per input, small beside the flow pass of any grid of 10^5 cells, and spread evenly over
 #: the read grid (tests/test_flow_error.py checks the estimate off the sample)
@@ -215,6 +218,48 @@ class GrowthArrays:
         return self.n_states, int(self.n_u * per_n[self.n_min - 1:self.n_max].sum())
 
 
+def _round_blocks(delta, r_step, mu, lo_off, hi_off) -> None:
+    """`compute_growth_arrays`' integer corners by blocks of read points (the same floats as its
+    column loop), for a read grid of few points and many inputs."""
+    big = np.iinfo(np.int32).max // 4
+    rows = max(1, CHUNK_PAIRS // delta.shape[1])
+    for first in range(0, delta.shape[0], rows):  # float temporaries of a block only
+        block = slice(first, first + rows)
+        with np.errstate(invalid="ignore"):
+            lo = np.ceil((delta[block] - r_step) / mu - 0.5 - MEET_TOL)
+            hi = np.floor((delta[block] + r_step) / mu + 0.5 + MEET_TOL)
+        bad = ~np.isfinite(lo) | ~np.isfinite(hi)
+        lo_off[block] = np.where(bad, big, np.clip(lo, -big, big))
+        hi_off[block] = np.where(bad, big, np.clip(hi, -big, big))
+
+
+def _round_columns(delta, r_step, mu, lo_off, hi_off) -> None:
+    """`_round_blocks` a column (input, step, coordinate) at a time, in place: the same floats,
+    fewer passes, and two temporaries in all (a grid of 10^5 and more read points)."""
+    big = np.iinfo(np.int32).max // 4
+    lo, hi = np.empty(delta.shape[0]), np.empty(delta.shape[0])
+    for v, j, d in np.ndindex(*delta.shape[1:]):
+        col, r = delta[:, v, j, d], r_step[0, v, j, d]
+        with np.errstate(invalid="ignore"):  # ceil((delta - r) / mu - 0.5 - tol), floor(... + ...)
+            np.subtract(col, r, out=lo)
+            lo /= mu[d]
+            lo -= 0.5
+            lo -= MEET_TOL
+            np.ceil(lo, out=lo)
+            np.add(col, r, out=hi)
+            hi /= mu[d]
+            hi += 0.5
+            hi += MEET_TOL
+            np.floor(hi, out=hi)
+        bad = ~(np.isfinite(lo) & np.isfinite(hi))
+        np.clip(lo, -big, big, out=lo)
+        np.clip(hi, -big, big, out=hi)
+        if bad.any():
+            lo[bad] = hi[bad] = big
+        lo_off[:, v, j, d] = lo
+        hi_off[:, v, j, d] = hi
+
+
 def _ideal_transitions(a: GrowthArrays) -> int:
     """`GrowthArrays.counts`' transitions on the ideal network (one step, one box per pair), input
     by input on views shaped as the read grid, by blocks of its first axis (small temporaries):
@@ -376,17 +421,11 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
     r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
-    big = np.iinfo(np.int32).max // 4
     lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
-    rows = max(1, CHUNK_PAIRS // n_u)
-    for first in range(0, n_r, rows):  # by blocks of read points: float temporaries of a block only
-        block = slice(first, first + rows)
-        with np.errstate(invalid="ignore"):
-            lo = np.ceil((delta[block] - r_step) / mu - 0.5 - MEET_TOL)
-            hi = np.floor((delta[block] + r_step) / mu + 0.5 + MEET_TOL)
-        bad = ~np.isfinite(lo) | ~np.isfinite(hi)
-        lo_off[block] = np.where(bad, big, np.clip(lo, -big, big))
-        hi_off[block] = np.where(bad, big, np.clip(hi, -big, big))
+    if n_r < COLUMN_ROWS:  # few read points: by blocks of them, whole arrays per numpy call
+        _round_blocks(delta, r_step, mu, lo_off, hi_off)
+    else:
+        _round_columns(delta, r_step, mu, lo_off, hi_off)
     if not np.all(np.isfinite(radius)):
         raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
     arrays = GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,

@@ -67,9 +67,9 @@ class GrowthCellSolver(GrowthIdealSolver):
 
     def _grid(self) -> None:
         """Per move `(xi, u)`: whether its box is finite and inside the grid, and the index of
-        `preimage`: each move `xi * n_u + u` with its box's extent in one integer (`_bits` bits
-        per dimension) and its first cell in the high half, sorted (one sort of nearly sorted
-        runs, input by input on grid-shaped views: no (moves, n) array, no gathers after it)."""
+        `preimage` (`_index`): each move `xi * n_u + u` with its box's extent in one integer
+        (`_bits` bits per dimension) and its first cell in the high half, sorted (one sort of
+        nearly sorted runs, built by blocks on grid-shaped views: no (moves, n) array)."""
         a = self.arrays
         shape = tuple(int(s) for s in a.grid_x.shape)
         n, n_x, n_u = len(shape), a.n_x, self.n_u
@@ -83,14 +83,27 @@ class GrowthCellSolver(GrowthIdealSolver):
             axis[d] = shape[d]
             axes.append(np.arange(shape[d], dtype=itype).reshape(axis))
         lo_all, hi_all = a.lo_off[:, :, 0], a.hi_off[:, :, 0]  # (n_x, n_u, n) int32 views
-        top = 0  # the largest extent of a finite box bounds every move's
-        for d in range(n):
-            for u in range(n_u):
-                lo, hi = lo_all[:, u, d], hi_all[:, u, d]
-                e = np.where((lo > -_BIG) & (hi < _BIG), hi - lo, 0)
-                top = max(top, int(e.max(initial=0)))
-        self._bits = max(1, top.bit_length())
-        fits = n_x * n_u << (self._bits * n) <= 1 << 32 and n_x < 1 << 31
+        # extents take the bits the high half leaves (4 per dimension at most); a box wider
+        # than that (seen while packing) sends the build to the sort of the keys
+        room = 32 - int(n_x * n_u - 1).bit_length()
+        self._bits = min(4, room // n) if n_x < 1 << 31 else 0
+        if self._bits < 1 or not self._index(axes, lo_all, hi_all, fits=True):
+            wide = max(int(np.where((lo_all[..., d] > -_BIG) & (hi_all[..., d] < _BIG),
+                                    hi_all[..., d] - lo_all[..., d], 0).max(initial=0)) for d in range(n))
+            self._bits = max(1, wide.bit_length())
+            self._index(axes, lo_all, hi_all, fits=False)
+        self._offs = np.stack(np.unravel_index(np.arange(int(np.prod(self.extent))), tuple(self.extent)), axis=-1)
+        self.n_p = n_x
+        self.pad = self.unpad = _IDENTITY
+
+    def _index(self, axes, lo_all, hi_all, fits: bool) -> bool:
+        """`_grid`'s index: the moves' codes, `ok`, `indptr`, `extent`; with `fits`, the first
+        cell rides in the high half of each code (one sort), and False is returned (nothing
+        kept) if a box is wider than `_bits` allow; else the keys are sorted apart."""
+        a = self.arrays
+        shape = tuple(int(s) for s in self.shape)
+        n, n_x, n_u = len(shape), a.n_x, self.n_u
+        itype = axes[0].dtype
         self.ok = np.zeros((n_x, n_u), dtype=bool)
         code = np.empty(n_x * n_u, dtype=np.int64)  # trimmed below
         keys = None if fits else np.empty(n_x * n_u, dtype=np.int64)
@@ -126,6 +139,8 @@ class GrowthCellSolver(GrowthIdealSolver):
                 for d in range(n):
                     tmp = ext[d].ravel()[xi].astype(np.int64)
                     extent[d] = max(extent[d], int(tmp.max(initial=-1)) + 1)
+                    if extent[d] > 1 << self._bits:
+                        return False
                     tmp <<= self._bits * (n - 1 - d)
                     out |= tmp
                 key = first.ravel()[xi]
@@ -151,10 +166,7 @@ class GrowthCellSolver(GrowthIdealSolver):
             self.code = code.astype(np.uint32)  # half the bytes kept
         else:
             self.code = code[np.argsort(keys[:at], kind="stable")]
-        del code, keys
-        self._offs = np.stack(np.unravel_index(np.arange(int(np.prod(self.extent))), tuple(self.extent)), axis=-1)
-        self.n_p = n_x
-        self.pad = self.unpad = _IDENTITY
+        return True
 
     def _stencil(self) -> None:
         """No stencil: `preimage` reads the first-cell index of `_grid`."""
