@@ -42,11 +42,22 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
+#: grids up to this many (cell, a, b) blocks also build the relation row by row (the
+#: construction before the factors) and assert it equal to the composed one
+ROWS_CHECK_BLOCKS = 1 << 22
+
+
 def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
-    """Bare flow pass (baseline), the whole array abstraction, and the BDD per variable order."""
+    """Bare flow pass (baseline), the whole array abstraction, and the BDD model per variable
+    order: its factors and states (`bdd_*_seconds`, the model the solver uses), then the
+    relation composed whole from them (`bdd_*_relation_seconds`), asserted equal to the row by
+    row construction on small grids. ``dd`` is imported before the clock, as numpy is for the
+    flow pass."""
     import ncsbdd as nb
     from ncsbdd.abstraction import flow_table
+    from ncsbdd.bdd import Manager
 
+    Manager()  # import dd (and networkx through it) outside the timings
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
     base_rss = rss_mib()
     t0 = time.perf_counter()
@@ -62,10 +73,19 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
         model = nb.ConciseModel(problem, arrays, "bdd", order=order)
         out[f"bdd_{order}_seconds"] = time.perf_counter() - t0
         out[f"bdd_{order}_nodes"] = model.bdd_nodes
+        t0 = time.perf_counter()
+        relation = model.relation
+        out[f"bdd_{order}_relation_seconds"] = time.perf_counter() - t0
+        out[f"bdd_{order}_relation_nodes"] = model.manager.node_count(relation)
+        if arrays.n_x * arrays.n_u ** 2 <= ROWS_CHECK_BLOCKS:
+            assert relation == model.rows_to_bdd(model.holds, "successor")
+            assert model.valid == model.rows_to_bdd(model.holds, "state")
         out["states"], out["transitions"] = model.states, model.transitions
         out[f"bdd_{order}_count_seconds"] = model.count_seconds
     out["bdd_build_over_flow"] = out["bdd_interleaved_seconds"] / flow
+    out["bdd_relation_over_flow"] = out["bdd_interleaved_relation_seconds"] / flow
     out["peak_mib"] = rss_mib() - base_rss
+    out["load_average"] = open("/proc/loadavg").read().split()[:3]
     return out
 
 

@@ -5,6 +5,12 @@ the `SymbolicModel` interface.
 solver quantifies over: the valid states, the relation `xi' = G(s)` of the successors with
 `N' >= 2` and, when `N_min = 1`, the tube ends `x_N(s)` and the one-step map `F(x, u)` that
 give the successors with `N' = 1` (`xi' = F(x_N, u)`, DESIGN.md Sec. 4).
+
+The relation is held partitioned (`BddModel.factors`): with `y = x_{N-1}` the tube point
+before the last, `G(s) = F2(y, b)` and `x_N = F(y, b)`, `y = F^{N-2}(xi, a)`: three kinds of
+BDD over `n_x * n_u` rows each, built in bulk, where the relation whole has one row per
+`(xi, a, b, N)`. The solver takes its pre-images through them (`BddModel.preimage`); the
+relation and the tube ends are composed whole only when asked (`relation`, `end`).
 """
 
 from __future__ import annotations
@@ -43,7 +49,8 @@ ROWS_PER_CALL = 1 << 22
 
 @dataclass(frozen=True)
 class ModelVars:
-    """The model's bit vectors: per state dimension `x`, inputs held `a`, `b`, hold count `n`."""
+    """The model's bit vectors: per state dimension `x`, inputs held `a`, `b`, hold count `n`;
+    `y` (per dimension) the tube point `x_{N-1}` the factors of the relation meet at."""
 
     x: tuple[BitVector, ...]
     x_next: tuple[BitVector, ...]
@@ -53,6 +60,7 @@ class ModelVars:
     b_next: BitVector
     n: BitVector
     n_next: BitVector
+    y: tuple[BitVector, ...] = ()
 
     @property
     def state(self) -> tuple[BitVector, ...]:
@@ -69,15 +77,16 @@ class ModelVars:
 def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelVars:
     shape, n_u, n_max = problem.grid_x.shape, problem.grid_u.size, problem.n_max
     names = [f"x{d}" for d in range(len(shape))]
-    if order == "interleaved":
-        groups = [[(nm, s), (nm + "'", s)] for nm, s in zip(names, shape)]
+    if order == "interleaved":  # y beside x and x': the factors' products meet there
+        groups = [[(nm, s), (nm + "'", s), ("y" + nm[1:], s)] for nm, s in zip(names, shape)]
     else:
         groups = [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
+        groups += [[("y" + nm[1:], s)] for nm, s in zip(names, shape)]
     groups += [[("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)], [("N", n_max + 1), ("N'", n_max + 1)]]
     manager.declare(groups)
     v = manager.vector
     return ModelVars(tuple(v(nm) for nm in names), tuple(v(nm + "'") for nm in names), v("a"), v("a'"),
-                     v("b"), v("b'"), v("N"), v("N'"))
+                     v("b"), v("b'"), v("N"), v("N'"), tuple(v("y" + nm[1:]) for nm in names))
 
 
 class ConciseModel(HeldCounts, SymbolicModel):
@@ -201,16 +210,122 @@ class BddModel(ConciseModel):
     def _build(self, reordering: bool) -> None:
         self.manager = Manager(reordering=reordering)
         self.vars = declare_model_vars(self.manager, self.problem, self.order)
-        self.valid = self.rows_to_bdd(self.holds, "state")
-        self.relation = self.rows_to_bdd(self.holds, "successor")
-        self.end, self.step = None, None
-        if 1 in self.holds:
-            self.end = self.rows_to_bdd(self.holds, "tube_end")
-            self.step = self._step_bdd()
+        arr, v = self.arrays, self.vars
+        # the relation held partitioned, each factor a table of n_x * n_u rows built in bulk:
+        # G(s) = F2(x_{N-1}, b) and x_N = F(x_{N-1}, b), x_{N-1} = F^{N-2}(xi, a) (y = x_{N-1})
+        self.maps = {1: self._table(arr.step, v.y, v.b), 2: self._table(arr.step2, v.y, v.b)}
+        self.before_last = {n: self._table(arr.prefix[n - 2], v.x, v.a, v.y) for n in self.holds if n >= 3}
+        self.step = None
+        if 1 in self.holds:  # F(x, b', x'), the map of the successors with N' = 1
+            self.step = self.manager.swap(self.maps[1], {**dict(zip(v.y, v.x)), v.b: v.b_next})
+        self.valid = self._states()
+        self._relation, self._end = None, None
+
+    def _table(self, values: np.ndarray, source, vector, target=None):
+        """`target = values[source, vector]` where defined, in bulk (`target` default `x'`)."""
+        gx = self.problem.grid_x
+        x, u = np.nonzero(values >= 0)
+        cells = gx.unflat(np.arange(gx.size)).astype(np.int64) - gx.k_lo
+        target = self.vars.x_next if target is None else target
+        return self.manager.from_tuples((*source, vector, *target),
+                                        np.hstack([cells[x], u[:, None], cells[values[x, u]]]))
+
+    def _states(self):
+        """The valid states: every tube point in X, i.e. `F(x_{N-1}, b)` defined, from the factors."""
+        mgr, v = self.manager, self.vars
+        defined = mgr.exist(list(v.x_next), self.maps[1])  # D(y, b)
+        out = mgr.false
+        for n in self.holds:
+            if n == 1:
+                part = mgr.box((*v.x, v.b), [0] * (len(v.x) + 1), [*(x.size - 1 for x in v.x), v.b.size - 1])
+            elif n == 2:
+                part = mgr.swap(defined, dict(zip(v.y, v.x)))
+            else:
+                part = mgr.and_exists(self.before_last[n], defined, list(v.y))
+            out |= mgr.equal_const(v.n, n) & part & mgr.valid(v.a)
+        return out
+
+    def _part(self, column: str, n: int):
+        """`x' = G(s)` (`column="successor"`) or `x' = x_N(s)` (`"tube_end"`) at hold count `n`,
+        composed from the factors (a free for `n <= 2`, but a valid input)."""
+        mgr, v = self.manager, self.vars
+        if column == "tube_end" and n == 1:
+            part = mgr.valid(v.b)
+            for x, x_next in zip(v.x, v.x_next):
+                part &= mgr.equal(x, x_next) & mgr.valid(x)
+            return part & mgr.valid(v.a)
+        table = self.maps[1 if column == "tube_end" or n == 1 else 2]
+        if n <= 2:
+            return mgr.swap(table, dict(zip(v.y, v.x))) & mgr.valid(v.a)
+        return mgr.and_exists(self.before_last[n], table, list(v.y))
+
+    def _composed(self, column: str):
+        mgr, v = self.manager, self.vars
+        out = mgr.false
+        for n in self.holds:
+            out |= mgr.equal_const(v.n, n) & self._part(column, n)
+        return out
+
+    @property
+    def relation(self):
+        """`G(s, x')`: the successors' first sample for `N' >= 2`, one BDD over
+        `(x, a, b, N, x')`, composed from the factors on first use (the solver never needs it
+        whole: `preimage`)."""
+        if self._relation is None:
+            self._relation = self._composed("successor")
+        return self._relation
+
+    @property
+    def end(self):
+        """`End(s, x')`: the tube end `x_N(s)`, when `N_min = 1` (else None), composed on first use."""
+        if 1 not in self.holds:
+            return None
+        if self._end is None:
+            self._end = self._composed("tube_end")
+        return self._end
+
+    def preimage(self, w, column: str = "successor", n_values=None, within=None):
+        """`exists x'. R(s, x') and w` for `R` the relation `x' = G(s)` (`column="successor"`) or
+        `x' = x_N(s)` (`"tube_end"`), at the hold counts `n_values` (default the model's).
+
+        Taken through the factors, never the relation whole: with `T` the map of `column`
+        (`F2`, or `F` for the tube end and for `N = 1`), `M(y, ...) = exists x'. T(y, b, x')
+        and w` once, then per hold count `exists y. P_N(xi, a, y) and M` (`y := xi` for
+        `N <= 2`). `w` must not depend on `x`, `y`, `a` or `N`; the result is over `x, a, b, N`
+        and `w`'s other vectors, with `a` left free for `N <= 2` unless `within` (a set over
+        the states and any other vectors) is given: each hold count's part is then restricted
+        to it before the parts are joined.
+        """
+        mgr, v = self.manager, self.vars
+        n_values = self.holds if n_values is None else n_values
+        through: dict = {}
+        out = mgr.false
+        for n in n_values:
+            at = None if within is None else mgr.cofactor(within, {v.n: n})
+            if at is not None and at == mgr.false:
+                continue
+            if column == "tube_end" and n == 1:  # x_N = xi
+                part = mgr.swap(w, dict(zip(v.x_next, v.x)))
+            else:
+                k = 1 if column == "tube_end" or n == 1 else 2
+                if k not in through:
+                    through[k] = mgr.and_exists(self.maps[k], w, list(v.x_next))
+                part = (mgr.swap(through[k], dict(zip(v.y, v.x))) if n <= 2
+                        else mgr.and_exists(self.before_last[n], through[k], list(v.y)))
+            out |= mgr.equal_const(v.n, n) & (part if at is None else part & at)
+        return out
+
+    @property
+    def factors(self) -> dict:
+        """The BDDs the relation is held as, by name: `map1` (`F(y, b, x')`), `map2`
+        (`F2(y, b, x')`) and `before_last{N}` (`y = F^{N-2}(xi, a)`, `N >= 3`)."""
+        return {"map1": self.maps[1], "map2": self.maps[2],
+                **{f"before_last{n}": u for n, u in self.before_last.items()}}
 
     @property
     def bdd_nodes(self) -> int:
-        return self.manager.node_count(self.relation)
+        """Nodes of the relation as held: its factors `F2` and `P_N`, summed."""
+        return sum(self.manager.node_count(u) for u in (self.maps[2], *self.before_last.values()))
 
     @property
     def var_order(self) -> list[str]:
@@ -288,13 +403,6 @@ class BddModel(ConciseModel):
             u |= part if v.a in vectors else part & mgr.valid(v.a)  # a free, but a valid input
         return u
 
-    def _step_bdd(self):
-        """`F(x, b', x')`: the one-step map, the input as `b'` (the successor's input `u`)."""
-        arr, gx, v = self.arrays, self.problem.grid_x, self.vars
-        x, u = np.nonzero(arr.step >= 0)
-        rows = np.hstack([gx.unflat(x) - gx.k_lo, u[:, None], gx.unflat(arr.step[x, u]) - gx.k_lo])
-        return self.manager.from_tuples((*v.x, v.b_next, *v.x_next), rows)
-
     def _valid_next(self):
         mgr, v = self.manager, self.vars
         return mgr.rename(self.valid, {**dict(zip(v.x, v.x_next)), v.a: v.b, v.b: v.b_next, v.n: v.n_next})
@@ -328,15 +436,22 @@ class BddModel(ConciseModel):
         return (*v.state, *v.x_next, v.b_next, v.n_next)
 
     def _count(self) -> tuple[int, int]:
+        """The arrays' exact counts (`ConciseArrays.counts`): the BDDs are built from the same
+        arrays, and counting the transitions on them needs the relation whole (`bdd_counts`,
+        the cross-check of the tests)."""
+        return self.arrays.counts()
+
+    def bdd_counts(self) -> tuple[int, int]:
+        """`(states, transitions)` counted on the BDDs: the relation composed whole."""
         mgr, v = self.manager, self.vars
         return (mgr.count(self.valid, v.state),
                 mgr.count(self.transition_bdd(), self.transition_vectors)
                 + mgr.count(self.one_transition_bdd(), (*v.state, v.b_next)))
 
     def _backend_files(self) -> dict[str, bytes]:
-        roots = {"valid": self.valid, "relation": self.relation}
-        if self.end is not None:
-            roots.update(end=self.end, step=self.step)
+        roots = {"valid": self.valid, **self.factors}
+        if self.step is not None:
+            roots["step"] = self.step
         buf = io.BytesIO()
         self.manager.dump(buf, roots)
         return {"bdds.npz": buf.getvalue()}
@@ -351,10 +466,15 @@ class BddModel(ConciseModel):
         have = {v.name: v for v in self.manager.vectors}
         wrong = [v.name for v in (*self.vars.state, *self.vars.state_next) if have.get(v.name) != v]
         stored.require(not wrong, f"its vectors {wrong} are not those of this problem's model", "bdds.npz")
-        names = {"valid", "relation"} | ({"end", "step"} if 1 in self.holds else set())
+        missing = [v.name for v in self.vars.y if have.get(v.name) != v]
+        stored.require(not missing, f"its vectors {missing} are not those of this problem's model", "bdds.npz")
+        lasts = [n for n in self.holds if n >= 3]
+        names = {"valid", "map1", "map2", *(f"before_last{n}" for n in lasts)} | ({"step"} if 1 in self.holds else set())
         stored.require(set(roots) == names, f"holds the BDDs {sorted(roots)}, expected {sorted(names)}", "bdds.npz")
-        self.valid, self.relation = roots["valid"], roots["relation"]
-        self.end, self.step = roots.get("end"), roots.get("step")
+        self.valid, self.step = roots["valid"], roots.get("step")
+        self.maps = {1: roots["map1"], 2: roots["map2"]}
+        self.before_last = {n: roots[f"before_last{n}"] for n in lasts}
+        self._relation, self._end = None, None
 
 
 def abstract_concise(problem: Problem, backend: str = "bdd", order: str = "interleaved",
@@ -372,8 +492,8 @@ def abstract_concise(problem: Problem, backend: str = "bdd", order: str = "inter
     """
     if backend not in BACKENDS:
         raise ParameterError("abstract", "backend", f"expected one of {BACKENDS}, got {backend!r}")
-    if backend == "bdd":  # relation tuples, about 0.4 BDD nodes per pair at ~40 bytes a node
-        rows = problem.grid_x.size * problem.grid_u.size ** 2 * problem.n_max
+    if backend == "bdd":  # the factors' rows, a few BDD nodes per row at ~40 bytes a node
+        rows = problem.grid_x.size * problem.grid_u.size * (problem.n_max + 2)
         guard(estimate_bytes(problem) + 16 * rows, f"the BDD model of {problem.name}",
               "coarsen mu_x or mu_u, shrink the state domain, or decide it on the fly from x0 (ncsbdd synth --lazy)")
     arrays = compute_arrays(problem, quiet=quiet, workers=workers, scheduler=scheduler, dask_local=dask_local)

@@ -34,6 +34,7 @@ def check_against_naive(problem):
     for backend in ("explicit", "bdd"):
         model = nb.abstract(problem, backend=backend)
         assert (model.states, model.transitions) == (len(states), len(transitions))
+    assert model.bdd_counts() == (len(states), len(transitions))  # counted on the BDDs themselves
     return states, transitions, model
 
 
@@ -191,3 +192,27 @@ def test_valid_states_from_the_complement_are_those_from_their_rows(make):
         part = mgr.from_tuples(vectors, rows)
         from_rows |= part if v.a in vectors else part & mgr.valid(v.a)
     assert inverted and model.valid == from_rows
+
+
+@pytest.mark.parametrize("make,order", [(loop_a_problem, "interleaved"), (loop_a_problem, "blocked"),
+                                        (loop_b_problem, "interleaved")])
+def test_relation_from_the_factors_is_the_one_built_row_by_row(make, order):
+    """The model holds `G` as its factors (`F2(y, b)`, `y = F^{N-2}(xi, a)`): the relation and
+    the tube ends composed from them, and the states, are the BDDs of the rows of every block,
+    and the pre-image through the factors is the relational product with the whole relation."""
+    model = nb.abstract(make(mu_x=0.1, mu_u=2.5), backend="bdd", order=order)
+    mgr, v = model.manager, model.vars
+    assert model.relation == model.rows_to_bdd(model.holds, "successor") != mgr.false
+    assert model.valid == model.rows_to_bdd(model.holds, "state")
+    if 1 in model.holds:
+        assert model.end == model.rows_to_bdd(model.holds, "tube_end")
+    assert model.bdd_counts() == model.arrays.counts()
+    # a set over (x', b, b'): the pre-image of its even cells, by both routes
+    w = mgr.from_tuples((*v.x_next, v.b, v.b_next), np.array(
+        [[i, j, u, u2] for i in range(0, v.x_next[0].size, 2) for j in range(v.x_next[1].size)
+         for u in (0, 1) for u2 in (1, 2)]))
+    for column, whole in (("successor", model.relation), ("tube_end", model.end)):
+        if whole is not None:
+            # a is left free for N <= 2 (the relation says a valid input)
+            assert model.preimage(w, column) & mgr.valid(v.a) == mgr.and_exists(whole, w, list(v.x_next)) != mgr.false
+            assert model.preimage(w, column, within=model.valid) == mgr.and_exists(whole, w, list(v.x_next)) & model.valid

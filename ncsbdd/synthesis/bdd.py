@@ -17,9 +17,11 @@ the successor `xi' = F(x_N, u)` with `N' = 1`::
     CPre(s, p)           = exists b'. A and B
 
 With `N_min >= 2`, `B` is true and `exists b'` moves inside: `CPre = exists x'. G and (exists b'. H)`.
-`cpre(Z, among)` restricts `G` and `End` to the states of `among` before each product (a
-safety game's iterates shrink, an attractor's step is needed only outside it), and takes
-`exists b'. A and B` in one pass, without forming `A and B`.
+`A` and `B` are pre-images under `G` and `End`, taken through the model's factors
+(`BddModel.preimage`: `exists y. P_N(xi, a, y) and exists x'. F2(y, b, x') and H`), never the
+relation whole; `cpre(Z, among)` restricts each hold count's part to the states of `among`
+before the parts are joined (a safety game's iterates shrink, an attractor's step is needed only
+outside it), and takes `exists b'. A and B` in one pass, without forming `A and B`.
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
@@ -145,8 +147,11 @@ class BddGame:
     p: BitVector
     p_next: BitVector
     close: BDD
-    relation: BDD
-    end: BDD | None
+    #: the model states of the entries of `close` (`exists p. Close`)
+    states: BDD
+    #: the hold counts the successor relation is taken at: the model's, and 1 for the initial
+    #: blocks when `N_min > 1`
+    n_values: tuple
     step: BDD | None
     post: BDD
     hold_range: BDD
@@ -169,18 +174,14 @@ class BddGame:
         name = f"p{len(mgr.vectors)}"  # fresh names: a model may host several games
         p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]])
         product = SymbolicProduct(model.arrays, paths, theta_s, model.problem.a0, model.problem.initial_mask())
-        relation = model.relation
-        if model.n_min > 1:  # initial blocks (x0, a0, a0, 1) are not model states: add their rows
-            first_blocks = model.rows_to_bdd([1], "successor")
-            relation = relation | (first_blocks & mgr.equal_const(v.a, product.a0)
-                                   & mgr.equal_const(v.b, product.a0))
         post = mgr.from_tuples((p, p_next), paths.post)
         close, final, accept, marked = _product_bdds(model, automaton, paths, theta_s, p)
-        # CPre is always taken inside Close: keep only the relation rows of product states
+        # CPre is always taken inside Close: its pre-images are restricted to the product states
+        # (the initial blocks (x0, a0, a0, 1) when N_min > 1 among them)
         states = mgr.exist([p], close)
-        end = None if model.end is None else model.end & states
+        n_values = tuple(sorted(set(model.holds) | {1}))
         hold_range = mgr.range(v.n_next, max(2, model.n_min), model.n_max) if model.n_max >= 2 else mgr.false
-        return cls(model, product, p, p_next, close, relation & states, end, model.step, post, hold_range,
+        return cls(model, product, p, p_next, close, states, n_values, model.step, post, hold_range,
                    final, accept, marked)
 
     @property
@@ -215,10 +216,9 @@ class BddGame:
         return self.manager.forall([v.n_next], ~self.hold_range | k)
 
     def _states(self, among: BDD | None) -> BDD:
-        """The model states `s` of the entries `(s, p)` of `among`; all when None or `Close` (the
-        relations hold only rows of product states already)."""
+        """The model states `s` of the entries `(s, p)` of `among`; those of `Close` when None."""
         if among is None or among == self.close:
-            return self.manager.true
+            return self.states
         return self.manager.exist([self.p], among)
 
     def _one(self, k: BDD, states: BDD) -> BDD:
@@ -227,12 +227,12 @@ class BddGame:
         k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
         m = mgr.and_exists(self.step, k1, list(v.x_next))
         m = mgr.rename(m, {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-        return mgr.and_exists(self.end & states, m, list(v.x_next))
+        return self.model.preimage(m, "tube_end", within=states)
 
     def _two(self, h: BDD, states: BDD) -> BDD:
-        """`A` at `states`: relational product of `G` with `H(a' := b)` (a free `b'` stays free)."""
-        mgr, v = self.manager, self.model.vars
-        return mgr.and_exists(self.relation & states, mgr.rename(h, {v.a_next: v.b}), list(v.x_next))
+        """`A` at `states`: the pre-image under `G` of `H(a' := b)` (a free `b'` stays free)."""
+        v = self.model.vars
+        return self.model.preimage(self.manager.rename(h, {v.a_next: v.b}), "successor", self.n_values, states)
 
     def _parts(self, z: BDD, among: BDD | None) -> tuple[BDD, BDD]:
         """`(A, B)` of `z` at the states of `among`; those of the last call are kept (a safety
@@ -241,7 +241,7 @@ class BddGame:
             return self._last_parts[1]
         mgr, states, k = self.manager, self._states(among), self._k(z)
         two = self._two(self._h(k), states) if self.model.n_max >= 2 else mgr.true
-        parts = (two, mgr.true if self.end is None else self._one(k, states))
+        parts = (two, mgr.true if self.step is None else self._one(k, states))
         self._last_parts = ((z, among), parts)
         return parts
 
@@ -274,7 +274,7 @@ class BddGame:
         if marked is not None:
             return self._marks.cpre(z, among, marked)
         mgr, v = self.manager, self.model.vars
-        if self.end is None:  # N_min >= 2: nothing depends on b' but H
+        if self.step is None:  # N_min >= 2: nothing depends on b' but H
             out = self._two(mgr.exist([v.b_next], self._h(self._k(z))), self._states(among))
             return out if among is None else out & among
         two, one = self._parts(z, among)
