@@ -315,6 +315,32 @@ class BddModel(ConciseModel):
             out |= mgr.equal_const(v.n, n) & (part if at is None else part & at)
         return out
 
+    def compose(self, c, n_values=None, within=None, at_one=None):
+        """`OR_N [N] and exists y. P_N(xi, a, y) and c(y, ...)`: a set `c` over the tube point
+        `y = x_{N-1}` (and vectors other than `x`, `a`, `N`) read back at the states, `y := xi`
+        for `N = 2`; for `N = 1` the set `at_one` (over `x`, default false). Each hold count's
+        part is restricted to `within` (a set over the states and other vectors) when given.
+
+        `P_N` is a function of `(xi, a)`, so the conjunction of two such sets is the set of the
+        conjunction of their `c`: a solver conjoins and quantifies at the tube point, over
+        `n_x * n_u` rows, and reads back once (`synthesis.bdd`).
+        """
+        mgr, v = self.manager, self.vars
+        n_values = self.holds if n_values is None else n_values
+        out = mgr.false
+        for n in n_values:
+            at = None if within is None else mgr.cofactor(within, {v.n: n})
+            if at is not None and at == mgr.false:
+                continue
+            if n == 1:
+                part = mgr.false if at_one is None else at_one
+            elif n == 2:
+                part = mgr.swap(c, dict(zip(v.y, v.x)))
+            else:
+                part = mgr.and_exists(self.before_last[n], c, list(v.y))
+            out |= mgr.equal_const(v.n, n) & (part if at is None else part & at)
+        return out
+
     @property
     def factors(self) -> dict:
         """The BDDs the relation is held as, by name: `map1` (`F(y, b, x')`), `map2`

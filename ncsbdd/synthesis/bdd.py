@@ -159,7 +159,7 @@ class BddGame:
     accept: BDD
     #: the entries whose block the spec marks: the moves from them are `fixpoint`'s marked moves
     marked: BDD | None = None
-    #: `((z, among), (A, B))` of the last `_parts`
+    #: `(z, (MM, MM1))` of the last `_parts`
     _last_parts: tuple | None = field(default=None, init=False, repr=False)
     #: `[(z, layer, enabled(z, layer))]` of the attractor steps that continue one another: the
     #: strategy asks for each layer's pairs at the `z` that found it
@@ -221,29 +221,39 @@ class BddGame:
             return self.states
         return self.manager.exist([self.p], among)
 
-    def _one(self, k: BDD, states: BDD) -> BDD:
-        """`B(s, b', p)` at `states`: the successor with `N' = 1` under `b'` is in `z`."""
-        mgr, v = self.manager, self.model.vars
-        k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
-        m = mgr.and_exists(self.step, k1, list(v.x_next))
-        m = mgr.rename(m, {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-        return self.model.preimage(m, "tube_end", within=states)
+    def _parts(self, z: BDD) -> tuple[BDD, BDD]:
+        """`(A and B)` of `z` at the tube point: `(MM(y, b, b', p), MM1(x, b, b', p))`, the
+        pairs through `y = x_{N-1}` for `N >= 2` and those of the blocks of one sample.
 
-    def _two(self, h: BDD, states: BDD) -> BDD:
-        """`A` at `states`: the pre-image under `G` of `H(a' := b)` (a free `b'` stays free)."""
-        v = self.model.vars
-        return self.model.preimage(self.manager.rename(h, {v.a_next: v.b}), "successor", self.n_values, states)
-
-    def _parts(self, z: BDD, among: BDD | None) -> tuple[BDD, BDD]:
-        """`(A, B)` of `z` at the states of `among`; those of the last call are kept (a safety
-        game's strategy asks again for the `z` and `among` of its last `cpre`)."""
-        if self._last_parts is not None and self._last_parts[0] == (z, among):
+        `A = exists x'. G(s, x') and H'` and `B = exists x'. End(s, x') and M` with `G = F2(y, b)`
+        and `End = F(y, b)` at the one `y = P_N(xi, a)` of a state: `A and B` is `P_N` composed
+        with `MM = (exists x'. F2 and H') and (exists x'. F and M)` (`BddModel.compose`). Those
+        of the last `z` are kept (the strategy asks again for the `z` of a `cpre`).
+        """
+        if self._last_parts is not None and self._last_parts[0] == z:
             return self._last_parts[1]
-        mgr, states, k = self.manager, self._states(among), self._k(z)
-        two = self._two(self._h(k), states) if self.model.n_max >= 2 else mgr.true
-        parts = (two, mgr.true if self.step is None else self._one(k, states))
-        self._last_parts = ((z, among), parts)
+        mgr, v, maps = self.manager, self.model.vars, self.model.maps
+        k = self._k(z)
+        x_next, to_x = list(v.x_next), dict(zip(v.y, v.x))
+        if self.model.n_max >= 2:
+            h = mgr.rename(self._h(k), {v.a_next: v.b})  # H'(x', b, b', p)
+            two, two_at_one = mgr.and_exists(maps[2], h, x_next), mgr.swap(mgr.and_exists(maps[1], h, x_next), to_x)
+        else:
+            two = two_at_one = mgr.true
+        if self.step is None:
+            parts = (two, two_at_one)
+        else:  # the successor with N' = 1 under b': M(x', b, b', p), from the tube end x_N
+            k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
+            m = mgr.rename(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
+            parts = (two & mgr.and_exists(maps[1], m, x_next), two_at_one & mgr.swap(m, dict(zip(v.x_next, v.x))))
+        self._last_parts = (z, parts)
         return parts
+
+    def _pairs(self, z: BDD, among: BDD | None) -> BDD:
+        """`A and B` at the entries of `among` (of `Close` when None): `(s, p, b')`."""
+        mm, mm1 = self._parts(z)
+        out = self.model.compose(mm, self.n_values, self._states(among), mm1)
+        return out & (self.close if among is None else among)
 
     @cached_property
     def _marks(self) -> EntryMarks:
@@ -259,31 +269,28 @@ class BddGame:
             for z_k, layer, pairs in self._layers:
                 if z_k == z and layer == among:
                     return pairs
-        two, one = self._parts(z, among)
-        out = two & one
-        return out if among is None else out & among
+        return self._pairs(z, among)
 
     def cpre(self, z: BDD, among: BDD | None = None, marked: BDD | None = None) -> BDD:
         """The robust controllable predecessor of `z` (see the module docstring), within
-        `among` when given: every relational product is taken at the states of `among` only.
-        With `marked`, the successors of a marked entry may lie in `marked` (`fixpoint`).
+        `among` when given. With `marked`, the successors of a marked entry may lie in `marked`
+        (`fixpoint`).
 
+        `exists b'` is taken at the tube point, before the states are read back
+        (`BddModel.compose`): `exists b'. (A and B)` is `P_N` composed with `exists b'. MM`.
         At an attractor's step (`among` outside `z`) the pairs of the entries it adds are kept
-        for the strategy, from the products in hand.
+        for the strategy.
         """
         if marked is not None:
             return self._marks.cpre(z, among, marked)
         mgr, v = self.manager, self.model.vars
-        if self.step is None:  # N_min >= 2: nothing depends on b' but H
-            out = self._two(mgr.exist([v.b_next], self._h(self._k(z))), self._states(among))
-            return out if among is None else out & among
-        two, one = self._parts(z, among)
-        out = mgr.and_exists(two, one, [v.b_next])
-        if among is None:
+        mm, mm1 = self._parts(z)
+        c, c1 = mgr.exist([v.b_next], mm), mgr.exist([v.b_next], mm1)
+        out = self.model.compose(c, self.n_values, self._states(among), c1)
+        out &= self.close if among is None else among
+        if among is None or out == mgr.false or (among & z) != mgr.false:
             return out
-        out &= among
-        if out != mgr.false and (among & z) == mgr.false:
-            if not (self._layers and (self._layers[-1][0] | self._layers[-1][1]) == z):
-                self._layers = []  # not the next step of the same attractor: start again
-            self._layers.append((z, out, (two & out) & one))
+        if not (self._layers and (self._layers[-1][0] | self._layers[-1][1]) == z):
+            self._layers = []  # not the next step of the same attractor: start again
+        self._layers.append((z, out, self._pairs(z, out)))
         return out
