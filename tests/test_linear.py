@@ -124,11 +124,13 @@ def test_first_cell_preimages_are_the_boxes_that_hold_a_cell(a):
 def test_first_cell_solver_matches_the_stencil_solver(spec, packed, monkeypatch):
     """Both linear solvers of the ideal network, on a model every coordinate of which is read:
     the same ranks, input words and iteration counts (and the first-cell one is the default);
-    also with the index built by its fallback (the keys sorted apart from the codes)."""
-    if not packed:
+    also with the index built by its fallbacks (the keys sorted apart from the codes, the
+    extents tested per dimension)."""
+    if not packed:  # and the extents compared dimension by dimension
         build = frontier.GrowthCellSolver._index
         monkeypatch.setattr(frontier.GrowthCellSolver, "_index",
                             lambda self, *args, fits: build(self, *args, fits=False) if not fits else False)
+        monkeypatch.setattr(frontier, "PASSES_MAX", 0)
     problem = _problem(0.5, -1.0, 0.1, None)
     model = nb.abstract(problem, backend="explicit")
     game = GrowthGame(model.arrays, problem, problem.specs[spec], problem.theta_s)

@@ -218,6 +218,28 @@ class GrowthArrays:
         return self.n_states, int(self.n_u * per_n[self.n_min - 1:self.n_max].sum())
 
 
+def _affine_boxes(affine, axes: list, sub: tuple, steps: int, r_sensed: np.ndarray, mu: np.ndarray):
+    """`(delta, lo_off, hi_off)` of a field affine in the state (`affine.affine_deltas`), by
+    blocks of the read grid's first axis, each block's corners rounded while it is in cache
+    (`_round_columns`: the same floats as `compute_growth_arrays`' other paths)."""
+    n_u, n = affine[1].shape
+    per = int(np.prod(sub[1:]))
+    delta = np.empty((sub[0] * per, n_u, steps, n))
+    lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
+    r_step = r_sensed[None, :, 1:, :]
+    rows = max(1, CHUNK_PAIRS // 2 // per)
+    for r0 in range(0, sub[0], rows):
+        r1 = min(r0 + rows, sub[0])
+        part = [x[r0:r1] if np.ndim(x) and x.shape[0] > 1 else x for x in axes]  # the first read axis, cut
+        block = slice(r0 * per, r1 * per)
+        affine_deltas(*affine, part, (r1 - r0,) + sub[1:], steps, out=delta[block])
+        if per * (r1 - r0) >= COLUMN_ROWS // 4:
+            _round_columns(delta[block], r_step, mu, lo_off[block], hi_off[block])
+        else:
+            _round_blocks(delta[block], r_step, mu, lo_off[block], hi_off[block])
+    return delta, lo_off, hi_off
+
+
 def _round_blocks(delta, r_step, mu, lo_off, hi_off) -> None:
     """`compute_growth_arrays`' integer corners by blocks of read points (the same floats as its
     column loop), for a read grid of few points and many inputs."""
@@ -402,8 +424,8 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     if affine is not None:  # the same floats as the loop below (`affine.affine_deltas`)
         sample = read_points(gx, free, np.linspace(0, n_r - 1, min(n_r, ERROR_SAMPLES)).astype(np.int64))
         L, error = growth_parameters(problem, sample)  # the flow error on the loop's own sample
-        delta = affine_deltas(*affine, axes, sub, steps)
         radius = box_table(problem, np.repeat(sample[:1], n_u, axis=0), np.arange(n_u), steps, L, error)[1]
+        delta, lo_off, hi_off = _affine_boxes(affine, axes, sub, steps, radius + plant.measurement_error, gx.mu)
     else:
         L, error = growth_parameters(problem, points)
         delta = np.empty((n_r, n_u, steps, plant.n))
@@ -421,11 +443,12 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
     flow_seconds = time.perf_counter() - t0
     mu = gx.mu
     r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
-    lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
-    if n_r < COLUMN_ROWS:  # few read points: by blocks of them, whole arrays per numpy call
-        _round_blocks(delta, r_step, mu, lo_off, hi_off)
-    else:
-        _round_columns(delta, r_step, mu, lo_off, hi_off)
+    if affine is None:  # (the affine boxes are rounded with their flow)
+        lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
+        if n_r < COLUMN_ROWS:  # few read points: by blocks of them, whole arrays per numpy call
+            _round_blocks(delta, r_step, mu, lo_off, hi_off)
+        else:
+            _round_columns(delta, r_step, mu, lo_off, hi_off)
     if not np.all(np.isfinite(radius)):
         raise ParameterError("growth bound", "radius", "beta(r, u) is not finite")
     arrays = GrowthArrays(gx, gu, 1 if ideal else problem.n_min, 1 if ideal else problem.n_max, ideal,

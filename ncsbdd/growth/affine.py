@@ -50,14 +50,16 @@ def read_axes(grid_x, free: np.ndarray) -> tuple[list, tuple]:
     return axes, shape
 
 
-def affine_deltas(M: np.ndarray, c: np.ndarray, axes: list, shape: tuple, steps: int) -> np.ndarray:
+def affine_deltas(M: np.ndarray, c: np.ndarray, axes: list, shape: tuple, steps: int,
+                  out: np.ndarray | None = None) -> np.ndarray:
     """`delta` of `abstraction.GrowthArrays`, `(K, n_u, steps, n)`, for a field affine in the
     state (`affine_flow`'s `(M, c)`) from the read grid's axes (`read_axes`): the centre of
     `B_{j+2}` minus the point, with the products summed in the order of `box_table`'s einsum
-    (the same floats), on grid-shaped broadcasts (the first step touches no `(K, n)` array)."""
+    (the same floats), on grid-shaped broadcasts (the first step touches no `(K, n)` array);
+    written into `out` when given."""
     n_u, n = c.shape
     K = int(np.prod(shape))
-    out = np.empty((K, n_u, steps, n))
+    out = np.empty((K, n_u, steps, n)) if out is None else out
     for u in range(n_u):
         x = axes
         for j in range(steps):

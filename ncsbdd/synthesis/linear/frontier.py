@@ -30,6 +30,11 @@ from .growth import GrowthIdealSolver
 __all__ = ["GrowthCellSolver", "takes"]
 
 
+#: the largest table of `GrowthCellSolver._passes` (offsets x packed extents); past it the
+#: extents are compared dimension by dimension
+PASSES_MAX = 1 << 16
+
+
 class _Identity:
     """`pad` and `unpad` of a grid without padding: a cell's move-space index is its own."""
 
@@ -200,27 +205,53 @@ class GrowthCellSolver(GrowthIdealSolver):
     # ---- pre-images -------------------------------------------------------------------------
 
     def preimage(self, cells: np.ndarray) -> np.ndarray:
-        """Moves `xi * n_u + u` whose box holds one of `cells`, once per (cell, move)."""
+        """Moves `xi * n_u + u` whose box holds one of `cells`, once per (cell, move): those
+        whose first cell is `y - o` and whose extent passes `o`, for each offset `o`."""
         cells = np.asarray(cells, dtype=np.int64)
         n, offs = self.shape.size, self._offs
         k = np.unravel_index(cells, tuple(self.shape))
         key = (cells[None, :] - (offs @ self.strides)[:, None]).ravel()  # first cells y - o, per o
         valid = np.ones((offs.shape[0], cells.size), dtype=bool)
         for d in range(n):
-            valid &= k[d][None, :] >= offs[:, d:d + 1]
+            if offs[:, d].any():  # y - o stays on the grid along d
+                valid &= k[d][None, :] >= offs[:, d:d + 1]
         valid = valid.ravel()
-        which = np.repeat(np.arange(offs.shape[0]), cells.size)[valid]
         key = key[valid]
         start = self.indptr[key]
         lengths = self.indptr[key + 1] - start
         at = _ranges(start, lengths)
-        o = offs[np.repeat(which, lengths)]  # (T, n): the offset each candidate was looked up by
         code = self.code[at].astype(np.int64)
-        keep = np.ones(at.size, dtype=bool)
-        mask = (1 << self._bits) - 1
-        for d in range(n):
-            keep &= (code >> (self._bits * (n - 1 - d))) & mask >= o[:, d]
-        return code[keep] >> (self._bits * n)
+        which = np.repeat(self._which(cells.size)[valid], lengths)  # the offset each was looked up by
+        b = self._bits
+        if offs.shape[0] << (b * n) <= PASSES_MAX:  # one lookup per candidate
+            keep = self._passes[which, code & ((1 << (b * n)) - 1)]
+        else:
+            keep = np.ones(at.size, dtype=bool)
+            for d in range(n):
+                keep &= (code >> (b * (n - 1 - d))) & ((1 << b) - 1) >= offs[which, d]
+        return code[keep] >> (b * n)
+
+    def _which(self, size: int) -> np.ndarray:
+        """`repeat(arange(len(offs)), size)`, narrow, kept for the largest `size` asked."""
+        w = self.__dict__.get("_which_cache")
+        if w is None or w.shape[1] < size:
+            w = self._which_cache = np.repeat(np.arange(self._offs.shape[0], dtype=np.int16)[:, None],
+                                              max(size, 2 * (0 if w is None else w.shape[1])), axis=1)
+        return w[:, :size].ravel()
+
+    @property
+    def _passes(self) -> np.ndarray:
+        """`(offsets, 2 ** (bits n))` bool: the packed extent `e` passes offset `o` (`e >= o`
+        on every dimension), made once."""
+        t = self.__dict__.get("_passes_table")
+        if t is None:
+            n, b = self.shape.size, self._bits
+            e = np.arange(1 << (b * n), dtype=np.int64)
+            t = np.ones((self._offs.shape[0], e.size), dtype=bool)
+            for d in range(n):
+                t &= ((e >> (b * (n - 1 - d))) & ((1 << b) - 1))[None, :] >= self._offs[:, d:d + 1]
+            self._passes_table = t
+        return t
 
     # ---- safety by a frontier ---------------------------------------------------------------
 
@@ -253,7 +284,8 @@ class GrowthCellSolver(GrowthIdealSolver):
         (`rank` int8; `words` uint8 when there are at most 8 inputs: the same bits)."""
         size = (self.n_q + 1) * self.n_s
         good = {qc: self.ok.copy() for qc in self.counted}  # Z starts as Close: every valid move
-        rank = np.where(close, 0, -1).astype(np.int8)  # 0 on Z, -1 elsewhere: a byte each
+        rank = np.zeros(size, dtype=np.int8)  # 0 on Z, -1 elsewhere: a byte each
+        rank[~close] = -1
         gone = np.flatnonzero(~close)
         cand = None  # None: every entry of Close, evaluated densely
         if gone.size:
