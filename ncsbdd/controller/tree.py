@@ -139,12 +139,15 @@ def _width(a: np.ndarray) -> int:
 #: vehicle (48,158 rows): greedy 7,093 nodes; 2 candidates 6,525, 3 6,219, 4 6,115 (with the
 #: pruning), for about 4, 7 and 9 times the greedy's work. 0: the greedy alone.
 LOOKAHEAD = 3
-#: the lookahead's work at most this many times the greedy's, and at most `LOOKAHEAD_MAX` (in
-#: rows split; the tree is never larger than the greedy's, however little is spent)
+#: the lookahead's work at most this many times the greedy's, and at most `LOOKAHEAD_MAX`: it
+#: bounds the time on large trees (SENSE's NCS vehicle, 2.4e5 nodes, gets a part of it; the
+#: SCOTS vehicle and loop a all of it). The tree is never larger than the greedy's, however
+#: little is spent.
 LOOKAHEAD_WORK = 10.0
-LOOKAHEAD_MAX = 16_000_000
-#: a split's work counted as its rows and this many (what a split costs beyond its rows)
-SPLIT_ROWS = 100
+LOOKAHEAD_MAX = 20_000_000
+#: a split's work counted as its rows and this many (what a split costs beyond its rows, in
+#: numpy calls: about 400 rows' worth)
+SPLIT_ROWS = 400
 
 
 def build_tree(x: np.ndarray, allowed: np.ndarray, names, *, prefer: np.ndarray | None = None,
