@@ -90,8 +90,12 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
 
 
 def synthesis_case(spec: str, mu_x: float, mu_u: float, backend: str, name: str | None = None) -> dict:
-    """Abstraction plus synthesis of the file's spec (or the one named) on one backend."""
+    """Abstraction plus synthesis of the file's spec (or the one named) on one backend (``dd``
+    imported before the clock on both, as numpy and scipy are)."""
     import ncsbdd as nb
+    from ncsbdd.bdd import Manager
+
+    Manager()
 
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
     base_rss = rss_mib()
