@@ -219,25 +219,29 @@ class GrowthArrays:
 
 
 def _affine_boxes(affine, axes: list, sub: tuple, steps: int, r_sensed: np.ndarray, mu: np.ndarray):
-    """`(delta, lo_off, hi_off)` of a field affine in the state (`affine.affine_deltas`), by
-    blocks of the read grid's first axis, each block's corners rounded while it is in cache
-    (`_round_columns`: the same floats as `compute_growth_arrays`' other paths)."""
+    """`(delta, lo_off, hi_off, rounding seconds)` of a field affine in the state
+    (`affine.affine_deltas`), by blocks of the read grid's first axis, each block's corners
+    rounded while it is in cache (`_round_columns`: the same floats as `compute_growth_arrays`'
+    other paths)."""
     n_u, n = affine[1].shape
     per = int(np.prod(sub[1:]))
     delta = np.empty((sub[0] * per, n_u, steps, n))
     lo_off, hi_off = np.empty(delta.shape, dtype=np.int32), np.empty(delta.shape, dtype=np.int32)
     r_step = r_sensed[None, :, 1:, :]
     rows = max(1, CHUNK_PAIRS // 2 // per)
+    rounding = 0.0
     for r0 in range(0, sub[0], rows):
         r1 = min(r0 + rows, sub[0])
         part = [x[r0:r1] if np.ndim(x) and x.shape[0] > 1 else x for x in axes]  # the first read axis, cut
         block = slice(r0 * per, r1 * per)
         affine_deltas(*affine, part, (r1 - r0,) + sub[1:], steps, out=delta[block])
+        t0 = time.perf_counter()
         if per * (r1 - r0) >= COLUMN_ROWS // 4:
             _round_columns(delta[block], r_step, mu, lo_off[block], hi_off[block])
         else:
             _round_blocks(delta[block], r_step, mu, lo_off[block], hi_off[block])
-    return delta, lo_off, hi_off
+        rounding += time.perf_counter() - t0
+    return delta, lo_off, hi_off, rounding
 
 
 def _round_blocks(delta, r_step, mu, lo_off, hi_off) -> None:
@@ -425,7 +429,8 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
         sample = read_points(gx, free, np.linspace(0, n_r - 1, min(n_r, ERROR_SAMPLES)).astype(np.int64))
         L, error = growth_parameters(problem, sample)  # the flow error on the loop's own sample
         radius = box_table(problem, np.repeat(sample[:1], n_u, axis=0), np.arange(n_u), steps, L, error)[1]
-        delta, lo_off, hi_off = _affine_boxes(affine, axes, sub, steps, radius + plant.measurement_error, gx.mu)
+        delta, lo_off, hi_off, rounding = _affine_boxes(affine, axes, sub, steps, radius + plant.measurement_error,
+                                                        gx.mu)
     else:
         L, error = growth_parameters(problem, points)
         delta = np.empty((n_r, n_u, steps, plant.n))
@@ -440,7 +445,7 @@ def compute_growth_arrays(problem, quiet: bool = True) -> GrowthArrays:
             radius[idx[:n_u] % n_u] = rad[:n_u]  # a radius depends on the input only
             bar.update(idx.size)
         bar.close()
-    flow_seconds = time.perf_counter() - t0
+    flow_seconds = time.perf_counter() - t0 - (0.0 if affine is None else rounding)  # the boxes' centres
     mu = gx.mu
     r_step = radius[None, :, 1:, :] + plant.measurement_error  # the sensed successor
     if affine is None:  # (the affine boxes are rounded with their flow)
