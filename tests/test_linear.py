@@ -15,6 +15,7 @@ import ncsbdd as nb
 from ncsbdd.errors import ParameterError
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.synthesis import synthesize_concise
+from ncsbdd.spec.parser import parse_problem
 from ncsbdd.synthesis.growth import synthesize_growth
 from ncsbdd.synthesis.linear import GrowthIdealSolver, frontier
 from test_growth_simulate import NCS, problem
@@ -143,6 +144,28 @@ def test_first_cell_solver_matches_the_stencil_solver(spec, packed, monkeypatch)
         assert np.array_equal(g, w)
     assert packed == (frontier.GrowthCellSolver(game).code.dtype == np.uint32)
     assert (got[0] >= 0).any() and (got[0] < 0).any()
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("kind", ["safety", "final"])
+def test_first_cell_solver_on_a_four_state_automaton_matches_the_sweep(kind):
+    """The shipped recurrence DC-DC's automaton (four states, q_init's two successors) as a
+    safety game (every label a large box, no accepting state) and as a reach game (`final at2`):
+    the first-cell solver's controller is the sweep's, entry by entry, and wins somewhere."""
+    text = (ROOT / "specs" / "scots_dcdc_bdd_recurrence.ncs").read_text()
+    if kind == "final":
+        text = text.replace("    accept at2\n", "    final at2\n")
+    else:
+        text = text.replace("    accept at2\n", "")
+        for old, new in (("to1 in [0, 2] x [4, 7]", "to1 in [1.15, 1.55] x [5.45, 5.85]"),
+                         ("to2 in [0, 2] x [4, 7]", "to2 in [1.15, 1.5] x [5.45, 5.85]"),
+                         ("at1 in [1.3, 1.6] x [5.7, 5.9]", "at1 in [1.2, 1.55] x [5.5, 5.85]"),
+                         ("at2 in [0.8, 1.1] x [5, 5.2]", "at2 in [1.15, 1.5] x [5.45, 5.8]")):
+            text = text.replace(old, new)
+    problem = nb.problem.from_problem_file(parse_problem(text, "cycle.ncs"))
+    linear, sweep = _both(problem, "cycle")
+    _same(linear, sweep)
+    assert linear.kind == kind and linear.initial_winning > 0 and len(problem.specs["cycle"].states) == 4
 
 
 def test_the_first_cell_solver_refuses_a_free_coordinate():

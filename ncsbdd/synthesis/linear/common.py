@@ -43,7 +43,7 @@ def _dedupe(keys: np.ndarray, size: int) -> np.ndarray:
     mask over `[0, size)` when they are many (numpy's hashed `unique` is slower than both)."""
     if keys.size * 8 < size:
         k = np.sort(keys)
-        return k[np.r_[True, k[1:] != k[:-1]]] if k.size else k
+        return k[np.concatenate(([True], k[1:] != k[:-1]))] if k.size else k
     mask = np.zeros(size, dtype=bool)
     mask[keys] = True
     return np.flatnonzero(mask)
