@@ -299,3 +299,11 @@ def test_what_cannot_honour_it_is_refused_by_name():
         nb.abstract(concise)
     with pytest.raises(ParameterError, match="periodic"):
         nb.synthesize(concise, lazy=True)
+
+
+@pytest.mark.heavy
+def test_the_recurrence_vehicle_wins_scots_domain():
+    """SCOTS's recurrence vehicle with SCOTS's fold: SCOTS's 65,147 cells (its BDD engine, 398 s
+    here), on the BDD backend (47 s here; the explicit solvers agree, benchmarks/README)."""
+    p = nb.load(ROOT / "specs" / "scots_vehicle_recurrence.ncs")
+    assert nb.synthesize(nb.abstract(p, backend="bdd")).initial_winning == 65147
