@@ -7,7 +7,7 @@ peak RSS from `/usr/bin/time -v`; then `ncsbdd synth FILE --out DIR` as a whole 
 same measure); then, in a fresh process, abstraction + synthesis in-process with the default
 (linear-time) solver and with the sweeping reference (`solver="sweep"`, the same controller
 asserted), and the bare vectorized RK4 pass over the abstraction's own pairs (the flow floor).
-The start-up baselines `python -c pass` and `python -c "import ncsbdd"` run in the same rounds:
+The start-up baselines `python -c pass` and `python -c "import ncsbdd, numpy"` run in the same rounds:
 whole-process figures are reported with and net of them. Figures are the median over rounds
 (`--rounds`, default 3); every ratio is to a baseline of the same run, and the 1-minute load
 average is recorded before and after each round.
@@ -15,7 +15,8 @@ average is recorded before and after each round.
 The ncsbdd processes keep their modules' bytecode between runs (`_env`: as an installed package
 has it, in a temporary `PYTHONPYCACHEPREFIX`, even where `PYTHONDONTWRITEBYTECODE` is set), after
 one warm-up run per case; `synth_wall_cold` is the same command under `PYTHONDONTWRITEBYTECODE`
-with no cache of ncsbdd's own: its modules compiled from source at each start. Peaks are net of `python -c "import ncsbdd, numpy"` (`IMPORT`).
+with no cache of ncsbdd's own: its modules compiled from source at each start. Peaks are net
+of `python -c "import ncsbdd, numpy"` (`IMPORT`).
 
 Run ``python -m benchmarks.bench_scots [--rounds R] [--no-sense] [--concise]``; it runs without
 SCOTS's binaries (their columns are then empty). ``--concise`` adds the concise products'

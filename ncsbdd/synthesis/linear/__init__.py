@@ -17,8 +17,9 @@ layers (SCOTS's queue solver over pre-indexed pre-images, layer by layer and vec
 Pre-images are stored per *read* point of the target (`growth.abstraction`: the successor box
 of a cell depends on the coordinates the vector field reads; in the free ones it translates),
 as offsets to the target, in CSR form built in bulk: on the vehicle 35 read points hold every
-pre-image (22 k entries, not 40 M); on the DC-DC every cell is its own read point (5 M
-entries). The ranks and the strategy are those of `fixpoint.strategy` on the sweeping game:
+pre-image (22 k entries, not 40 M). Where every cell is its own read point (the DC-DC: that
+stencil would list all 5 M transitions), `frontier.py` indexes the moves by their box's first
+cell instead (one entry per move) and solves safety by a frontier of flags. The ranks and the strategy are those of `fixpoint.strategy` on the sweeping game:
 rank `k` enables the inputs that bring every successor below rank `k`, rank 0 of a safety game
 those that keep every successor winning. The tests compare both entry by entry.
 """

@@ -5,7 +5,7 @@ pre-images indexed by each box's first cell, safety by a frontier of lost entrie
 few read points stand for the whole grid (the vehicle's 35), but on a model whose every cell is
 its own read point (the DC-DC converter) it lists every transition (3.8 M, sorted: most of
 its time). Here the moves `(xi, u)` are sorted by the first cell of their successor box (one
-entry per move, not per transition; a stable sort of nearly sorted keys); the moves whose box
+entry per move, not per transition: one sort of packed codes, `_index`); the moves whose box
 holds a cell `y` are those whose first cell is `y - o` for an offset `o` inside the largest box
 extent, and whose own extent passes `o`: each (cell, move) pair is found once, as by a stored
 pre-image.
