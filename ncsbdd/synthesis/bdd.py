@@ -101,12 +101,19 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
         return mgr.from_tuples((*v.x, *vectors, *v.x_next),
                                np.hstack([x_rows[x], u[:, None], x_rows[values[x, u]]]))
 
+    def tube_point(i: int) -> BDD:
+        """`P_i(xi, a, x')`: `x' = F^{i-1}(xi, a)`, the model's factor `y = P_{i+1}` where it has it."""
+        if i + 1 in model.before_last:
+            return mgr.swap(model.before_last[i + 1], dict(zip(v.y, v.x_next)))
+        return table(arr.prefix[i - 1], (v.a,))
+
     def at(i: int) -> BDD:
         """`R_i(p, q)`: position `i` (1-based) of the paths that have one."""
         rows = np.flatnonzero(paths.length >= i)
         return mgr.from_tuples((p, q), np.stack([rows, paths.states[rows, i - 1]], axis=1))
 
-    step_label = mgr.and_exists(table(arr.step, (v.b,)), labels_next, list(v.x_next))  # M(q, x, b)
+    one_step = mgr.swap(model.maps[1], dict(zip(v.y, v.x)))  # F(x, b, x')
+    step_label = mgr.and_exists(one_step, labels_next, list(v.x_next))  # M(q, x, b)
     pos = {1: mgr.and_exists(at(1), labels_here, [q])}
     domain = domain_bdd(mgr, v.x, gx) & mgr.valid(v.a) & mgr.valid(v.b)
     x0 = initial_bdd(mgr, v.x, problem)
@@ -123,10 +130,10 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
         else:
             for i in range(2, n):
                 if i not in pos:
-                    lab = mgr.and_exists(table(arr.prefix[i - 1], (v.a,)), labels_next, list(v.x_next))
+                    lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
                     pos[i] = mgr.and_exists(at(i), lab, [q])
             end = step_label if n == 2 else mgr.and_exists(
-                table(arr.prefix[n - 2], (v.a,)), mgr.rename(step_label, dict(zip(v.x, v.x_next))),
+                tube_point(n - 1), mgr.rename(step_label, dict(zip(v.x, v.x_next))),
                 list(v.x_next))
             block = mgr.and_exists(at(n), end, [q])
             for i in range(1, n):
