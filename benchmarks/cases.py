@@ -42,17 +42,20 @@ def best_of(fn, repeat: int) -> tuple[float, object]:
     return best, out
 
 
-#: grids up to this many (cell, a, b) blocks also build the relation row by row (the
-#: construction before the factors) and assert it equal to the composed one
+#: grids up to this many (cell, a, b) blocks also compose the relation whole and build it row
+#: by row (the construction before the factors), asserted equal
 ROWS_CHECK_BLOCKS = 1 << 22
+#: rounds of the flow pass against the BDD model in `abstraction_case`
+ROUNDS = 3
 
 
 def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
     """Bare flow pass (baseline), the whole array abstraction, and the BDD model per variable
-    order: its factors and states (`bdd_*_seconds`, the model the solver uses), then the
-    relation composed whole from them (`bdd_*_relation_seconds`), asserted equal to the row by
-    row construction on small grids. ``dd`` is imported before the clock, as numpy is for the
-    flow pass."""
+    order: its factors and states (`bdd_*_seconds`, the model the solver uses); in the
+    interleaved order, on grids of at most `ROWS_CHECK_BLOCKS` blocks, also the relation
+    composed whole from them (`bdd_relation_seconds`), asserted equal to the row by row
+    construction. ``dd`` is imported before the clock, as numpy is for the flow pass; the flow
+    pass and the interleaved model alternate `ROUNDS` times, the least of each kept."""
     import ncsbdd as nb
     from ncsbdd.abstraction import flow_table
     from ncsbdd.bdd import Manager
@@ -60,30 +63,38 @@ def abstraction_case(spec: str, mu_x: float, mu_u: float) -> dict:
     Manager()  # import dd (and networkx through it) outside the timings
     problem = nb.load(ROOT / spec).with_quantization(mu_x=mu_x, mu_u=mu_u)
     base_rss = rss_mib()
-    t0 = time.perf_counter()
-    flow_table(problem)
-    flow = time.perf_counter() - t0
     arrays = nb.compute_arrays(problem)
     arrays_rss = rss_mib()
+    # the flow pass and the BDD model (interleaved order) alternated, ROUNDS times: the least of each
+    flow = build = float("inf")
+    for _ in range(ROUNDS):
+        t0 = time.perf_counter()
+        flow_table(problem)
+        flow = min(flow, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        nb.ConciseModel(problem, arrays, "bdd", order="interleaved")
+        build = min(build, time.perf_counter() - t0)
     out = {"spec": spec, "mu_x": mu_x, "mu_u": mu_u, "grid": list(problem.grid_x.shape),
            "inputs": problem.grid_u.size, "flow_seconds": flow, "arrays_seconds": arrays.seconds,
-           "arrays_over_flow": arrays.seconds / flow, "arrays_peak_mib": arrays_rss - base_rss}
+           "arrays_over_flow": arrays.seconds / flow, "arrays_peak_mib": arrays_rss - base_rss, "rounds": ROUNDS}
     for order in ("interleaved", "blocked"):
         t0 = time.perf_counter()
         model = nb.ConciseModel(problem, arrays, "bdd", order=order)
-        out[f"bdd_{order}_seconds"] = time.perf_counter() - t0
+        out[f"bdd_{order}_seconds"] = min(time.perf_counter() - t0, build if order == "interleaved" else float("inf"))
         out[f"bdd_{order}_nodes"] = model.bdd_nodes
-        t0 = time.perf_counter()
-        relation = model.relation
-        out[f"bdd_{order}_relation_seconds"] = time.perf_counter() - t0
-        out[f"bdd_{order}_relation_nodes"] = model.manager.node_count(relation)
-        if arrays.n_x * arrays.n_u ** 2 <= ROWS_CHECK_BLOCKS:
+        small = arrays.n_x * arrays.n_u ** 2 <= ROWS_CHECK_BLOCKS
+        if order == "interleaved" and small:  # the relation whole, composed from the factors
+            t0 = time.perf_counter()
+            relation = model.relation
+            out["bdd_relation_seconds"] = time.perf_counter() - t0
+            out["bdd_relation_nodes"] = model.manager.node_count(relation)
             assert relation == model.rows_to_bdd(model.holds, "successor")
             assert model.valid == model.rows_to_bdd(model.holds, "state")
         out["states"], out["transitions"] = model.states, model.transitions
         out[f"bdd_{order}_count_seconds"] = model.count_seconds
     out["bdd_build_over_flow"] = out["bdd_interleaved_seconds"] / flow
-    out["bdd_relation_over_flow"] = out["bdd_interleaved_relation_seconds"] / flow
+    if "bdd_relation_seconds" in out:
+        out["bdd_relation_over_flow"] = out["bdd_relation_seconds"] / flow
     out["peak_mib"] = rss_mib() - base_rss
     out["load_average"] = open("/proc/loadavg").read().split()[:3]
     return out

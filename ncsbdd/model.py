@@ -215,11 +215,20 @@ class BddModel(ConciseModel):
         # G(s) = F2(x_{N-1}, b) and x_N = F(x_{N-1}, b), x_{N-1} = F^{N-2}(xi, a) (y = x_{N-1})
         self.maps = {1: self._table(arr.step, v.y, v.b), 2: self._table(arr.step2, v.y, v.b)}
         self.before_last = {n: self._table(arr.prefix[n - 2], v.x, v.a, v.y) for n in self.holds if n >= 3}
-        self.step = None
-        if 1 in self.holds:  # F(x, b', x'), the map of the successors with N' = 1
-            self.step = self.manager.swap(self.maps[1], {**dict(zip(v.y, v.x)), v.b: v.b_next})
         self.valid = self._states()
-        self._relation, self._end = None, None
+        self._relation, self._end, self._step = None, None, None
+
+    @property
+    def step(self):
+        """`F(x, b', x')`: the one-step map, the input as `b'` (the successor's input `u`), for
+        the successors with `N' = 1` (None unless `N_min = 1`): the factor `F(y, b, x')` with
+        its vectors swapped, on first use."""
+        if 1 not in self.holds:
+            return None
+        if self._step is None:
+            v = self.vars
+            self._step = self.manager.swap(self.maps[1], {**dict(zip(v.y, v.x)), v.b: v.b_next})
+        return self._step
 
     def _table(self, values: np.ndarray, source, vector, target=None):
         """`target = values[source, vector]` where defined, in bulk (`target` default `x'`)."""
@@ -232,16 +241,18 @@ class BddModel(ConciseModel):
 
     def _states(self):
         """The valid states: every tube point in X, i.e. `F(x_{N-1}, b)` defined, from the factors."""
-        mgr, v = self.manager, self.vars
-        defined = mgr.exist(list(v.x_next), self.maps[1])  # D(y, b)
+        mgr, v, gx = self.manager, self.vars, self.problem.grid_x
+        x, u = np.nonzero(self.arrays.step >= 0)  # D(x, b): F(x, b) in X
+        defined = mgr.from_tuples((*v.x, v.b), np.hstack([gx.unflat(x) - gx.k_lo, u[:, None]]))
+        defined_y = mgr.swap(defined, dict(zip(v.x, v.y))) if len(self.before_last) else None
         out = mgr.false
         for n in self.holds:
             if n == 1:
                 part = mgr.box((*v.x, v.b), [0] * (len(v.x) + 1), [*(x.size - 1 for x in v.x), v.b.size - 1])
             elif n == 2:
-                part = mgr.swap(defined, dict(zip(v.y, v.x)))
+                part = defined
             else:
-                part = mgr.and_exists(self.before_last[n], defined, list(v.y))
+                part = mgr.and_exists(self.before_last[n], defined_y, list(v.y))
             out |= mgr.equal_const(v.n, n) & part & mgr.valid(v.a)
         return out
 
@@ -476,8 +487,6 @@ class BddModel(ConciseModel):
 
     def _backend_files(self) -> dict[str, bytes]:
         roots = {"valid": self.valid, **self.factors}
-        if self.step is not None:
-            roots["step"] = self.step
         buf = io.BytesIO()
         self.manager.dump(buf, roots)
         return {"bdds.npz": buf.getvalue()}
@@ -495,12 +504,12 @@ class BddModel(ConciseModel):
         missing = [v.name for v in self.vars.y if have.get(v.name) != v]
         stored.require(not missing, f"its vectors {missing} are not those of this problem's model", "bdds.npz")
         lasts = [n for n in self.holds if n >= 3]
-        names = {"valid", "map1", "map2", *(f"before_last{n}" for n in lasts)} | ({"step"} if 1 in self.holds else set())
+        names = {"valid", "map1", "map2", *(f"before_last{n}" for n in lasts)}
         stored.require(set(roots) == names, f"holds the BDDs {sorted(roots)}, expected {sorted(names)}", "bdds.npz")
-        self.valid, self.step = roots["valid"], roots.get("step")
+        self.valid = roots["valid"]
         self.maps = {1: roots["map1"], 2: roots["map2"]}
         self.before_last = {n: roots[f"before_last{n}"] for n in lasts}
-        self._relation, self._end = None, None
+        self._relation, self._end, self._step = None, None, None
 
 
 def abstract_concise(problem: Problem, backend: str = "bdd", order: str = "interleaved",

@@ -166,7 +166,7 @@ class BddGame:
     accept: BDD
     #: the entries whose block the spec marks: the moves from them are `fixpoint`'s marked moves
     marked: BDD | None = None
-    #: `(z, (MM, MM1))` of the last `_parts`
+    #: `(z, {name: piece})` of the last `_piece`
     _last_parts: tuple | None = field(default=None, init=False, repr=False)
     #: `[(z, layer, enabled(z, layer))]` of the attractor steps that continue one another: the
     #: strategy asks for each layer's pairs at the `z` that found it
@@ -228,37 +228,54 @@ class BddGame:
             return self.states
         return self.manager.exist([self.p], among)
 
-    def _parts(self, z: BDD) -> tuple[BDD, BDD]:
-        """`(A and B)` of `z` at the tube point: `(MM(y, b, b', p), MM1(x, b, b', p))`, the
-        pairs through `y = x_{N-1}` for `N >= 2` and those of the blocks of one sample.
+    def _piece(self, z: BDD, name: str) -> BDD:
+        """A piece of `A and B` of `z` at the tube point, kept for the last `z` (the strategy
+        asks again for the `z` of a `cpre`):
+
+        - `h`: `H'(x', b, b', p)`, `H` with `a' := b`; `m`: `M(x', b, b', p)`, the successor
+          with `N' = 1` under `b'` in `z` (from the tube end `x_N`);
+        - `two`, `two1`: `exists x'. F2(y, b, x') and H'`, and `F(x, b, x')` with `H'` for the
+          blocks of one sample; `one`, `one1`: `exists x'. F(y, b, x') and M`, and `M(x' := x)`.
 
         `A = exists x'. G(s, x') and H'` and `B = exists x'. End(s, x') and M` with `G = F2(y, b)`
         and `End = F(y, b)` at the one `y = P_N(xi, a)` of a state: `A and B` is `P_N` composed
-        with `MM = (exists x'. F2 and H') and (exists x'. F and M)` (`BddModel.compose`). Those
-        of the last `z` are kept (the strategy asks again for the `z` of a `cpre`).
+        with `two and one` (`BddModel.compose`).
         """
-        if self._last_parts is not None and self._last_parts[0] == z:
-            return self._last_parts[1]
+        if self._last_parts is None or not self._last_parts[0] == z:
+            self._last_parts = (z, {})
+        kept = self._last_parts[1]
+        if name in kept:
+            return kept[name]
         mgr, v, maps = self.manager, self.model.vars, self.model.maps
-        k = self._k(z)
         x_next, to_x = list(v.x_next), dict(zip(v.y, v.x))
-        if self.model.n_max >= 2:
-            h = mgr.rename(self._h(k), {v.a_next: v.b})  # H'(x', b, b', p)
-            two, two_at_one = mgr.and_exists(maps[2], h, x_next), mgr.swap(mgr.and_exists(maps[1], h, x_next), to_x)
-        else:
-            two = two_at_one = mgr.true
-        if self.step is None:
-            parts = (two, two_at_one)
-        else:  # the successor with N' = 1 under b': M(x', b, b', p), from the tube end x_N
-            k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
-            m = mgr.rename(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-            parts = (two & mgr.and_exists(maps[1], m, x_next), two_at_one & mgr.swap(m, dict(zip(v.x_next, v.x))))
-        self._last_parts = (z, parts)
-        return parts
+        if name == "k":
+            out = self._k(z)
+        elif name == "h":
+            out = mgr.rename(self._h(self._piece(z, "k")), {v.a_next: v.b})
+        elif name == "m":
+            k1 = mgr.exist([v.n_next], self._piece(z, "k") & mgr.equal_const(v.n_next, 1))
+            out = mgr.rename(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
+        elif name in ("two", "two1", "two_e", "two1_e"):
+            if self.model.n_max < 2:
+                out = mgr.true
+            else:
+                h = self._piece(z, "h")
+                if name.endswith("_e"):  # exists b' first: nothing else depends on it (N_min >= 2)
+                    h = mgr.exist([v.b_next], h)
+                out = mgr.and_exists(maps[2 if name.startswith("two_") or name == "two" else 1], h, x_next)
+                out = mgr.swap(out, to_x) if "1" in name else out
+        elif name == "one":
+            out = mgr.and_exists(maps[1], self._piece(z, "m"), x_next)
+        else:  # one1
+            out = mgr.swap(self._piece(z, "m"), dict(zip(v.x_next, v.x)))
+        kept[name] = out
+        return out
 
     def _pairs(self, z: BDD, among: BDD | None) -> BDD:
         """`A and B` at the entries of `among` (of `Close` when None): `(s, p, b')`."""
-        mm, mm1 = self._parts(z)
+        mm, mm1 = self._piece(z, "two"), self._piece(z, "two1")
+        if self.step is not None:
+            mm, mm1 = mm & self._piece(z, "one"), mm1 & self._piece(z, "one1")
         out = self.model.compose(mm, self.n_values, self._states(among), mm1)
         return out & (self.close if among is None else among)
 
@@ -291,8 +308,11 @@ class BddGame:
         if marked is not None:
             return self._marks.cpre(z, among, marked)
         mgr, v = self.manager, self.model.vars
-        mm, mm1 = self._parts(z)
-        c, c1 = mgr.exist([v.b_next], mm), mgr.exist([v.b_next], mm1)
+        if self.step is None:
+            c, c1 = self._piece(z, "two_e"), self._piece(z, "two1_e")
+        else:
+            c = mgr.and_exists(self._piece(z, "two"), self._piece(z, "one"), [v.b_next])
+            c1 = mgr.and_exists(self._piece(z, "two1"), self._piece(z, "one1"), [v.b_next])
         out = self.model.compose(c, self.n_values, self._states(among), c1)
         out &= self.close if among is None else among
         if among is None or out == mgr.false or (among & z) != mgr.false:
