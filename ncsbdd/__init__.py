@@ -31,7 +31,7 @@ _EXPORTS = {
     **dict.fromkeys(("ConciseArrays", "FlowWarning", "compute_arrays"), "abstraction"),
     **dict.fromkeys(("Executor", "ExecutorError"), "executor"),
     "FingerprintError": "fingerprint",
-    "SymbolicModel": "api",  # through the front door, which loads every kind `SymbolicModel.load` reads
+    "SymbolicModel": "symbolic",  # its `load` imports the kind a folder holds
     **dict.fromkeys(("BddModel", "ConciseModel", "ExplicitModel"), "model"),
     "GrowthModel": "growth",
     **dict.fromkeys(("BddController", "BddGrowthController", "ChoiceController", "ConciseController", "Controller",

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import FlowWarning  # with the errors: the CLI catches it without loading this module
 from .executor import Executor, check_options, from_options
 from .grid import Grid
 from .memory import guard
@@ -218,24 +219,6 @@ def estimate_bytes(problem: Problem, workers: int = 1) -> int:
     pairs = n_x * n_u
     flow_scratch = min(pairs, CHUNK_PAIRS) * problem.plant.n * 8 * 12 * max(1, workers)
     return 4 * pairs * (n_max + 2) + 2 * 8 * pairs * n_u + flow_scratch
-
-
-class FlowWarning(UserWarning):
-    """The flow is not finite from some grid point x input pairs (the vector field left its domain).
-
-    Such a pair leaves X: its input is not admissible there. One warning per flow table.
-
-    Attributes
-    ----------
-    pairs, total : int
-        Pairs whose flow is not finite, and all grid point x input pairs.
-    x, u : ndarray
-        The first such pair in flat order (grid point and input).
-    """
-
-    def __init__(self, message: str, pairs: int = 0, total: int = 0, x=None, u=None):
-        super().__init__(message)
-        self.pairs, self.total, self.x, self.u = pairs, total, x, u
 
 
 class _FlowChunk:

@@ -9,16 +9,14 @@ here, by name (`ParameterError`), never dropped.
 
 from __future__ import annotations
 
-from .controller import Controller
+from .controller.base import Controller
 from .errors import ParameterError
-from .growth.model import abstract_growth
-from .model import ORDERS, abstract_concise
 from .plant import ABSTRACTIONS
-from .simulate.driver import simulate_concise
-from .simulate.feedback import simulate_feedback
 from .spec import resolve_precision, resolve_spec
 from .symbolic import SymbolicModel
-from .synthesis import synthesize_concise, synthesize_growth, synthesize_lazy
+
+# Each model's machinery is imported where that model is chosen, so a call pays only for its own
+# model (`ncsbdd synth` on a growth-bound plant loads no concise model, closed loop or lazy solver).
 
 __all__ = ["abstract", "synthesize", "simulate"]
 
@@ -88,8 +86,10 @@ def abstract(problem, backend: str | None = None, order: str | None = None,
         # the growth-bound model's BDDs are built by its game, in its own order
         _refuse("abstract", "growth-bound", order=order, reordering=reordering, workers=workers,
                 scheduler=scheduler, dask_local=dask_local)
+        from .growth.model import abstract_growth
         return abstract_growth(problem, "explicit" if backend is None else backend, quiet)
     _refuse_periodic(problem, "abstract")
+    from .model import ORDERS, abstract_concise
     return abstract_concise(problem, "bdd" if backend is None else backend, order or ORDERS[0],
                             bool(reordering), quiet, workers, scheduler, dask_local)
 
@@ -143,6 +143,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None, quiet: boo
                                  "build it (ncsbdd.abstract) and synthesize on it")
         _refuse("synthesize", "on-the-fly", order=order)
         _refuse_periodic(problem, "synthesize")
+        from .synthesis import synthesize_lazy
         return synthesize_lazy(problem, automaton, theta_s, quiet, x0, time_limit)
     _refuse("synthesize", "whole", x0=x0, time_limit=time_limit)  # both say where to start a search
     if not growth:
@@ -151,7 +152,9 @@ def synthesize(model, spec=None, spec_precision: float | None = None, quiet: boo
         raise ParameterError("synthesize", "model", "expected a SymbolicModel (ncsbdd.abstract), or a "
                              f"Problem with lazy=True; got {type(model).__name__}")
     if model.abstraction == GROWTH:
+        from .synthesis.growth import synthesize_growth
         return synthesize_growth(model, automaton, theta_s, quiet, order)
+    from .synthesis import synthesize_concise
     return synthesize_concise(model, automaton, theta_s, quiet)
 
 
@@ -211,8 +214,10 @@ def simulate(problem, ctrl: Controller, runs: int = 100, seed: int = 0, x0=None,
         raise ParameterError("simulate", "ctrl", f"expected a Controller, got {type(ctrl).__name__}")
     if ctrl.abstraction == GROWTH:  # DESIGN.md Sec. 4b: a state feedback on each sample
         _refuse("simulate", "growth-bound", mode=mode, spec=spec, certificate=certificate, workers=workers)
+        from .simulate.feedback import simulate_feedback
         return simulate_feedback(problem, ctrl, runs, seed, x0, quiet, horizon=horizon, network=network,
                                  draws=draws, jitter=jitter, trace_points=trace_points, rtol=rtol, atol=atol)
+    from .simulate.driver import simulate_concise
     return simulate_concise(problem, ctrl, runs, seed, x0, mode or "symbolic", quiet, spec=spec, horizon=horizon,
                             network=network, draws=draws, certificate=certificate, workers=workers,
                             jitter=jitter, trace_points=trace_points, rtol=rtol, atol=atol)

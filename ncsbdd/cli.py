@@ -72,8 +72,8 @@ def cmd_check(args) -> int:
 
 
 def _model(args, problem):
-    from .abstraction import FlowWarning
     from .api import abstract
+    from .errors import FlowWarning
     from .symbolic import SymbolicModel
     if getattr(args, "model", None):  # a saved model, refused unless it was made for this problem
         return SymbolicModel.load(args.model, problem)

@@ -1,11 +1,12 @@
-"""The error hierarchy: every error ncsbdd raises on purpose derives from `NcsbddError`."""
+"""The error hierarchy: every error ncsbdd raises on purpose derives from `NcsbddError`; and
+`FlowWarning`, the one warning a command reports as its own line."""
 
 from __future__ import annotations
 
 import math
 
 __all__ = ["NcsbddError", "ParameterError", "ProblemFileError", "ModelTooLargeError", "SpecError",
-           "StoreError", "require_finite"]
+           "StoreError", "FlowWarning", "require_finite"]
 
 
 class NcsbddError(Exception):
@@ -88,3 +89,21 @@ def require_finite(owner: str, parameter: str, value) -> None:
         ok = False
     if not ok:
         raise ParameterError(owner, parameter, f"must be a finite number, got {value}")
+
+
+class FlowWarning(UserWarning):
+    """The flow is not finite from some grid point x input pairs (the vector field left its domain).
+
+    Such a pair leaves X: its input is not admissible there. One warning per flow table.
+
+    Attributes
+    ----------
+    pairs, total : int
+        Pairs whose flow is not finite, and all grid point x input pairs.
+    x, u : ndarray
+        The first such pair in flat order (grid point and input).
+    """
+
+    def __init__(self, message: str, pairs: int = 0, total: int = 0, x=None, u=None):
+        super().__init__(message)
+        self.pairs, self.total, self.x, self.u = pairs, total, x, u

@@ -4,12 +4,14 @@ The concise model of Sec. 4 (`model.ConciseModel`) and the growth-bound model of
 (`growth.GrowthModel`) implement this interface, each on the explicit and the BDD backend; the
 front door (`api.py`) builds them, the synthesis reads `problem`, `arrays` and `backend`, and
 `SymbolicModel.load` reads back whichever kind a folder holds. A kind registers itself by its
-`abstraction` name, so this module imports neither of them.
+`abstraction` name, and `KIND_MODULES` says where each is defined, so that this module imports
+neither of them until a folder asks for one.
 """
 
 from __future__ import annotations
 
 import abc
+import importlib
 import time
 from pathlib import Path
 
@@ -20,6 +22,9 @@ __all__ = ["SymbolicModel", "MODEL_FILE"]
 
 #: the file of a saved model that names its kind (and holds its manifest)
 MODEL_FILE = "model.json"
+
+#: the module that defines each kind, imported by `load` when a folder holds that kind
+KIND_MODULES = {"delta_gas": "ncsbdd.model", "growth_bound": "ncsbdd.growth.model"}
 
 
 class SymbolicModel(abc.ABC):
@@ -107,8 +112,10 @@ class SymbolicModel(abc.ABC):
         """
         path = Path(path)
         abstraction = store.peek(path, MODEL_FILE).get("abstraction", "delta_gas")
+        if isinstance(abstraction, str) and abstraction in KIND_MODULES:
+            importlib.import_module(KIND_MODULES[abstraction])  # registers the kind
         kind = SymbolicModel._kinds.get(abstraction) if isinstance(abstraction, str) else None
         if kind is None:
             raise StoreError(path / MODEL_FILE, f"unknown model kind {abstraction!r} "
-                                                f"(known: {', '.join(sorted(SymbolicModel._kinds))})")
+                                                f"(known: {', '.join(sorted(KIND_MODULES))})")
         return kind.load(path, problem)  # each kind overrides `load` with its own reader

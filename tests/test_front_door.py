@@ -175,3 +175,26 @@ def test_errors_cross_a_process_boundary_intact():
                 ProblemFileError("expected '='", "f.ncs", 2, 5, "plant p {\n    state x in [0, 1\n}")):
         back = pickle.loads(pickle.dumps(err))  # as a worker process sends it back
         assert type(back) is type(err) and str(back) == str(err)
+
+
+def test_synthesis_on_a_growth_plant_loads_none_of_the_concise_models_machinery(tmp_path):
+    """`ncsbdd synth` on a growth-bound plant (explicit backend) imports only its own model: the
+    concise model, its controllers, the closed loop, the on-the-fly solver and the BDD package
+    stay unloaded (each package exports lazily, `ncsbdd.exports`)."""
+    import subprocess
+    import sys
+    from test_growth_simulate import problem_text
+    out, file = tmp_path / "ctrl", tmp_path / "lin.ncs"
+    file.write_text(problem_text(ideal=True))
+    code = ("import sys; from ncsbdd.cli import main; "
+            f"rc = main(['synth', {str(file)!r}, '--out', {str(out)!r}, "
+            "'--quiet']); "
+            "concise = ('ncsbdd.model', 'ncsbdd.abstraction', 'ncsbdd.controller.concise', 'ncsbdd.simulate.closed_loop', "
+            "'ncsbdd.simulate.driver', 'ncsbdd.synthesis.lazy', 'ncsbdd.synthesis.bdd', 'ncsbdd.synthesis.explicit', "
+            "'ncsbdd.bdd', 'ncsbdd.stability.certificate', 'dd', 'scipy'); "
+            "print(rc, ','.join(m for m in concise if m in sys.modules))")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    rc, _, loaded = done.stdout.strip().splitlines()[-1].partition(" ")
+    assert rc == "0" and loaded == "", done.stdout + done.stderr
+    assert nb.Controller.load(out).abstraction == "growth_bound"  # and the kind loads back on its own

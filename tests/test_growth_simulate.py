@@ -50,6 +50,13 @@ IDEAL = "network {\n    ideal\n    sampling = TAU\n}"
 
 def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS,
             flow_error: bool = False, ideal_tau: float = 0.1) -> nb.Problem:
+    text = problem_text(a, b, delay, mu, ideal, text, flow_error, ideal_tau)
+    return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
+
+
+def problem_text(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS,
+                 flow_error: bool = False, ideal_tau: float = 0.1) -> str:
+    """The `.ncs` text of `problem`."""
     text = (text.replace("A*", f"({a})*").replace("B*", f"({b})*").replace("DLO", str(delay[0]))
             .replace("DHI", str(delay[1])).replace("MU", str(mu)))
     if flow_error:  # SCOTS's semantics: no term for the integrator's own error
@@ -57,7 +64,7 @@ def problem(a=0.5, b=-0.3, delay=(0.08, 0.12), mu=0.125, ideal=False, text=NCS,
     if ideal:
         start = text.index("network {")
         text = text[:start] + IDEAL.replace("TAU", str(ideal_tau)) + text[text.index("}", start) + 1:]
-    return nb.problem.from_problem_file(parse_problem(text, "lin.ncs"))
+    return text
 
 
 # ---- the NCS game against a naive cell-by-cell fixed point ------------------------------------

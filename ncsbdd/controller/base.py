@@ -10,6 +10,7 @@ reads back whichever kind a folder holds (each kind registers itself by its `abs
 from __future__ import annotations
 
 import abc
+import importlib
 from pathlib import Path
 from typing import NamedTuple
 
@@ -25,6 +26,10 @@ __all__ = ["Controller", "CONTROLLER_FILE", "Step"]
 
 #: the file of a saved controller that names its kind (and holds its manifest)
 CONTROLLER_FILE = "controller.json"
+
+#: the module (in this package) that defines each kind, imported by `Controller.load` when a
+#: folder holds that kind
+KIND_MODULES = {"delta_gas": ".concise", "growth_bound": ".growth"}
 
 
 class Step(NamedTuple):
@@ -189,10 +194,12 @@ class Controller(abc.ABC):
         # saves before the growth-bound model named it "model" (refused by that kind's reader)
         meta = store.peek(directory, CONTROLLER_FILE)
         abstraction = meta.get("abstraction", meta.get("model", "delta_gas"))
+        if isinstance(abstraction, str) and abstraction in KIND_MODULES:
+            importlib.import_module(KIND_MODULES[abstraction], __package__)  # registers the kind
         kind = Controller._kinds.get(abstraction) if isinstance(abstraction, str) else None
         if kind is None:
             raise StoreError(directory / CONTROLLER_FILE, f"unknown controller kind {abstraction!r} "
-                                                          f"(known: {', '.join(sorted(Controller._kinds))})")
+                                                          f"(known: {', '.join(sorted(KIND_MODULES))})")
         return kind.load(directory, problem)  # each kind overrides `load` with its own reader
 
 

@@ -13,16 +13,32 @@ several loops on one medium and one controller CPU (Sec. 7); both return reports
 - `driver`: `simulate_concise`, `simulate_shared`, seeds, chunks and the process pool;
 - `feedback`: the closed loop of a growth-bound controller (DESIGN.md Sec. 4b), a state
   feedback on each iteration's sample; `FeedbackReport`.
+
+Each name loads its module on first use (`ncsbdd.exports`).
 """
 
-from .closed_loop import DEFAULT_HORIZON
-from .driver import PARALLEL_MIN_RUNS, simulate_concise, simulate_shared
-from .feedback import FeedbackReport, FeedbackRun, simulate_feedback
-from .network import DISTRIBUTIONS, Draws, hops
-from .report import ENDS, TOLERANCE, Report, RunResult, SharedReport, SimulationReport, SimulationWarning
+from __future__ import annotations
 
-__all__ = [
-    "simulate_concise", "simulate_shared", "Draws", "hops", "Report", "ENDS", "SimulationReport", "SharedReport",
-    "RunResult", "SimulationWarning", "DISTRIBUTIONS", "DEFAULT_HORIZON", "TOLERANCE",
-    "PARALLEL_MIN_RUNS", "simulate_feedback", "FeedbackReport", "FeedbackRun",
-]
+from typing import TYPE_CHECKING
+
+from ..exports import lazy_exports
+
+_EXPORTS = {
+    "DEFAULT_HORIZON": "closed_loop",
+    **dict.fromkeys(("PARALLEL_MIN_RUNS", "simulate_concise", "simulate_shared"), "driver"),
+    **dict.fromkeys(("FeedbackReport", "FeedbackRun", "simulate_feedback"), "feedback"),
+    **dict.fromkeys(("DISTRIBUTIONS", "Draws", "hops"), "network"),
+    **dict.fromkeys(("ENDS", "TOLERANCE", "Report", "RunResult", "SharedReport", "SimulationReport",
+                     "SimulationWarning"), "report"),
+}
+
+__all__ = list(_EXPORTS)
+
+if TYPE_CHECKING:
+    from .closed_loop import DEFAULT_HORIZON
+    from .driver import PARALLEL_MIN_RUNS, simulate_concise, simulate_shared
+    from .feedback import FeedbackReport, FeedbackRun, simulate_feedback
+    from .network import DISTRIBUTIONS, Draws, hops
+    from .report import ENDS, TOLERANCE, Report, RunResult, SharedReport, SimulationReport, SimulationWarning
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

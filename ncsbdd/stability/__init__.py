@@ -15,14 +15,30 @@ The modules, in the order the work flows (each docstring holds its part of the a
   ``mu_x`` (`DeltaGasBound`, inequality (20));
 - `metric`: the search for a metric ``M`` when ``I/2`` does not certify;
 - `certificate`: `certify`, which puts them together, and its result `Certificate`.
+
+Each name loads its module on first use (`ncsbdd.exports`): the growth bound reads `interval`
+alone.
 """
 
-from .bound import DeltaGasBound, alpha_coefficients, gamma_coefficient
-from .certificate import Certificate, certify, problem_certificate
-from .interval import interval_eval
-from .rate import RateBound, decrease_rate, fail_fraction
+from __future__ import annotations
 
-__all__ = [
-    "Certificate", "DeltaGasBound", "RateBound", "certify", "problem_certificate", "decrease_rate", "fail_fraction",
-    "interval_eval", "alpha_coefficients", "gamma_coefficient",
-]
+from typing import TYPE_CHECKING
+
+from ..exports import lazy_exports
+
+_EXPORTS = {
+    **dict.fromkeys(("DeltaGasBound", "alpha_coefficients", "gamma_coefficient"), "bound"),
+    **dict.fromkeys(("Certificate", "certify", "problem_certificate"), "certificate"),
+    "interval_eval": "interval",
+    **dict.fromkeys(("RateBound", "decrease_rate", "fail_fraction"), "rate"),
+}
+
+__all__ = list(_EXPORTS)
+
+if TYPE_CHECKING:
+    from .bound import DeltaGasBound, alpha_coefficients, gamma_coefficient
+    from .certificate import Certificate, certify, problem_certificate
+    from .interval import interval_eval
+    from .rate import RateBound, decrease_rate, fail_fraction
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -11,14 +11,11 @@ import numpy as np
 from ..errors import ParameterError
 from ..memory import guard
 from ..controller.growth import GrowthController, narrow_entries, narrow_rank, narrow_words, path_dtype
-from ..controller.growth_bdd import BddGrowthController
-from ..growth.bdd import BddGrowthGame
 from ..growth.game import GrowthGame
 from ..growth.model import growth_fingerprint
 from ..progress import progress
 from . import fixpoint
 from .linear import LINEAR_KINDS, SOLVERS, frontier, solve_growth
-from .product import game_kind
 
 __all__ = ["synthesize_growth"]
 
@@ -49,7 +46,7 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
         `iterations`, `backend` (and for BDDs `bdd_nodes`: the controller's BDD before export).
     """
     problem, arrays = model.problem, model.arrays
-    kind = game_kind(automaton)
+    kind = automaton.kind
     entries = (len(automaton.states) + 1) * arrays.n_states
     backend = getattr(model, "backend", "explicit")
     t0 = time.perf_counter()
@@ -57,6 +54,7 @@ def synthesize_growth(model, automaton, theta_s: float, quiet: bool = True,
                 n_max=arrays.n_max, kind=kind, spec=automaton, theta_s=theta_s, a0=problem.a0,
                 fingerprint=growth_fingerprint(problem))
     if backend == "bdd":  # the sets stay BDDs: no array per entry until the table is asked for
+        from ..controller.growth_bdd import BddGrowthController  # the BDD machinery only when asked for
         game, win, layers, pairs, iterations = _solve_bdd(model, automaton, theta_s, kind, quiet, order or "factored")
         ctrl = BddGrowthController(game, win, layers, pairs, **meta)
         nodes = game.mgr.node_count(pairs)
@@ -126,6 +124,7 @@ def _drop_cell_index(arrays) -> None:
 def _solve_bdd(model, automaton, theta_s: float, kind: str, quiet: bool, order: str):
     """`(game, win, layers, pairs, iterations)` on BDDs (`bdd.BddGrowthGame`): the winning
     set, its layers and the controller's pairs `(q, x, b, u)`."""
+    from ..growth.bdd import BddGrowthGame
     game = BddGrowthGame(model.arrays, model.problem, automaton, theta_s, order)
     bar = progress(desc=f"fixed point ({kind}, growth bound, bdd)", quiet=quiet, unit="iter")
     count = [0]

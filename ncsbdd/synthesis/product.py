@@ -14,7 +14,6 @@ import numpy as np
 
 from ..abstraction import ConciseArrays
 from ..entries import encode_entry, find_sorted
-from ..errors import SpecError
 from ..memory import guard
 from ..problem import Problem
 from ..spec.paths import PathTable, path_table
@@ -25,11 +24,9 @@ __all__ = ["Product", "build_product", "game_kind"]
 
 def game_kind(automaton) -> str:
     """`"safety"`, `"final"` (reach a final state), `"accept"` (Buchi) or `"persist"` (co-Buchi:
-    end in persist states), the games of `fixpoint.KINDS`."""
-    kinds = [k for k in ("final", "accept", "persist") if getattr(automaton, k)]
-    if len(kinds) > 1:
-        raise SpecError(f"spec {automaton.name!r}: give one kind of {' and '.join(kinds)} states, not several")
-    return kinds[0] if kinds else "safety"
+    end in persist states), the games of `fixpoint.KINDS`: `Automaton.kind` (its constructor
+    refuses more than one kind)."""
+    return automaton.kind
 
 
 def label_masks(problem: Problem, automaton, theta_s: float) -> np.ndarray:

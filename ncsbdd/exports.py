@@ -1,0 +1,47 @@
+"""Packages whose public names load their modules on first use (PEP 562).
+
+A package's `__init__` that imports every submodule makes each caller pay for all of them:
+`ncsbdd synth` on a growth-bound plant would load the concise model's controllers, the closed
+loop and the on-the-fly solver it never runs (benchmarks/bench_startup.py). With these hooks a
+name is looked up once, on first use, and then bound on the package like an eager import.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Callable
+
+__all__ = ["lazy_exports"]
+
+
+def lazy_exports(package: str, table: dict[str, str], namespace: dict) -> tuple[Callable, Callable]:
+    """The `__getattr__` and `__dir__` of a package that exports `table` lazily.
+
+    Parameters
+    ----------
+    package : str
+        The package's `__name__`.
+    table : dict
+        Public name -> the submodule (relative to `package`, no leading dot) that defines it.
+    namespace : dict
+        The package's `globals()`: a loaded name is bound there, so the next lookup is a plain
+        attribute.
+
+    Returns
+    -------
+    tuple of callable
+        `(__getattr__, __dir__)`, to assign at the package's top level. A name outside `table`
+        raises `AttributeError`, so `from package import submodule` still imports the submodule.
+    """
+    def __getattr__(name: str):
+        module = table.get(name)
+        if module is None:
+            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        value = getattr(importlib.import_module(f".{module}", package), name)
+        namespace[name] = value
+        return value
+
+    def __dir__() -> list[str]:
+        return sorted(table)
+
+    return __getattr__, __dir__

@@ -1,0 +1,113 @@
+"""Synthesis on the concise model (DESIGN.md Sec. 6), either backend, and on the fly (`lazy/`):
+the controllers of `ncsbdd.synthesize` for a concise plant."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..controller.concise import BddController, ChoiceController, ConciseController, TableController
+from ..errors import ParameterError
+from ..fingerprint import fingerprint
+from ..progress import progress
+from . import fixpoint
+from .bdd import BddGame
+from .explicit import ExplicitGame
+from .lazy import solve_lazy
+from .linear import CONCISE_KINDS, SOLVERS, solve_concise
+from .product import build_product, game_kind
+
+__all__ = ["synthesize_concise", "synthesize_lazy"]
+
+
+def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
+                       solver: str = "sweep") -> ConciseController:
+    """The maximal controller enforcing `automaton` on a concise model (DESIGN.md Sec. 6);
+    `ncsbdd.synthesize` documents the parameters and what `info` holds.
+
+    `solver` (explicit backend): "sweep" (`fixpoint.py` on bit sets of inputs, the default:
+    on the shipped problems a few iterations of 64 inputs to a word beat counting per input,
+    `benchmarks/README.md`) or "linear" (`linear.ConciseSolver`, each pair and input touched
+    once; safety, reach and Buchi games)."""
+    if solver not in SOLVERS:
+        raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
+    kind = game_kind(automaton)
+    t0 = time.perf_counter()
+    if model.backend == "bdd":  # the product as BDDs, never enumerated
+        game = BddGame.build(model, automaton, theta_s)
+        product = game.product
+    else:
+        product = build_product(model.problem, model.arrays, automaton, theta_s)
+        game = ExplicitGame.build(product)
+    if model.backend == "explicit" and solver == "linear" and kind in CONCISE_KINDS:
+        bar = progress(desc=f"fixed point ({kind}, explicit, linear)", quiet=quiet, unit="iter")
+        rank_all, bits, iterations = solve_concise(game, kind, bar.update)
+        bar.close()
+    else:
+        win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, {model.backend})", quiet)
+    if model.backend == "bdd":
+        key, rank, rows, representation = _bdd_entries(game, layers, enabled)
+        xi_next, tube_end, initial = product.per_entry(*rows)
+        initial_entries, product_states = np.flatnonzero(initial), game.product_states()
+    else:
+        if solver == "linear" and kind in CONCISE_KINDS:
+            win_bits = rank_all >= 0
+        else:
+            win_bits = win.bits
+            rank_all = np.full(product.size, -1, dtype=np.int64)
+            for k, layer in enumerate(layers):
+                rank_all[layer.bits] = k
+            bits = enabled.bits
+        key, rank = product.key[win_bits], rank_all[win_bits]
+        representation = {"table": bits[win_bits]}
+        idx = product.lookup(key)
+        xi_next, tube_end = product.xi_next[idx], product.tube_end[idx]
+        initial_entries = np.flatnonzero(np.isin(key, product.key[product.initial]))
+        product_states = int(product.in_range.sum())
+    seconds = time.perf_counter() - t0
+    one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
+    if 1 in model.holds:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
+        ends, one_row = np.unique(tube_end, return_inverse=True)
+        one_rows = product.arrays.step[ends]
+    paths = product.paths
+    fields = dict(grid_x=model.problem.grid_x, grid_u=model.problem.grid_u, n_min=model.n_min,
+                  n_max=model.n_max, kind=kind, spec_name=automaton.name, spec_states=tuple(automaton.states),
+                  path_states=paths.states, path_length=paths.length, post=paths.post, key=key, rank=rank,
+                  xi_next=xi_next, one_row=one_row, one_rows=one_rows, initial_entries=initial_entries,
+                  a0=product.a0, theta_s=theta_s, backend=model.backend,
+                  fingerprint=fingerprint(model.problem), spec=automaton, **representation)
+    ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
+    ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
+                      "product_states": product_states, "winning": ctrl.winning,
+                      "initial_winning": ctrl.initial_winning})
+    return ctrl
+
+
+def synthesize_lazy(problem, automaton, theta_s: float, quiet: bool = True, x0=None,
+                    time_limit: float | None = None) -> ChoiceController:
+    """On-the-fly synthesis of the concise game from `x0` only (`synthesis.lazy`)."""
+    result = solve_lazy(problem, automaton, theta_s, x0=x0, quiet=quiet, time_limit=time_limit)
+    ctrl = result.controller
+    ctrl.info.update(result.summary())
+    ctrl.info.update({"synthesis_seconds": result.seconds, "winning": ctrl.winning,
+                      "initial_winning": ctrl.initial_winning})
+    return ctrl
+
+
+def _bdd_entries(game: BddGame, layers, enabled):
+    """Winning keys, ranks and entry columns `(n, xi, a, b, p)` (sorted by key) from the BDD
+    layers; the enabled inputs stay a BDD."""
+    model, product = game.model, game.product
+    mgr, v, gx = model.manager, model.vars, model.problem.grid_x
+    entry_vectors = game.entry_vectors
+    d = gx.dim
+    per_layer = [mgr.to_tuples(layer, entry_vectors) for layer in layers]
+    rows = np.concatenate(per_layer) if per_layer else np.zeros((0, d + 4), np.int64)
+    n, xi, a, b, p = rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3]
+    key = product.encode(n, xi, a, b, p)
+    rank = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(per_layer)])
+    order = np.argsort(key)
+    return key[order], rank[order], tuple(c[order] for c in (n, xi, a, b, p)), {
+        "manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
+        "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}
