@@ -159,7 +159,7 @@ class GrowthGame:
                     c = np.asfortranarray(point[:, self.cols])
                     r = np.broadcast_to(a.radius[0, 0][self.cols], (xi.size, self.cols.size))
                     ok = {q: np.repeat(inside_label(labels[q], c, r, self.theta_s), per)
-                          for q in np.unique(paths[:, i])}
+                          for q in set(paths[:, i].tolist())}
                 else:
                     # column-major: the label tests reduce over the coordinates, as whole columns
                     c = np.asfortranarray((point[:, None, :] + a.delta[rr, :, i - 1]).reshape(-1, d)[:, self.cols])
@@ -170,7 +170,7 @@ class GrowthGame:
                         inside &= (k[:, None, e] + a.lo_off[rr, :, i - 1, e] >= 0) & \
                             (k[:, None, e] + a.hi_off[rr, :, i - 1, e] < shape[e])
                     inside = inside.ravel()
-                    ok = {q: inside_label(labels[q], c, r, self.theta_s) & inside for q in np.unique(paths[:, i])}
+                    ok = {q: inside_label(labels[q], c, r, self.theta_s) & inside for q in set(paths[:, i].tolist())}
                 for p in range(paths.shape[0]):
                     out[p, span] &= ok[paths[p, i]]
         return out
