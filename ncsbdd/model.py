@@ -347,6 +347,8 @@ class BddModel(ConciseModel):
                 part = mgr.false if at_one is None else at_one
             elif n == 2:
                 part = mgr.swap(c, dict(zip(v.y, v.x)))
+            elif at is not None:  # `at` reads no y: restricting P_N first is the same, and cheaper
+                part, at = mgr.and_exists(self.before_last[n] & at, c, list(v.y)), None
             else:
                 part = mgr.and_exists(self.before_last[n], c, list(v.y))
             out |= mgr.equal_const(v.n, n) & (part if at is None else part & at)
