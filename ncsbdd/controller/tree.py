@@ -246,7 +246,7 @@ class _Grower:
     """The greedy split of a node's rows, its completion into a subtree, and the lookahead."""
 
     def __init__(self, x: np.ndarray, allowed: np.ndarray, rank_of: np.ndarray):
-        self.x, self.allowed, self.rank_of = x, allowed, rank_of
+        self.x, self.n_u, self.rank_of = x, allowed.shape[1], rank_of
         self.masks = _pack(allowed)
         c = np.arange(x.shape[0] + 1, dtype=float)
         self.xlogx = c * np.log(np.maximum(c, 1.0))  # c log c of every count a node can have
@@ -274,7 +274,7 @@ class _Grower:
         self.work += work
         lay = _layout(xr)
         f, t = (_pure_split(xr, self.masks[rows], lay)
-                or _best_split(xr, self.allowed[rows], self.rank_of, self.xlogx, lay))
+                or _best_split(xr, self.masks[rows], self.n_u, self.rank_of, self.xlogx, lay))
         left = xr[:, f] <= t
         a = self.grow(rows[left], limit - 1)
         b = None if a is None else self.grow(rows[~left], limit - _leaves(a))
@@ -293,7 +293,7 @@ class _Grower:
         xr = self.x[rows]
         # the candidates cost about the greedy's subtree each: tried where the budget has that
         if self.work + k * node[5] <= self.budget:
-            for f, t in _candidates(xr, self.masks[rows], self.allowed[rows], self.rank_of, self.xlogx,
+            for f, t in _candidates(xr, self.masks[rows], self.n_u, self.rank_of, self.xlogx,
                                     k):
                 if (f, t) == (node[0], node[1]):
                     continue
@@ -368,15 +368,35 @@ def _flatten(node, order: np.ndarray, n_u: int):
 
 # ---- the split -------------------------------------------------------------------------------
 
-def _cover_labels(sub: np.ndarray, rank_of: np.ndarray) -> np.ndarray:
-    """Each row's label: a greedy cover of the node's rows by inputs (the input admissible at
-    the most rows not yet labelled, ties by preference, then the next), so rows that can share
-    an input get the same label."""
-    label = np.empty(sub.shape[0], dtype=np.int64)
-    todo = np.arange(sub.shape[0])
+#: a node of this many rows or more counts its rows per distinct input set (`_patterns`)
+PATTERN_ROWS = 2048
+
+
+def _unpack_rows(masks: np.ndarray, n_u: int) -> np.ndarray:
+    """(R, words) uint64 back to (R, n_u) booleans."""
+    bits = np.unpackbits(np.ascontiguousarray(masks, dtype="<u8").view(np.uint8), axis=1, bitorder="little")
+    return bits[:, :n_u] > 0
+
+
+def _patterns(masks: np.ndarray, n_u: int):
+    """The distinct input sets of a node's rows: `(bits (P, n_u) bool, inverse (R,))`."""
+    if masks.shape[1] == 1:
+        pats, inverse = np.unique(masks[:, 0], return_inverse=True)
+        pats = pats[:, None]
+    else:
+        pats, inverse = np.unique(masks, axis=0, return_inverse=True)
+    return _unpack_rows(pats, n_u), inverse.ravel()
+
+
+def _cover_labels(bits: np.ndarray, per: np.ndarray, rank_of: np.ndarray) -> np.ndarray:
+    """Each input set's label (`bits` (P, n_u), `per` rows of each): a greedy cover of the
+    node's rows by inputs (the input admissible at the most rows not yet labelled, ties by
+    preference, then the next), so rows that can share an input get the same label."""
+    label = np.empty(bits.shape[0], dtype=np.int64)
+    todo = np.arange(bits.shape[0])
     while todo.size:
-        u = int(np.argmax(sub[todo].sum(axis=0) * (rank_of.size + 1) - rank_of))
-        took = sub[todo, u]
+        u = int(np.argmax((per[todo] @ bits[todo]) * (rank_of.size + 1) - rank_of))
+        took = bits[todo, u]
         label[todo[took]] = u
         todo = todo[~took]
     return label
@@ -404,11 +424,8 @@ def _pure_split(x: np.ndarray, masks: np.ndarray, lay=None) -> tuple[int, int] |
     if wmax < 2:
         return None
     k = key.ravel()
-    order = np.argsort(k, kind="stable")
-    ks = k[order]
-    starts = np.flatnonzero(np.r_[True, ks[1:] != ks[:-1]])
     common = np.full((nf * wmax, masks.shape[1]), _ALL, dtype=np.uint64)  # per (coordinate, value)
-    common[ks[starts]] = np.bitwise_and.reduceat(masks[order // nf], starts, axis=0)
+    np.bitwise_and.at(common, k, np.repeat(masks, nf, axis=0))
     common = common.reshape(nf, wmax, -1)
     count = np.bincount(k, minlength=nf * wmax).reshape(nf, wmax)
     n_left = np.cumsum(count, axis=1)[:, :-1]  # rows with x_f <= lo_f + j
@@ -430,7 +447,7 @@ def _pure_split(x: np.ndarray, masks: np.ndarray, lay=None) -> tuple[int, int] |
     return f, int(lo[f] + j)
 
 
-def _split_costs(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.ndarray, lay=None):
+def _split_costs(x: np.ndarray, masks: np.ndarray, n_u: int, rank_of: np.ndarray, xlogx: np.ndarray, lay=None):
     """`(cost, lo)`: the cost (F, wmax - 1) of each split `x_f <= lo_f + j` (inf where a side
     is empty or no row has that value), all coordinates at once.
 
@@ -441,15 +458,28 @@ def _split_costs(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.
     with `_pure_split` first. `xlogx[c]` is c log c.
     """
     n, nf = x.shape
-    n_u = sub.shape[1]
     lo, wmax, key = lay or _layout(x)
-    labels, label = np.unique(_cover_labels(sub, rank_of), return_inverse=True)
-    n_l = labels.size
-    # per (coordinate, value): rows of each label, rows admitting each input
-    counts = np.bincount((key * n_l + label[:, None]).ravel(), minlength=nf * wmax * n_l).reshape(nf, wmax, n_l)
-    rows, inputs = np.nonzero(sub)
-    admit = np.bincount((key[rows] * n_u + inputs[:, None]).ravel(),
-                        minlength=nf * wmax * n_u).reshape(nf, wmax, n_u)
+    if n < PATTERN_ROWS:  # per row
+        sub = _unpack_rows(masks, n_u)
+        labels, label = np.unique(_cover_labels(sub, np.ones(n, dtype=np.int64), rank_of), return_inverse=True)
+        n_l = labels.size
+        # per (coordinate, value): rows of each label, rows admitting each input
+        counts = np.bincount((key * n_l + label[:, None]).ravel(), minlength=nf * wmax * n_l).reshape(nf, wmax, n_l)
+        rows, inputs = np.nonzero(sub)
+        admit = np.bincount((key[rows] * n_u + inputs[:, None]).ravel(),
+                            minlength=nf * wmax * n_u).reshape(nf, wmax, n_u)
+    else:  # per distinct input set: the same counts, from far fewer items
+        bits, inverse = _patterns(masks, n_u)
+        n_p = bits.shape[0]
+        per_value = np.bincount((key * n_p + inverse[:, None]).ravel(), minlength=nf * wmax * n_p)
+        per_value = per_value.reshape(nf * wmax, n_p).astype(float)  # counts: exact in floats (BLAS)
+        labels, label = np.unique(_cover_labels(bits, np.bincount(inverse, minlength=n_p), rank_of),
+                                  return_inverse=True)
+        n_l = labels.size
+        onehot = np.zeros((n_p, n_l))
+        onehot[np.arange(n_p), label] = 1.0
+        counts = np.rint(per_value @ onehot).astype(np.int64).reshape(nf, wmax, n_l)
+        admit = np.rint(per_value @ bits.astype(float)).astype(np.int64).reshape(nf, wmax, n_u)
     left = np.cumsum(counts, axis=1)[:, :-1]  # the side x_f <= lo_f + j
     right = counts.sum(axis=1, keepdims=True) - left
     a_left = np.cumsum(admit, axis=1)[:, :-1]
@@ -462,10 +492,10 @@ def _split_costs(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.
     return np.where(valid, entropy + np.log(2) * unserved, np.inf), lo
 
 
-def _best_split(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.ndarray, lay=None):
+def _best_split(x: np.ndarray, masks: np.ndarray, n_u: int, rank_of: np.ndarray, xlogx: np.ndarray, lay=None):
     """The split `(feature, threshold)` of least `_split_costs` cost (ties to the first
     coordinate, then the smallest threshold)."""
-    cost, lo = _split_costs(x, sub, rank_of, xlogx, lay)
+    cost, lo = _split_costs(x, masks, n_u, rank_of, xlogx, lay)
     best = (np.inf, -1, -1)
     for f in range(cost.shape[0]):
         j = int(np.argmin(cost[f])) if cost.shape[1] else 0
@@ -476,12 +506,12 @@ def _best_split(x: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.n
     return best[1], best[2]
 
 
-def _candidates(x: np.ndarray, masks: np.ndarray, sub: np.ndarray, rank_of: np.ndarray, xlogx: np.ndarray,
+def _candidates(x: np.ndarray, masks: np.ndarray, n_u: int, rank_of: np.ndarray, xlogx: np.ndarray,
                 k: int) -> list:
     """The splits the lookahead completes: `_pure_split`'s, and the `k` of least cost."""
     lay = _layout(x)
     pure = _pure_split(x, masks, lay)
-    cost, lo = _split_costs(x, sub, rank_of, xlogx, lay)
+    cost, lo = _split_costs(x, masks, n_u, rank_of, xlogx, lay)
     flat = cost.ravel()
     best = np.argsort(flat, kind="stable")[:k]
     f, j = np.divmod(best[np.isfinite(flat[best])], max(cost.shape[1], 1))
