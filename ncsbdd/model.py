@@ -100,7 +100,7 @@ class ConciseModel(HeldCounts, SymbolicModel):
     states, transitions : int
         Exact counts over `N` in `[N_min..N_max]` (DESIGN.md Sec. 4).
     bdd_nodes : int or None
-        Nodes of the transition relation (BDD backend).
+        Nodes of the transition relation as the BDD backend holds it (its factors, summed).
     """
 
     abstraction = "delta_gas"
@@ -329,7 +329,8 @@ class BddModel(ConciseModel):
     def compose(self, c, n_values=None, within=None, at_one=None):
         """`OR_N [N] and exists y. P_N(xi, a, y) and c(y, ...)`: a set `c` over the tube point
         `y = x_{N-1}` (and vectors other than `x`, `a`, `N`) read back at the states, `y := xi`
-        for `N = 2`; for `N = 1` the set `at_one` (over `x`, default false). Each hold count's
+        for `N = 2`; for `N = 1` the set `at_one` (over `x`, default false; a callable is given
+        the restriction at `N = 1`, or None, and returns the part). Each hold count's
         part is restricted to `within` (a set over the states and other vectors) when given.
 
         `P_N` is a function of `(xi, a)`, so the conjunction of two such sets is the set of the
@@ -344,7 +345,7 @@ class BddModel(ConciseModel):
             if at is not None and at == mgr.false:
                 continue
             if n == 1:
-                part = mgr.false if at_one is None else at_one
+                part = mgr.false if at_one is None else at_one(at) if callable(at_one) else at_one
             elif n == 2:
                 part = mgr.swap(c, dict(zip(v.y, v.x)))
             elif at is not None:  # `at` reads no y: restricting P_N first is the same, and cheaper

@@ -234,8 +234,9 @@ class BddGame:
 
         - `h`: `H'(x', b, b', p)`, `H` with `a' := b`; `m`: `M(x', b, b', p)`, the successor
           with `N' = 1` under `b'` in `z` (from the tube end `x_N`);
-        - `two`, `two1`: `exists x'. F2(y, b, x') and H'`, and `F(x, b, x')` with `H'` for the
-          blocks of one sample; `one`, `one1`: `exists x'. F(y, b, x') and M`, and `M(x' := x)`.
+        - `h_e`: `exists b'. H'`; `two`, `two_e`: `exists x'. F2(y, b, x') and H'` (`H'_e`);
+          `one`, `one1`: `exists x'. F(y, b, x') and M`, and `M(x' := x)` (the blocks of one
+          sample: `_one_block`).
 
         `A = exists x'. G(s, x') and H'` and `B = exists x'. End(s, x') and M` with `G = F2(y, b)`
         and `End = F(y, b)` at the one `y = P_N(xi, a)` of a state: `A and B` is `P_N` composed
@@ -247,7 +248,7 @@ class BddGame:
         if name in kept:
             return kept[name]
         mgr, v, maps = self.manager, self.model.vars, self.model.maps
-        x_next, to_x = list(v.x_next), dict(zip(v.y, v.x))
+        x_next = list(v.x_next)
         if name == "k":
             out = self._k(z)
         elif name == "h":
@@ -255,15 +256,11 @@ class BddGame:
         elif name == "m":
             k1 = mgr.exist([v.n_next], self._piece(z, "k") & mgr.equal_const(v.n_next, 1))
             out = mgr.rename(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-        elif name in ("two", "two1", "two_e", "two1_e"):
-            if self.model.n_max < 2:
-                out = mgr.true
-            else:
-                h = self._piece(z, "h")
-                if name.endswith("_e"):  # exists b' first: nothing else depends on it (N_min >= 2)
-                    h = mgr.exist([v.b_next], h)
-                out = mgr.and_exists(maps[2 if name.startswith("two_") or name == "two" else 1], h, x_next)
-                out = mgr.swap(out, to_x) if "1" in name else out
+        elif name == "h_e":  # exists b' first: nothing else depends on it (N_min >= 2)
+            out = mgr.exist([v.b_next], self._piece(z, "h"))
+        elif name in ("two", "two_e"):
+            out = mgr.true if self.model.n_max < 2 else mgr.and_exists(
+                maps[2], self._piece(z, "h" if name == "two" else "h_e"), x_next)
         elif name == "one":
             out = mgr.and_exists(maps[1], self._piece(z, "m"), x_next)
         else:  # one1
@@ -271,12 +268,28 @@ class BddGame:
         kept[name] = out
         return out
 
+    def _one_block(self, z: BDD, at: BDD | None, pairs: bool) -> BDD:
+        """`A and B` at the blocks of one sample `at` (over `x, a, b`; all when None), `b'` kept
+        (`pairs`) or quantified: `exists x'. F(x, b, x') and H'`, restricted to `at` before the
+        product (with `N_min > 1` they are the initial blocks only), and `M(x' := x)`."""
+        mgr, v = self.manager, self.model.vars
+        if self.model.n_max < 2:
+            two = mgr.true if at is None else at
+        else:
+            one_step = mgr.swap(self.model.maps[1], dict(zip(v.y, v.x)))  # F(x, b, x')
+            h = self._piece(z, "h" if pairs or self.step is not None else "h_e")
+            two = mgr.and_exists(one_step if at is None else one_step & at, h, list(v.x_next))
+        if self.step is None:
+            return two
+        one = self._piece(z, "one1")
+        return two & one if pairs else mgr.and_exists(two, one, [v.b_next])
+
     def _pairs(self, z: BDD, among: BDD | None) -> BDD:
         """`A and B` at the entries of `among` (of `Close` when None): `(s, p, b')`."""
-        mm, mm1 = self._piece(z, "two"), self._piece(z, "two1")
+        mm = self._piece(z, "two")
         if self.step is not None:
-            mm, mm1 = mm & self._piece(z, "one"), mm1 & self._piece(z, "one1")
-        out = self.model.compose(mm, self.n_values, self._states(among), mm1)
+            mm = mm & self._piece(z, "one")
+        out = self.model.compose(mm, self.n_values, self._states(among), lambda at: self._one_block(z, at, True))
         return out & (self.close if among is None else among)
 
     @cached_property
@@ -309,11 +322,10 @@ class BddGame:
             return self._marks.cpre(z, among, marked)
         mgr, v = self.manager, self.model.vars
         if self.step is None:
-            c, c1 = self._piece(z, "two_e"), self._piece(z, "two1_e")
+            c = self._piece(z, "two_e")
         else:
             c = mgr.and_exists(self._piece(z, "two"), self._piece(z, "one"), [v.b_next])
-            c1 = mgr.and_exists(self._piece(z, "two1"), self._piece(z, "one1"), [v.b_next])
-        out = self.model.compose(c, self.n_values, self._states(among), c1)
+        out = self.model.compose(c, self.n_values, self._states(among), lambda at: self._one_block(z, at, False))
         out &= self.close if among is None else among
         if among is None or out == mgr.false or (among & z) != mgr.false:
             return out
