@@ -421,7 +421,8 @@ class BddModel(ConciseModel):
             yield vectors, np.hstack(cols)
 
     def rows_to_bdd(self, n_values, column: str):
-        """The union of `state_rows` over `n_values`, as one BDD.
+        """The union of `state_rows` over `n_values`, as one BDD: the row-by-row construction
+        (one row per block), the reference the factors are checked against (tests, benchmarks).
 
         The states alone (`column="state"`) are most of the grid's blocks at a fine grid: they
         are built as the grid's box less the rows of the blocks that are not states, when

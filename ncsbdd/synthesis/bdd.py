@@ -92,7 +92,7 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
     labels_next = mgr.false  # L(q, x')
     for k, label in enumerate(automaton.labels):
         labels_next |= mgr.equal_const(q, k) & label_bdd(mgr, v.x_next, gx, cols, label, theta_s)
-    labels_here = mgr.rename(labels_next, dict(zip(v.x_next, v.x)))  # L(q, x)
+    labels_here = mgr.swap(labels_next, dict(zip(v.x_next, v.x)))  # L(q, x)
     x_rows = gx.unflat(np.arange(arr.n_x)) - gx.k_lo
 
     def table(values: np.ndarray, vectors) -> BDD:
@@ -133,7 +133,7 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
                     lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
                     pos[i] = mgr.and_exists(at(i), lab, [q])
             end = step_label if n == 2 else mgr.and_exists(
-                tube_point(n - 1), mgr.rename(step_label, dict(zip(v.x, v.x_next))),
+                tube_point(n - 1), mgr.swap(step_label, dict(zip(v.x, v.x_next))),
                 list(v.x_next))
             block = mgr.and_exists(at(n), end, [q])
             for i in range(1, n):
@@ -214,7 +214,7 @@ class BddGame:
     def _k(self, z: BDD) -> BDD:
         """`K(x', a', b', N', p)`: some `p'` in `Post(p)` keeps the successor inside `z`."""
         mgr, v = self.manager, self.model.vars
-        z_next = mgr.rename(z, {**v.prime(), self.p: self.p_next})
+        z_next = mgr.swap(z, {**v.prime(), self.p: self.p_next})  # z reads no primed vector
         return mgr.and_exists(self.post, z_next, [self.p_next])
 
     def _h(self, k: BDD) -> BDD:
@@ -252,10 +252,10 @@ class BddGame:
         if name == "k":
             out = self._k(z)
         elif name == "h":
-            out = mgr.rename(self._h(self._piece(z, "k")), {v.a_next: v.b})
+            out = mgr.swap(self._h(self._piece(z, "k")), {v.a_next: v.b})  # H reads no b
         elif name == "m":
             k1 = mgr.exist([v.n_next], self._piece(z, "k") & mgr.equal_const(v.n_next, 1))
-            out = mgr.rename(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
+            out = mgr.swap(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
         elif name == "h_e":  # exists b' first: nothing else depends on it (N_min >= 2)
             out = mgr.exist([v.b_next], self._piece(z, "h"))
         elif name in ("two", "two_e"):
