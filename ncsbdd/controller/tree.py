@@ -137,14 +137,14 @@ def _width(a: np.ndarray) -> int:
 #: best by its cost are each completed into a subtree by the greedy, and the split whose
 #: subtree has the fewest leaves is kept; then the same in its two children, top down. SCOTS's
 #: vehicle (48,158 rows): greedy 7,093 nodes; 2 candidates 6,525, 3 6,219, 4 6,115 (with the
-#: pruning), for about 4, 7 and 9 times the greedy's work. 0: the greedy alone.
+#: pruning); 3 cost about 8 times the greedy's work (loop a: 7). 0: the greedy alone.
 LOOKAHEAD = 3
 #: the lookahead's work at most this many times the greedy's, and at most `LOOKAHEAD_MAX`: it
-#: bounds the time on large trees (SENSE's NCS vehicle, 2.4e5 nodes, gets a part of it; the
-#: SCOTS vehicle and loop a all of it). The tree is never larger than the greedy's, however
-#: little is spent.
+#: bounds the time on large trees (SENSE's NCS vehicle, 2.4e5 nodes, gets a part of it: 246,083
+#: -> 244,177 nodes for 1.26x the greedy's time; the SCOTS vehicle and loop a all of it). The
+#: tree is never larger than the greedy's, however little is spent.
 LOOKAHEAD_WORK = 10.0
-LOOKAHEAD_MAX = 20_000_000
+LOOKAHEAD_MAX = 30_000_000
 #: a split's work counted as its rows and this many (what a split costs beyond its rows, in
 #: numpy calls: about 400 rows' worth)
 SPLIT_ROWS = 400
@@ -288,11 +288,12 @@ class _Grower:
     def improve(self, rows: np.ndarray, node, k: int):
         """`node` (the greedy subtree of `rows`), where a candidate split completed by the greedy
         has fewer leaves, replaced by it; then the same below, top down (never more leaves)."""
-        if len(node) == 1:
+        if len(node) == 1 or self.work >= self.budget:
             return node
         xr = self.x[rows]
         # the candidates cost about the greedy's subtree each: tried where the budget has that
         if self.work + k * node[5] <= self.budget:
+            self.work += 2 * (rows.size + SPLIT_ROWS)  # their search: a greedy split's twice
             for f, t in _candidates(xr, self.masks[rows], self.n_u, self.rank_of, self.xlogx,
                                     k):
                 if (f, t) == (node[0], node[1]):
