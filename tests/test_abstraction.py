@@ -200,7 +200,7 @@ def test_relation_from_the_factors_is_the_one_built_row_by_row(make, order):
     """The model holds `G` as its factors (`F2(y, b)`, `y = F^{N-2}(xi, a)`): the relation and
     the tube ends composed from them, and the states, are the BDDs of the rows of every block,
     and the pre-image through the factors is the relational product with the whole relation."""
-    model = nb.abstract(make(mu_x=0.1, mu_u=2.5), backend="bdd", order=order)
+    model = nb.abstract(make(mu_x=0.15, mu_u=2.5), backend="bdd", order=order)
     mgr, v = model.manager, model.vars
     assert model.relation == model.rows_to_bdd(model.holds, "successor") != mgr.false
     assert model.valid == model.rows_to_bdd(model.holds, "state")
