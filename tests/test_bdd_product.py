@@ -8,7 +8,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 import ncsbdd as nb
 from ncsbdd.bdd import Manager
-from ncsbdd.spec import BoxLabel, PointLabel, reach, safe, trajectory
+from ncsbdd.spec import BoxLabel, PointLabel, persist, reach, safe, trajectory
 from ncsbdd.synthesis import BddGame, build_product
 from ncsbdd.synthesis.labels import domain_bdd, initial_bdd, label_bdd
 from conftest import LOOPS, PENDULUM_SAFE, loop_a_problem, loop_b_problem
@@ -145,3 +145,42 @@ def test_backends_agree_on_the_shipped_delta_gas_problems(name, spec, request):
     assert np.array_equal(c[0].enabled_table, c[1].enabled_table)
     assert c[0].initial_winning == c[1].initial_winning
     assert c[0].info["product_states"] == c[1].info["product_states"]
+
+
+def frontier_and_full(problem, spec, theta_s):
+    """The concise BDD game by frontier (`BddGame.touching`, every loop of `fixpoint.LOOPS`)
+    and with the full `among`, on the same game: the same winning set, layers and controller;
+    each attractor layer from the second on touches the one before."""
+    from ncsbdd.synthesis import fixpoint
+    from ncsbdd.synthesis.product import game_kind
+
+    game, kind = BddGame.build(nb.abstract(problem, backend="bdd"), spec, theta_s), game_kind(spec)
+    out = []
+    for frontier in ((), fixpoint.LOOPS):
+        game.frontier = frontier
+        win, layers = fixpoint.solve(game, kind)
+        out.append((win, layers, fixpoint.strategy(game, layers, kind)))
+        if frontier and kind in ("final", "accept"):
+            for prev, layer in zip(layers[1:], layers[2:]):
+                assert (layer & ~game.touching(prev)) == game.false
+    (win, layers, ctrl), (win_f, layers_f, ctrl_f) = out
+    assert win == win_f and ctrl == ctrl_f and len(layers) == len(layers_f)
+    assert all(a == b for a, b in zip(layers, layers_f))
+    return game.manager.count(win, game.entry_vectors)
+
+
+@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_games())
+def test_frontier_is_the_full_game_on_random_concise_games(game):
+    problem, spec, theta = game
+    frontier_and_full(problem, spec, problem.theta_s if theta is None else theta)
+
+
+@HEAVY
+@pytest.mark.parametrize("make,spec,theta", [
+    (loop_a_problem, reach(("x1", "x2"), [-0.2, -0.2], [0.2, 0.2], avoid=[([0.3, -0.1], [0.5, 0.2])]), 0.1),
+    (loop_b_problem, safe(("z1",), [-0.5], [0.6]), 0.1),
+    (loop_b_problem, persist(("z1", "z2"), (-0.6, -0.6), (0.6, 0.6)), 0.1),
+])
+def test_frontier_is_the_full_game_on_coarse_loops(make, spec, theta):
+    assert frontier_and_full(make(mu_x=0.1, mu_u=2.5), spec, theta) > 0

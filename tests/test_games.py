@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings, strategies as st
 
 import ncsbdd as nb
 from ncsbdd.api import simulate
@@ -151,6 +152,65 @@ def test_no_winner_gives_one_empty_layer():
         win, layers = fixpoint.solve(game, kind)
         assert win.items == frozenset() and [layer.items for layer in layers] == [frozenset()]
         assert fixpoint.strategy(game, layers, kind).items == frozenset()
+
+
+class FrontierGame(HandGame):
+    """`HandGame` with `touching`: the nodes with a move (any input, branch, option) with a
+    successor in `s`, so `fixpoint` goes by frontier."""
+
+    def touching(self, s):
+        return self.set(e for e, by_u in self.moves.items()
+                        if any(succ & s.items for branches in by_u.values() for branch in branches
+                               for _, succ in branch))
+
+
+def _solved_both(moves, final, kind):
+    out = []
+    for cls in (HandGame, FrontierGame):
+        game = cls(moves, final)
+        win, layers = fixpoint.solve(game, kind)
+        out.append((win.items, [layer.items for layer in layers],
+                    fixpoint.strategy(game, layers, kind).items, game.asked))
+    return out
+
+
+@pytest.mark.parametrize("kind", fixpoint.KINDS)
+def test_frontier_gives_the_hand_solved_games(kind):
+    (win, layers, ctrl, asked), (win_f, layers_f, ctrl_f, asked_f) = _solved_both(MOVES, {"d"}, kind)
+    assert (win, layers, ctrl) == (win_f, layers_f, ctrl_f)
+    assert sum(map(len, asked_f)) <= sum(map(len, asked))
+
+
+def test_frontier_asks_only_next_to_the_newest_layer():
+    """A chain n-1 -> ... -> 0 reaching 0: each step asks one node, not all that are left."""
+    chain = {i: {0: [[(U, {max(i - 1, 0)})]]} for i in range(8)}
+    (win, layers, _, asked), (win_f, layers_f, _, asked_f) = _solved_both(chain, {0}, "final")
+    assert win == win_f == set(range(8)) and layers == layers_f
+    assert [len(a) for a in asked] == [7, 6, 5, 4, 3, 2, 1]
+    assert [len(a) for a in asked_f] == [7, 1, 1, 1, 1, 1, 1]  # then none touches node 7
+
+
+@st.composite
+def random_moves(draw):
+    """A random game: up to 7 nodes, each with up to 2 inputs of 1-2 branches (hold counts) of
+    1-2 options (spec paths), marked or not, each with 1-3 successors; some final nodes."""
+    n = draw(st.integers(1, 7))
+    nodes = st.sampled_from(range(n))
+    option = st.tuples(st.booleans(), st.frozensets(nodes, min_size=1, max_size=3))
+    branch = st.lists(option, min_size=1, max_size=2)
+    moves = {i: dict(enumerate(draw(st.lists(st.lists(branch, min_size=1, max_size=2), max_size=2))))
+             for i in range(n)}
+    return moves, draw(st.frozensets(nodes, max_size=2))
+
+
+@settings(max_examples=12, deadline=None)
+@given(game=random_moves(), kind=st.sampled_from(fixpoint.KINDS))
+def test_frontier_is_the_full_game_on_random_games(game, kind):
+    """Frontier (attractors, safety, persistence's inner loop) against the full `among`: the
+    same winning sets, layers and controllers."""
+    moves, final = game
+    (win, layers, ctrl, _), (win_f, layers_f, ctrl_f, _) = _solved_both(moves, final, kind)
+    assert (win, layers, ctrl) == (win_f, layers_f, ctrl_f)
 
 
 def test_rules_name_the_target_of_each_layer():
@@ -321,6 +381,13 @@ def _buchi(succ, ours, target):
         if not trap:
             return w
         w -= _attractor(succ, lambda v: not ours(v), trap, w)
+
+
+@pytest.mark.parametrize("a,network,spec", cases(default=()))
+def test_growth_buchi_and_persist_by_frontier_are_the_full_games(a, network, spec):
+    """Buchi's attractors and persistence's inner loop by frontier, against the full `among`."""
+    from test_growth_bdd import frontier_and_full
+    assert frontier_and_full(tiny(a, network), spec) > 0
 
 
 @pytest.mark.parametrize("a, network, spec", cases({2}, ideal_only=True))

@@ -50,6 +50,34 @@ def test_every_variable_order_gives_the_same_game(order):
     assert same_game(p, p.specs["home"], order) > 0
 
 
+def frontier_and_full(problem, spec, order="factored"):
+    """The BDD game by frontier (`touching`, every loop of `fixpoint.LOOPS`, `cpre` restricted)
+    and with the full `among` (no `touching`, no restriction): the same winning set, layers
+    and controller pairs; each layer from the second on touches the one before."""
+    arrays = compute_growth_arrays(problem)
+    kind = game_kind(spec)
+    out = []
+    for frontier in (True, False):
+        game = BddGrowthGame(arrays, problem, spec, problem.theta_s, order)
+        game.frontier, game.restrict = (fixpoint.LOOPS, True) if frontier else ((), False)
+        win, layers = fixpoint.solve(game, kind)
+        pairs = game.strategy(fixpoint.rules(layers, kind))
+        if frontier and kind != "persist":
+            for prev, layer in zip(layers[1:], layers[2:]):
+                assert (layer & ~game.touching(prev)) == game.false
+        out.append([game.dense(win), *map(game.dense, layers), None,
+                    *(game.entries_of_input(pairs, v) for v in range(arrays.n_u))])
+    assert len(out[0]) == len(out[1]) and all(np.array_equal(a, b) for a, b in zip(*out) if a is not None)
+    return out[0][0].size
+
+
+@settings(max_examples=3, deadline=None)
+@given(a=st.floats(-2.0, 1.0), network=st.sampled_from([None, NCS]), spec=st.sampled_from(["box", "home"]))
+def test_frontier_is_the_full_game_on_tiny_plants(a, network, spec):
+    p = tiny(a, network)
+    frontier_and_full(p, p.specs[spec])
+
+
 def coarse(name: str, *replace) -> nb.Problem:
     """A shipped problem file with its grids widened (`replace`: (old, new) text pairs)."""
     text = (ROOT / "specs" / name).read_text()
@@ -82,6 +110,13 @@ def same_controller(problem, spec=None) -> nb.GrowthController:
         assert np.array_equal(getattr(ctrl["explicit"], key), getattr(ctrl["bdd"], key)), key
     assert ctrl["bdd"].backend == "bdd" and ctrl["bdd"].bdd_nodes > 0
     return ctrl["bdd"]
+
+
+@pytest.mark.heavy
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_frontier_is_the_full_game_on_the_shipped_problems(name):
+    p = coarse(*SHIPPED[name])
+    assert frontier_and_full(p, p.specs[p.spec or next(iter(p.specs))]) > 0
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))

@@ -82,6 +82,16 @@ class BddGrowthGame:
     bounded and dead nodes are collected early (`CACHE_ENTRIES`, `LOOSE_UP_TO`).
     """
 
+    #: the loops `fixpoint` runs by frontier with `touching`: none, measured on SCOTS's vehicle
+    #: (reach, 475 layers) and DC-DC (persistence, recurrence): the pre-image of the newest
+    #: layer costs as much as `cpre`'s image of `not Z`, which the frontier does not shrink
+    #: unless `restrict`, and CUDD's computed table makes the unrestricted image cheap from one
+    #: iteration to the next (benchmarks/README.md)
+    frontier = ()
+    #: `cpre(Z, among)` restricts its image of `not Z` to the states of `among` (`_image`):
+    #: off, measured: 14x slower on the vehicle's reach game, 0.84x-1.0x on the DC-DC's
+    restrict = False
+
     def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "factored"):
         cols = spec_columns(automaton, problem.plant.state_names)
         self.arrays, self.automaton, self.theta_s = arrays, automaton, float(theta_s)
@@ -119,7 +129,7 @@ class BddGrowthGame:
         self._record = bool(automaton.final or automaton.accept)
         # the record of one attractor run: its layers and the union of their enabled pairs
         self._chain: dict | None = None
-        self._last = None  # (z, marked, goods) of the last `cpre`
+        self._last = None  # (z, marked, goods, among they are exact at) of the last `cpre`
         # per (hold count, target) the last `Z_{q'}` and its `_bad`: the nested fixed points ask
         # again at the same target (Buchi's Z through an attractor, persistence's X through its
         # inner loop, the spec states an attractor's layer does not touch)
@@ -366,33 +376,69 @@ class BddGrowthGame:
         """No entry is accepting: a matched accepting path marks its move (Sec. 4b)."""
         return self.mgr.false
 
-    def _bad(self, n: int, zq: BDD) -> BDD:
-        """`exists x'. Succ_N and not Z_{q'}(x', u)` over `(x, b, u)` of `Z_{q'}(x, b)`, one
-        axis at a time, top axis first (`Good_N^{q'}` is `In_N` and not this)."""
-        mgr = self.mgr
+    def _moves(self) -> dict:
+        """The renaming of an entry's `(x, b)` to a successor's `(x', u)`."""
         moves = dict(zip(self.x, self.x_next))
         if self.b is not None:
             moves[self.b] = self.u
-        bad = ~mgr.swap(zq, moves)  # (x', u): zq reads neither x' nor u
-        for d in self.axes:
-            bad = mgr.and_exists(self.rel[n][d], bad, [self.x_next[d]])
-        return bad
+        return moves
 
-    def _goods(self, z: BDD, marked: BDD | None = None) -> dict:
+    def _image(self, n: int, s: BDD, care: BDD | None = None) -> BDD:
+        """`exists x'. Succ_N(x, b, x') and s(x', u)` over `(x, b, u)`, one axis at a time, top
+        axis first, the first relation restricted to the states `care` (x, b) when given (the
+        product is exact there and empty elsewhere)."""
+        mgr = self.mgr
+        for i, d in enumerate(self.axes):
+            rel = self.rel[n][d] if care is None or i else self.rel[n][d] & care
+            s = mgr.and_exists(rel, s, [self.x_next[d]])
+        return s
+
+    def _bad(self, n: int, zq: BDD, care: BDD | None = None) -> BDD:
+        """`exists x'. Succ_N and not Z_{q'}(x', u)` over `(x, b, u)` of `Z_{q'}(x, b)`
+        (`Good_N^{q'}` is `In_N` and not this), exact at the states `care` (all when None)."""
+        return self._image(n, ~self.mgr.swap(zq, self._moves()), care)  # zq reads neither x' nor u
+
+    def touching(self, s: BDD) -> BDD:
+        """The entries `(q, x, b)` with a move (some input, hold count and path of `q` that
+        does not end final) with a successor in `s` (`fixpoint`'s frontier): per hold count and
+        last spec state `q'` of a path, `exists x', u. Succ_N and s_{q'}(x', u)`. A superset:
+        neither the path's match nor `In_N` is asked."""
+        mgr, out, at = self.mgr, self.mgr.false, {}
+        for n, w in self.w.items():
+            for (last, _), wl in w.items():
+                if last not in at:
+                    sq = mgr.and_exists(s, mgr.equal_const(self.q, last), [self.q])
+                    at[last] = mgr.false if sq == mgr.false else mgr.swap(sq, self._moves())
+                if at[last] != mgr.false:
+                    out |= wl & mgr.exist([self.u], self._image(n, at[last]))
+        return out
+
+    def _goods(self, z: BDD, marked: BDD | None = None, among: BDD | None = None) -> dict:
         """`_bad` for every hold count and every (last spec state, mark) of a path (not yet
-        `Good`): a marked path's target is `z | marked`."""
+        `Good`): a marked path's target is `z | marked`; exact at the states of the entries of
+        `among` whose paths end there (all when None): a `_bad` kept for the same target holds
+        when it was made for at least those states."""
         mgr, out, at = self.mgr, {}, {}
         zm = z if marked is None else z | marked
+        care: dict = {}
         for n, w in self.w.items():
-            for key in w:
+            for key, wl in w.items():
                 last, m = key
                 target = (last, m and marked is not None)
                 if target not in at:
                     at[target] = mgr.and_exists(zm if target[1] else z, mgr.equal_const(self.q, last), [self.q])
+                if among is not None:
+                    here = mgr.exist([self.q], wl & among)
+                    care[n, target] = care.get((n, target), mgr.false) | here
+        for n, w in self.w.items():
+            for key in w:
+                target = (key[0], key[1] and marked is not None)
+                c = care.get((n, target)) if among is not None else None
                 kept = self._bads.get((n, target))
-                if kept is None or kept[0] != at[target]:
-                    kept = self._bads[n, target] = (at[target], self._bad(n, at[target]))
-                out[n, key] = kept[1]
+                if kept is None or kept[0] != at[target] or \
+                        (kept[1] is not None and (c is None or (c & ~kept[1]) != mgr.false)):
+                    kept = self._bads[n, target] = (at[target], c, self._bad(n, at[target], c))
+                out[n, key] = kept[2]
         return out
 
     def _enabled_from(self, goods: dict, entries: BDD | None = None) -> BDD:
@@ -413,7 +459,8 @@ class BddGrowthGame:
         marked path, in `z | marked`), at the entries of `among` only (all when None)."""
         last = self._last
         same = last is not None and last[0] == z and (last[1] is None) == (marked is None) \
-            and (marked is None or last[1] == marked)
+            and (marked is None or last[1] == marked) \
+            and (last[3] is None or among is not None and (among & ~last[3]) == self.mgr.false)
         goods = last[2] if same else self._goods(z, marked)
         return self._enabled_from(goods, among)
 
@@ -443,9 +490,13 @@ class BddGrowthGame:
         """`exists u. enabled(z, marked)` (within `among` when given); with one hold count without
         forming `enabled(z)`, and for an `among` outside `z` (an attractor's step) only there."""
         mgr = self.mgr
-        goods = self._goods(z, marked)
-        self._last = (z, marked, goods)
-        if among is not None and (among & z) == mgr.false:
+        joining = among is not None and (among & z) == mgr.false
+        # the goods exact at `among` only: an attractor's step, or a game that records no
+        # layers (a reach game's whole-`cpre` records the entries joining anywhere)
+        within = among if self.restrict and among is not None and (joining or not self._record) else None
+        goods = self._goods(z, marked, within)
+        self._last = (z, marked, goods, within)
+        if joining:
             out, pairs = self._joining(goods, self._close & among)
             joined = out
         else:
@@ -453,9 +504,10 @@ class BddGrowthGame:
                 (n, w), = self.w.items()
                 out = self.f[n]
                 for key, wl in w.items():  # exists u. valid and In and not bad
+                    wl = wl if within is None else wl & within
                     out |= wl & mgr.and_exists(self._valid_in[n], ~goods[n, key], [self.u])
             else:
-                out = mgr.exist([self.u], self._enabled_from(goods))
+                out = mgr.exist([self.u], self._enabled_from(goods, within))
             joined = self._close & out & ~z
             pairs = self._enabled_from(goods, joined) if self._record else None
             out = out if among is None else out & among

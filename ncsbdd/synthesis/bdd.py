@@ -333,3 +333,29 @@ class BddGame:
             self._layers = []  # not the next step of the same attractor: start again
         self._layers.append((z, out, self._pairs(z, out)))
         return out
+
+    #: the loops `fixpoint` runs by frontier with `touching`: none, measured (coarse loops a and
+    #: b, the pendulum's reach and Buchi games): its pre-image costs more than the smaller
+    #: `among` saves, `cpre`'s pieces at the tube point being the images of all of `z` either way
+    frontier = ()
+
+    def touching(self, s: BDD) -> BDD:
+        """The entries of `Close` with a move (some input `b'`, hold count `N'` and spec path
+        `p'` in `Post(p)`) whose successor lies in `s`: `fixpoint`'s frontier. `CPre`'s pieces
+        with `exists N' >= 2` for `forall` and `exists b'` taken on each of `A`, `B` apart
+        (`exists b'. A or B`), composed at the tube point as `cpre` is."""
+        mgr, v, maps = self.manager, self.model.vars, self.model.maps
+        x_next = list(v.x_next)
+        k = self._k(s)
+        c = c1 = mgr.false
+        if self.model.n_max >= 2:  # A: a successor with N' >= 2 (H with exists N')
+            h = mgr.exist([v.b_next], mgr.swap(mgr.exist([v.n_next], self.hold_range & k), {v.a_next: v.b}))
+            c = mgr.and_exists(maps[2], h, x_next)
+            c1 = mgr.and_exists(mgr.swap(maps[1], dict(zip(v.y, v.x))), h, x_next)
+        if self.step is not None:  # B: the successor with N' = 1, from the tube end
+            k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
+            m = mgr.swap(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
+            m = mgr.exist([v.b_next], m)
+            c |= mgr.and_exists(maps[1], m, x_next)
+            c1 |= mgr.swap(m, dict(zip(v.x_next, v.x)))
+        return self.model.compose(c, self.n_values, None, c1) & self.close

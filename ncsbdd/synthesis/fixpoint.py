@@ -9,7 +9,14 @@ A game offers its sets (`close`, `final`, `false`) and two operators:
   contains `Z`), a *marked* move may instead land in `marked`:
   `... : the next entry lies in Z, or the move is marked and it lies in marked`;
 - `enabled(Z, among, marked)`: the pairs `(entry, u)` of that formula, before `exists u`, at
-  the entries of `among` only (all when None).
+  the entries of `among` only (all when None);
+- optionally `touching(S)`: a superset of the entries with some move (any input, hold count,
+  spec path) with some successor in `S`, an existential pre-image (one relational product,
+  cheaper than a CPre's universal one). A game that offers it gets the loops its attribute
+  `frontier` names (default: all of `LOOPS`: `attractor`, `safety`, persistence's inner loop)
+  by frontier, the CPre asked at the entries that can still change only; one that does not
+  (the explicit games: their CPre is a sweep either way) gets the full `among`. Both give the
+  same sets and layers.
 
 A move is a block played with its spec path (DESIGN.md Sec. 4b, 6); the spec says which blocks
 are *marked*: for `accept` (Buchi) those whose path visits an accepting state, for `persist`
@@ -31,7 +38,7 @@ from typing import Callable
 
 from ..progress import progress
 
-__all__ = ["safety", "attractor", "reach", "buchi", "persist", "solve", "rules", "strategy", "run",
+__all__ = ["LOOPS", "safety", "attractor", "reach", "buchi", "persist", "solve", "rules", "strategy", "run",
            "KINDS", "EntryMarks"]
 
 #: the game of each spec kind (`synthesis.product.game_kind`)
@@ -42,26 +49,52 @@ def _noop() -> None:
     pass
 
 
+#: the loops that may go by frontier (a game's `frontier` names those it wants)
+LOOPS = ("attractor", "safety", "persist")
+
+
+def _touching(game, loop: str):
+    """The game's optional `touching`, where its `frontier` (default: every loop of `LOOPS`)
+    names `loop`; None otherwise."""
+    touching = getattr(game, "touching", None)
+    return touching if loop in getattr(game, "frontier", LOOPS) else None
+
+
 def safety(game, step: Callable[[], None] = _noop):
     """`nu Z. Close and CPre(Z)`: the entries from which the play can stay in `Close` forever.
+
+    With `game.touching`, from the second iteration on only the entries with a successor in
+    the set lost last round can leave: a witness of `Z_k in CPre(Z_{k-1})` whose successors
+    miss `Z_{k-1} - Z_k` keeps them in `Z_k`, so
+    `Z_{k+1} = (Z_k - touching(lost)) | CPre(Z_k) at Z_k & touching(lost)`.
 
     Returns
     -------
     win, layers
         The winning set, and `[win]` (every winning entry has rank 0).
     """
-    z = game.close
+    touching = _touching(game, "safety")
+    z, lost = game.close, None
     while True:
         step()
-        z_next = game.cpre(z, z)  # = Close and CPre(Z): the iterates shrink, so within Z
+        if lost is None or touching is None:
+            z_next = game.cpre(z, z)  # = Close and CPre(Z): the iterates shrink, so within Z
+        else:
+            near = z & touching(lost)  # only these can leave
+            z_next = z if near == game.false else (z & ~near) | game.cpre(z, near)
         if z_next == z:
             return z, [z]
-        z = z_next
+        lost, z = z & ~z_next, z_next
 
 
 def attractor(game, base, step: Callable[[], None] = _noop, marked=None):
     """`mu Y. Close and (base or CPre(Y))` (with `marked`: `CPre(Y; marked)`, the marked moves
     may land in `marked`), with its layers.
+
+    With `game.touching`, from the second iteration on only the entries touching the newest
+    layer can join: one that joins at `k + 1` has a move all of whose successors lie in `Y_k`
+    (or, marked, in `marked`, which holds `Y_k`: such a move joins at the first iteration), and
+    not all in `Y_{k-1}`, else it would have joined at `k`; so one lies in the layer `k`.
 
     Returns
     -------
@@ -69,11 +102,15 @@ def attractor(game, base, step: Callable[[], None] = _noop, marked=None):
         The attractor, and `layers[k]`: the entries that joined at iteration `k` (their rank);
         `layers[0] = Close and base`.
     """
+    touching = _touching(game, "attractor")
     y = game.close & base
     layers = [y]
     while True:
         step()
-        new = game.cpre(y, game.close & ~y, marked)  # the iterates grow: only the entries not yet in Y
+        among = game.close & ~y  # the iterates grow: only the entries not yet in Y
+        if touching is not None and len(layers) > 1:
+            among = among & touching(layers[-1])
+        new = game.false if among == game.false else game.cpre(y, among, marked)
         if new == game.false:
             return y, layers
         layers.append(new)
@@ -115,6 +152,8 @@ def persist(game, step: Callable[[], None] = _noop):
     the entries (`S`, the concise product) this is Sec. 6's
     `mu X. nu Y. (S and CPre(Y)) or CPre(X)`. The inner greatest fixed point keeps the
     entries that can stay marked until they move into `X`; the outer one grows `X` by them.
+    With `game.touching` the inner one restricts to what is still alive as `safety` does (the
+    moves into `X` do not change within it).
 
     Returns
     -------
@@ -123,15 +162,21 @@ def persist(game, step: Callable[[], None] = _noop):
         at its iteration `k` (`layers[0]`: those that can stay marked forever); `[false]` when
         none wins. At layer `k` a move goes below `k`, or is marked and stays within layer `k`.
     """
+    touching = _touching(game, "persist")
     x, layers = game.false, []
     while True:
-        y = game.close
+        y, lost = game.close, None
         while True:  # nu Y: only the entries of Y outside X can still leave it
             step()
-            y_next = x | game.cpre(x, y & ~x, y)
+            among = y & ~x
+            if lost is None or touching is None:
+                y_next = x | game.cpre(x, among, y)
+            else:  # as in `safety`: only those with a successor lost last round
+                near = among & touching(lost)
+                y_next = y if near == game.false else (y & ~near) | game.cpre(x, near, y)
             if y_next == y:
                 break
-            y = y_next
+            lost, y = y & ~y_next, y_next
         new = y & ~x
         if new == game.false:
             assert all((a & b) == game.false for i, a in enumerate(layers) for b in layers[i + 1:]), \

@@ -60,6 +60,14 @@ class Game(Protocol):
     `marked` (a set containing `Z`, or None): a *marked* move (its spec path visits an
     accepting state, or stays in the persist states: `Automaton.marked`) may land in `marked`
     instead of `Z`; None: no move is marked.
+
+    Optional, not part of the checked protocol: `touching(S)`, a superset (never a subset) of
+    the entries with some move (any input, hold count, spec path) with some successor in `S`,
+    and `frontier`, the loops of `fixpoint.LOOPS` that use it (all when absent). With both,
+    `fixpoint` asks `cpre` only at the entries touching the newest attractor layer, or the set
+    a greatest fixed point lost last round (its docstrings say why that is the same game). Both
+    BDD games offer `touching` with an empty `frontier`: on the benchmarks the pre-image costs
+    more than the smaller `among` saves (their `frontier` attributes say by how much).
     """
 
     close: EntrySet
