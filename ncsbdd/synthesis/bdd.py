@@ -17,11 +17,17 @@ the successor `xi' = F(x_N, u)` with `N' = 1`::
     CPre(s, p)           = exists b'. A and B
 
 With `N_min >= 2`, `B` is true and `exists b'` moves inside: `CPre = exists x'. G and (exists b'. H)`.
-`A` and `B` are pre-images under `G` and `End`, taken through the model's factors
-(`BddModel.preimage`: `exists y. P_N(xi, a, y) and exists x'. F2(y, b, x') and H`), never the
-relation whole; `cpre(Z, among)` restricts each hold count's part to the states of `among`
-before the parts are joined (a safety game's iterates shrink, an attractor's step is needed only
-outside it), and takes `exists b'. A and B` in one pass, without forming `A and B`.
+`A` and `B` are pre-images under `G` and `End`, taken through the model's factors and never the
+relation whole: with `y = x_{N-1}` the tube point before the last, `G = F2(y, b)`,
+`End = F(y, b)` and `y = P_N(xi, a)` a function of `(xi, a)`, so `A and B` meet at `y`:
+
+    AB(y, b, b', p) = (exists x'. F2(y, b, x') and H') and (exists x'. F(y, b, x') and M')
+    CPre(s, p)      = OR_N [N] and exists y. P_N(xi, a, y) and (exists b'. AB)
+
+(`H'`, `M'`: `a' := b`, `x := x'`; `y := xi` for `N = 2`; the blocks of one sample apart,
+`_one_block`). `exists b'` is thus taken over `(y, b, b', p)` before the states are read back
+through `P_N` once (`BddModel.compose`); `cpre(Z, among)` restricts each hold count's `P_N`
+to the states of `among` before that product. The strategy's pairs keep `b'` (`_pairs`).
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
