@@ -88,9 +88,11 @@ class BddGrowthGame:
     #: unless `restrict`, and CUDD's computed table makes the unrestricted image cheap from one
     #: iteration to the next (benchmarks/README.md)
     frontier = ()
-    #: `cpre(Z, among)` restricts its image of `not Z` to the states of `among` (`_image`):
-    #: off, measured: 14x slower on the vehicle's reach game, 0.84x-1.0x on the DC-DC's
-    restrict = False
+    #: the spec kinds (`Automaton.kind`) whose `cpre(Z, among)` restricts its image of `not Z`
+    #: to the states of `among` (`_image`; the instance's `restrict`), measured: persistence
+    #: (SCOTS's DC-DC, 0.6x-0.75x); not reach (the vehicle, 14x slower), Buchi (the recurrence
+    #: vehicle 2x slower, DC-DC 0.85x-1.0x) nor safety (the DC-DC, below)
+    RESTRICT_KINDS = ("persist",)
 
     def __init__(self, arrays: GrowthArrays, problem, automaton, theta_s: float, order: str = "factored"):
         cols = spec_columns(automaton, problem.plant.state_names)
@@ -127,6 +129,7 @@ class BddGrowthGame:
         self._build_paths()
         # a reach or Buchi game: keep the joining entries' inputs (an attractor's layers)
         self._record = bool(automaton.final or automaton.accept)
+        self.restrict = automaton.kind in self.RESTRICT_KINDS
         # the record of one attractor run: its layers and the union of their enabled pairs
         self._chain: dict | None = None
         self._last = None  # (z, marked, goods, among they are exact at) of the last `cpre`
