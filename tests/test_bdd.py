@@ -510,3 +510,31 @@ def test_every_way_of_reducing_gives_the_same_bdd(rows, monkeypatch):
         built.append(mgr.from_tuples(vecs, values))
     assert all(u == built[0] for u in built)
     np.testing.assert_array_equal(mgr.to_tuples(built[0], vecs), np.unique(values, axis=0))
+
+
+@given(problems(max_vecs=4, max_size=12, max_rows=40), st.sampled_from(["cudd", "autoref"]))
+@settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+def test_to_indices_is_the_mixed_radix_of_to_tuples(problem, backend):
+    """`to_indices` (paths carrying their partial index, in pieces) against the rows of
+    `to_tuples` read as mixed-radix numbers, on a set, its complement within the valid codes
+    (complemented edges, skipped levels) and the vectors reversed, in small pieces and whole."""
+    from ncsbdd.bdd import rows as rows_mod
+
+    groups, rows = problem
+    mgr = Manager(backend=backend)
+    vecs = mgr.declare(groups)
+    u = mgr.from_tuples(vecs, rows)
+    valid = mgr.true
+    for v in vecs:
+        valid &= mgr.valid(v)
+    chunk = rows_mod.FLAT_CHUNK
+    try:
+        for f, order, pieces in ((u, vecs, 2), (~u & valid, vecs, 300), (~u & valid, vecs[::-1], 300)):
+            for rows_mod.FLAT_CHUNK in (pieces, chunk):
+                rad = np.cumprod([1, *[v.size for v in order[:0:-1]]])[::-1]
+                want = np.sort(mgr.to_tuples(f, order) @ rad.astype(np.int64))
+                got = mgr.to_indices(f, order)
+                assert got.dtype == np.int64
+                np.testing.assert_array_equal(got, want)
+    finally:
+        rows_mod.FLAT_CHUNK = chunk

@@ -184,3 +184,59 @@ def test_frontier_is_the_full_game_on_random_concise_games(game):
 ])
 def test_frontier_is_the_full_game_on_coarse_loops(make, spec, theta):
     assert frontier_and_full(make(mu_x=0.1, mu_u=2.5), spec, theta) > 0
+
+
+def old_readback(game, layers):
+    """The BDD controller's entries read back as rows (`to_tuples` per layer, keys, a sort)
+    and their per-entry data from the columns: what `_bdd_entries` did before it read keys."""
+    gx, d = game.model.problem.grid_x, game.model.problem.grid_x.dim
+    per_layer = [game.manager.to_tuples(layer, game.entry_vectors) for layer in layers]
+    rows = np.concatenate(per_layer)
+    n, xi, a, b, p = rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3]
+    key = game.product.encode(n, xi, a, b, p)
+    rank = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(per_layer)])
+    order = np.argsort(key)
+    xi_next, tube_end, initial = game.product.per_entry(*(c[order] for c in (n, xi, a, b, p)))
+    ends, one_row = np.unique(tube_end, return_inverse=True)
+    return key[order], rank[order], xi_next, tube_end, np.flatnonzero(initial), ends, one_row
+
+
+def same_readback(problem, spec, theta_s, chunk=None, explicit=False):
+    """The read-back by keys (`_bdd_entries`, `_per_entry` in pieces of `chunk`) against the old
+    one by rows, and (`explicit`) the BDD controller's arrays against the explicit one's."""
+    from ncsbdd.synthesis import concise, fixpoint
+    from ncsbdd.synthesis.product import game_kind
+
+    model = nb.abstract(problem, backend="bdd")
+    game = BddGame.build(model, spec, theta_s)
+    win, layers, enabled, _ = fixpoint.run(game, game_kind(spec), "", True)
+    key, rank, _ = concise._bdd_entries(game, layers, enabled)
+    saved = concise.ENTRY_CHUNK
+    try:
+        concise.ENTRY_CHUNK = chunk or saved
+        xi_next, tube_end, initial = concise._per_entry(game.product, key)
+    finally:
+        concise.ENTRY_CHUNK = saved
+    ends, one_row = concise._unique_inverse(tube_end, model.arrays.n_x)
+    for got, want in zip((key, rank, xi_next, tube_end, initial, ends, one_row), old_readback(game, layers)):
+        assert got.dtype == want.dtype and np.array_equal(got, want)
+    if not explicit:
+        return len(layers), key.size
+    c = [nb.synthesize(nb.abstract(problem, backend=b), spec, theta_s) for b in ("explicit", "bdd")]
+    for name in ("key", "rank", "xi_next", "one_row", "one_rows", "initial_entries"):
+        x, y = getattr(c[0], name), getattr(c[1], name)
+        assert x.dtype == y.dtype and np.array_equal(x, y), name
+    return len(layers), key.size
+
+
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(small_games(), st.sampled_from([None, 7]))
+def test_readback_by_keys_is_the_readback_by_rows_on_random_games(game, chunk):
+    problem, spec, theta = game
+    same_readback(problem, spec, problem.theta_s if theta is None else theta, chunk)
+
+
+def test_readback_by_keys_is_the_readback_by_rows_on_a_reach_game():
+    spec = reach(("x1", "x2"), [-0.2, -0.2], [0.2, 0.2], avoid=[([0.3, -0.1], [0.5, 0.2])])
+    layers, winning = same_readback(loop_a_problem(mu_x=0.1, mu_u=2.5), spec, 0.1, chunk=1000, explicit=True)
+    assert layers > 2 and winning > 1000

@@ -40,7 +40,7 @@ import numpy as np
 from ..errors import ParameterError
 from . import dump
 from .count import _count
-from .rows import _decode, _decode_flat, _encode, _expand, _int_matrix, _reduce, _unique_rows
+from .rows import _decode, _encode, _expand, _expand_flat, _int_matrix, _reduce, _unique_rows, flat_weights
 from .predicates import Predicates
 from .stats import Statistics
 from .vector import BitVector
@@ -494,15 +494,19 @@ class Manager(Predicates, Statistics):
     def to_indices(self, u: BDD, vectors: Sequence[BitVector]) -> np.ndarray:
         """The satisfying assignments of `u` over `vectors` as flat indices, sorted: as
         `to_tuples`, each row read as a mixed-radix number (first vector most significant,
-        radices the vectors' sizes; codes must be valid), without the (M, k) rows."""
+        radices the vectors' sizes; codes must be valid), without the (M, k) rows: each path
+        of the BDD carries its partial index (`rows._expand_flat`), so the memory is the
+        int64 output and pieces of paths."""
         vecs = self._vecs("Manager.to_indices", "vectors", vectors)
         self._check_support("Manager.to_indices", u, vecs)
         if u == self.false:
             return np.zeros(0, dtype=np.int64)
         layout, n = self._layout(vecs)
-        level, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg = self._node_table([u])
-        rank, _ = self._ranks(level, layout)
-        return _decode_flat(_expand(rank, lo_i, lo_n, hi_i, hi_n, root_idx, root_neg, n), vecs, layout)
+        weights = flat_weights(vecs, layout)
+        table = self._node_table([u])
+        rank, _ = self._ranks(table[0], layout)
+        total = _count(rank, *table[1:], n)
+        return _expand_flat(rank, *table[1:], weights, total)
 
     def count(self, u: BDD, vectors: Sequence[BitVector]) -> int:
         """Return the exact number of assignments to the bits of `vectors` that satisfy `u`.

@@ -280,13 +280,76 @@ def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
     return out[np.lexsort(out.T[::-1])]
 
 
-def _decode_flat(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
-    """Bit strings in level order to mixed-radix indices (the first vector most significant,
-    radices the vectors' sizes), sorted; one value column in memory at a time."""
-    runs = _runs(vecs, layout, [0] * len(vecs))
-    flat = np.zeros(words.shape[0], dtype=np.int64)
-    for j, v in enumerate(vecs):
-        flat *= v.size
-        flat += _value(words, runs, j).astype(np.int64)
-    flat.sort()
-    return flat
+#: paths advanced together by `_expand_flat`: its memory beside the output is a few arrays of
+#: this many entries per level still to walk
+FLAT_CHUNK = 1 << 19
+
+
+def _expand_flat(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarray,
+                 hi_n: np.ndarray, root_idx: np.ndarray, root_neg: np.ndarray,
+                 weights: np.ndarray, total: int) -> np.ndarray:
+    """The satisfying assignments of a node table's root (as `_expand`) as flat indices, sorted:
+    the index of a path is the sum of ``weights[r]`` over its bits ``r`` (by level) that are set.
+
+    A path is a node edge (``2 * node + complemented``) and its partial index; paths are
+    advanced level by level in pieces of at most `FLAT_CHUNK`, depth first, and land in one
+    array of `total` entries (the count of the assignments), sorted in place: no bit strings,
+    no per-level copy of every path.
+    """
+    n = len(weights)
+    out = np.empty(total, dtype=np.int64)
+    if not total:
+        return out
+    lo_e = (lo_i.astype(np.int64) << 1) | lo_n
+    hi_e = (hi_i.astype(np.int64) << 1) | hi_n
+    edge_dtype = np.int32 if 2 * rank.size + 2 < 2 ** 31 else np.int64
+    lo_e, hi_e = lo_e.astype(edge_dtype), hi_e.astype(edge_dtype)
+    rank = rank.astype(np.int32)
+    false = 1  # the constant true node (index 0), complemented
+    stack = [(0, ((root_idx.astype(np.int64) << 1) | root_neg).astype(edge_dtype), np.zeros(root_idx.size, np.int64))]
+    filled = 0
+    while stack:
+        p, edge, val = stack.pop()
+        while p < n:
+            if edge.size > FLAT_CHUNK:  # the rest waits on the stack, walked after this piece
+                stack.append((p, edge[FLAT_CHUNK:], val[FLAT_CHUNK:]))
+                edge, val = edge[:FLAT_CHUNK], val[:FLAT_CHUNK]
+            node, pol = edge >> 1, edge & 1
+            w = weights[p]
+            at = rank[node] == p
+            if at.all():  # every path branches here
+                le, he = lo_e[node] ^ pol, hi_e[node] ^ pol
+                kl, kh = le != false, he != false
+                edge = np.concatenate([le[kl], he[kh]])
+                val = np.concatenate([val[kl], val[kh] + w])
+            else:  # the paths below this level take both values of its bit
+                na, pa, va = node[at], pol[at], val[at]
+                le, he = lo_e[na] ^ pa, hi_e[na] ^ pa
+                kl, kh = le != false, he != false
+                skip = ~at
+                es, vs = edge[skip], val[skip]
+                edge = np.concatenate([es, le[kl], es, he[kh]])
+                val = np.concatenate([vs, va[kl], vs + w, va[kh] + w])
+            p += 1
+        if edge.size and np.any(edge != 0):
+            raise NcsbddError("to_indices: inconsistent node table")  # cannot happen
+        if filled + val.size > total:
+            raise NcsbddError("to_indices: more assignments than counted")  # cannot happen
+        out[filled:filled + val.size] = val
+        filled += val.size
+    if filled != total:
+        raise NcsbddError("to_indices: fewer assignments than counted")  # cannot happen
+    out.sort()
+    return out
+
+
+def flat_weights(vecs: Sequence[BitVector], layout) -> np.ndarray:
+    """What each bit of `layout` (by level) adds to the mixed-radix index of the values of
+    `vecs` (the first vector most significant, radices the vectors' sizes)."""
+    radix = np.ones(len(vecs), dtype=object)
+    for j in range(len(vecs) - 2, -1, -1):
+        radix[j] = radix[j + 1] * vecs[j + 1].size
+    weights = [radix[j] << (vecs[j].width - 1 - b) for j, b, _ in layout]
+    if sum(weights) > 2 ** 63 - 1:  # every code of every vector, valid or not
+        raise ParameterError("Manager.to_indices", "vectors", "their flat indices exceed int64")
+    return np.array(weights, dtype=np.int64)

@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from ..controller.concise import BddController, ChoiceController, ConciseController, TableController
+from ..entries import decode_entry
 from ..errors import ParameterError
 from ..fingerprint import fingerprint
 from ..progress import progress
@@ -47,9 +48,9 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
     else:
         win, layers, enabled, iterations = fixpoint.run(game, kind, f"fixed point ({kind}, {model.backend})", quiet)
     if model.backend == "bdd":
-        key, rank, rows, representation = _bdd_entries(game, layers, enabled)
-        xi_next, tube_end, initial = product.per_entry(*rows)
-        initial_entries, product_states = np.flatnonzero(initial), game.product_states()
+        key, rank, representation = _bdd_entries(game, layers, enabled)
+        xi_next, tube_end, initial_entries = _per_entry(product, key)
+        product_states = game.product_states()
     else:
         if solver == "linear" and kind in CONCISE_KINDS:
             win_bits = rank_all >= 0
@@ -68,7 +69,7 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
     seconds = time.perf_counter() - t0
     one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
     if 1 in model.holds:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
-        ends, one_row = np.unique(tube_end, return_inverse=True)
+        ends, one_row = _unique_inverse(tube_end, product.arrays.n_x)
         one_rows = product.arrays.step[ends]
     paths = product.paths
     fields = dict(grid_x=model.problem.grid_x, grid_u=model.problem.grid_u, n_min=model.n_min,
@@ -95,19 +96,60 @@ def synthesize_lazy(problem, automaton, theta_s: float, quiet: bool = True, x0=N
     return ctrl
 
 
+#: winning entries decoded at a time for their per-entry data (`_per_entry`)
+ENTRY_CHUNK = 1 << 21
+
+
 def _bdd_entries(game: BddGame, layers, enabled):
-    """Winning keys, ranks and entry columns `(n, xi, a, b, p)` (sorted by key) from the BDD
-    layers; the enabled inputs stay a BDD."""
+    """Winning keys (sorted) and ranks from the BDD layers; the enabled inputs stay a BDD.
+
+    A key is the mixed-radix index of `(N, x, a, b, p)` (`encode_entry`: the radices are the
+    vectors' sizes), so each layer is read back as keys (`Manager.to_indices`), never as rows.
+    """
     model, product = game.model, game.product
-    mgr, v, gx = model.manager, model.vars, model.problem.grid_x
+    mgr, v = model.manager, model.vars
     entry_vectors = game.entry_vectors
-    d = gx.dim
-    per_layer = [mgr.to_tuples(layer, entry_vectors) for layer in layers]
-    rows = np.concatenate(per_layer) if per_layer else np.zeros((0, d + 4), np.int64)
-    n, xi, a, b, p = rows[:, d + 2], gx.flat(rows[:, :d] + gx.k_lo), rows[:, d], rows[:, d + 1], rows[:, d + 3]
-    key = product.encode(n, xi, a, b, p)
-    rank = np.concatenate([np.full(len(r), k, dtype=np.int64) for k, r in enumerate(per_layer)])
-    order = np.argsort(key)
-    return key[order], rank[order], tuple(c[order] for c in (n, xi, a, b, p)), {
-        "manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
-        "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}
+    *x, a, b, n, p = entry_vectors
+    assert tuple(vec.size for vec in (*x, a, b, p)) == (*model.problem.grid_x.shape, product.arrays.n_u,
+                                                        product.arrays.n_u, max(product.paths.size, 1))
+    per_layer = [mgr.to_indices(layer, (n, *x, a, b, p)) for layer in layers]
+    sizes = [k.size for k in per_layer]
+    if len(per_layer) == 1:  # one layer (a safety game): already sorted
+        key = per_layer[0]
+    else:
+        key = np.concatenate(per_layer) if per_layer else np.zeros(0, np.int64)
+    del per_layer
+    rank = np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
+    if len(sizes) > 1:  # layers are disjoint, each sorted: a stable sort merges the runs
+        order = np.argsort(key, kind="stable")
+        key, rank = key[order], rank[order]
+        del order
+    return key, rank, {"manager": mgr, "enabled_bdd": enabled, "entry_vectors": entry_vectors,
+                       "input_vector": v.b_next, "bdd_nodes": mgr.node_count(enabled)}
+
+
+def _per_entry(product, key: np.ndarray):
+    """`(xi_next, tube_end, initial_entries)` of the winning entries `key`, decoded
+    `ENTRY_CHUNK` at a time (a few columns of that size in memory, not five of the whole)."""
+    arr = product.arrays
+    xi_next, tube_end = np.empty(key.size, np.int64), np.empty(key.size, np.int64)
+    initial = []
+    for lo in range(0, key.size, ENTRY_CHUNK):
+        hi = min(lo + ENTRY_CHUNK, key.size)
+        xi_next[lo:hi], tube_end[lo:hi], init = product.per_entry(
+            *decode_entry(key[lo:hi], arr.n_x, arr.n_u, product.paths.size))
+        initial.append(lo + np.flatnonzero(init))
+    return xi_next, tube_end, np.concatenate(initial) if initial else np.zeros(0, np.int64)
+
+
+def _unique_inverse(values: np.ndarray, bound: int):
+    """`numpy.unique(values, return_inverse=True)` of values in `[0, bound)` by a table of
+    `bound` entries (no sort); other values by `numpy.unique`."""
+    if not values.size or values.min() < 0 or values.max() >= bound:
+        return np.unique(values, return_inverse=True)
+    present = np.zeros(bound, dtype=bool)
+    present[values] = True
+    uniq = np.flatnonzero(present)
+    local = np.zeros(bound, dtype=np.intp)
+    local[uniq] = np.arange(uniq.size)
+    return uniq, local[values]
