@@ -169,7 +169,7 @@ def frontier_and_full(problem, spec, theta_s):
     return game.manager.count(win, game.entry_vectors)
 
 
-@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(small_games())
 def test_frontier_is_the_full_game_on_random_concise_games(game):
     problem, spec, theta = game

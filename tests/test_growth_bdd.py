@@ -71,7 +71,14 @@ def frontier_and_full(problem, spec, order="factored"):
     return out[0][0].size
 
 
-@settings(max_examples=3, deadline=None)
+def test_frontier_is_the_full_game_on_a_tiny_plant():
+    """A reach game (the default suite's one case; hold counts in the heavy ones)."""
+    p = tiny(-0.5, None)
+    assert frontier_and_full(p, p.specs["home"]) > 0
+
+
+@pytest.mark.heavy
+@settings(max_examples=10, deadline=None)
 @given(a=st.floats(-2.0, 1.0), network=st.sampled_from([None, NCS]), spec=st.sampled_from(["box", "home"]))
 def test_frontier_is_the_full_game_on_tiny_plants(a, network, spec):
     p = tiny(a, network)
