@@ -226,6 +226,7 @@ def same_readback(problem, spec, theta_s, chunk=None, explicit=False):
     for name in ("key", "rank", "xi_next", "one_row", "one_rows", "initial_entries"):
         x, y = getattr(c[0], name), getattr(c[1], name)
         assert x.dtype == y.dtype and np.array_equal(x, y), name
+    assert c[0].info["winning"] == c[0].winning == c[1].winning == c[1].info["winning"]
     return len(layers), key.size
 
 
