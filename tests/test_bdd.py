@@ -517,7 +517,8 @@ def test_every_way_of_reducing_gives_the_same_bdd(rows, monkeypatch):
 def test_to_indices_is_the_mixed_radix_of_to_tuples(problem, backend):
     """`to_indices` (paths carrying their partial index, in pieces) against the rows of
     `to_tuples` read as mixed-radix numbers, on a set, its complement within the valid codes
-    (complemented edges, skipped levels) and the vectors reversed, in small pieces and whole."""
+    (complemented edges, skipped levels) and the vectors reversed, in small pieces and whole,
+    cut at every height (the subfunctions below the cut enumerated once)."""
     from ncsbdd.bdd import rows as rows_mod
 
     groups, rows = problem
@@ -527,14 +528,14 @@ def test_to_indices_is_the_mixed_radix_of_to_tuples(problem, backend):
     valid = mgr.true
     for v in vecs:
         valid &= mgr.valid(v)
-    chunk = rows_mod.FLAT_CHUNK
+    chunk, limit = rows_mod.FLAT_CHUNK, rows_mod.SUFFIX_LIMIT
     try:
         for f, order, pieces in ((u, vecs, 2), (~u & valid, vecs, 300), (~u & valid, vecs[::-1], 300)):
-            for rows_mod.FLAT_CHUNK in (pieces, chunk):
-                rad = np.cumprod([1, *[v.size for v in order[:0:-1]]])[::-1]
-                want = np.sort(mgr.to_tuples(f, order) @ rad.astype(np.int64))
+            rad = np.cumprod([1, *[v.size for v in order[:0:-1]]])[::-1]
+            want = np.sort(mgr.to_tuples(f, order) @ rad.astype(np.int64))
+            for rows_mod.FLAT_CHUNK, rows_mod.SUFFIX_LIMIT in ((pieces, 0), (pieces, 20), (chunk, 200), (chunk, limit)):
                 got = mgr.to_indices(f, order)
                 assert got.dtype == np.int64
                 np.testing.assert_array_equal(got, want)
     finally:
-        rows_mod.FLAT_CHUNK = chunk
+        rows_mod.FLAT_CHUNK, rows_mod.SUFFIX_LIMIT = chunk, limit

@@ -283,37 +283,23 @@ def _decode(words: np.ndarray, vecs: Sequence[BitVector], layout) -> np.ndarray:
 #: paths advanced together by `_expand_flat`: its memory beside the output is a few arrays of
 #: this many entries per level still to walk
 FLAT_CHUNK = 1 << 19
+#: `_expand_flat` enumerates the subfunctions below its cut level once if their assignments
+#: number at most this many
+SUFFIX_LIMIT = 1 << 20
 
 
-def _expand_flat(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarray,
-                 hi_n: np.ndarray, root_idx: np.ndarray, root_neg: np.ndarray,
-                 weights: np.ndarray, total: int) -> np.ndarray:
-    """The satisfying assignments of a node table's root (as `_expand`) as flat indices, sorted:
-    the index of a path is the sum of ``weights[r]`` over its bits ``r`` (by level) that are set.
-
-    A path is a node edge (``2 * node + complemented``) and its partial index; paths are
-    advanced level by level in pieces of at most `FLAT_CHUNK`, depth first, and land in one
-    array of `total` entries (the count of the assignments), sorted in place: no bit strings,
-    no per-level copy of every path.
-    """
-    n = len(weights)
-    out = np.empty(total, dtype=np.int64)
-    if not total:
-        return out
-    lo_e = (lo_i.astype(np.int64) << 1) | lo_n
-    hi_e = (hi_i.astype(np.int64) << 1) | hi_n
-    edge_dtype = np.int32 if 2 * rank.size + 2 < 2 ** 31 else np.int64
-    lo_e, hi_e = lo_e.astype(edge_dtype), hi_e.astype(edge_dtype)
-    rank = rank.astype(np.int32)
+def _walk(lo_e, hi_e, rank, weights, p: int, stop: int, edge, val, origin):
+    """Paths `(edge, partial index, origin)` from level `p` down to level `stop`, in pieces of
+    at most `2 * FLAT_CHUNK`, depth first: yields the pieces at `stop` (their edges at nodes of
+    rank `>= stop`)."""
     false = 1  # the constant true node (index 0), complemented
-    stack = [(0, ((root_idx.astype(np.int64) << 1) | root_neg).astype(edge_dtype), np.zeros(root_idx.size, np.int64))]
-    filled = 0
+    stack = [(p, edge, val, origin)]
     while stack:
-        p, edge, val = stack.pop()
-        while p < n:
+        p, edge, val, origin = stack.pop()
+        while p < stop:
             if edge.size > FLAT_CHUNK:  # the rest waits on the stack, walked after this piece
-                stack.append((p, edge[FLAT_CHUNK:], val[FLAT_CHUNK:]))
-                edge, val = edge[:FLAT_CHUNK], val[:FLAT_CHUNK]
+                stack.append((p, edge[FLAT_CHUNK:], val[FLAT_CHUNK:], origin[FLAT_CHUNK:]))
+                edge, val, origin = edge[:FLAT_CHUNK], val[:FLAT_CHUNK], origin[:FLAT_CHUNK]
             node, pol = edge >> 1, edge & 1
             w = weights[p]
             at = rank[node] == p
@@ -322,21 +308,113 @@ def _expand_flat(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.
                 kl, kh = le != false, he != false
                 edge = np.concatenate([le[kl], he[kh]])
                 val = np.concatenate([val[kl], val[kh] + w])
+                origin = np.concatenate([origin[kl], origin[kh]])
             else:  # the paths below this level take both values of its bit
-                na, pa, va = node[at], pol[at], val[at]
+                na, pa, va, oa = node[at], pol[at], val[at], origin[at]
                 le, he = lo_e[na] ^ pa, hi_e[na] ^ pa
                 kl, kh = le != false, he != false
                 skip = ~at
-                es, vs = edge[skip], val[skip]
+                es, vs, os_ = edge[skip], val[skip], origin[skip]
                 edge = np.concatenate([es, le[kl], es, he[kh]])
                 val = np.concatenate([vs, va[kl], vs + w, va[kh] + w])
+                origin = np.concatenate([os_, oa[kl], os_, oa[kh]])
             p += 1
-        if edge.size and np.any(edge != 0):
+        yield edge, val, origin
+
+
+def _cut(rank, lo_e, hi_e, root_e, n: int):
+    """The highest level `c` whose subfunctions (the edges that paths cross it at) have at most
+    `SUFFIX_LIMIT` assignments over the bits `c..n-1` in all, and those edges (level `n`: the
+    true edge alone). Counts in float64: an estimate is all the choice needs."""
+    m = rank.size
+    er = rank[np.arange(2 * m) >> 1].astype(np.int64)  # each edge's rank
+    cnt = np.zeros(2 * m)  # assignments of each edge's function over the bits from its rank
+    cnt[0] = 1.0
+    order = np.argsort(rank, kind="stable")
+    bounds = np.searchsorted(rank[order], np.arange(n + 1))
+    pow2 = np.exp2(np.arange(n + 1, dtype=np.float64))
+    for r in range(n - 1, -1, -1):
+        nodes = order[bounds[r]:bounds[r + 1]]
+        lo, hi = lo_e[nodes], hi_e[nodes]
+        v = cnt[lo] * pow2[er[lo] - r - 1] + cnt[hi] * pow2[er[hi] - r - 1]
+        cnt[2 * nodes], cnt[2 * nodes + 1] = v, pow2[n - r] - v
+    # an edge is crossed at the levels between its highest reachable parent and its node
+    top = np.full(2 * m, n + 1, dtype=np.int64)
+    top[root_e] = -1
+    for r in range(n):
+        nodes = order[bounds[r]:bounds[r + 1]]
+        for pol in (0, 1):
+            reached = nodes[top[2 * nodes + pol] <= n]
+            for child in (lo_e[reached] ^ pol, hi_e[reached] ^ pol):
+                child = child[top[child] > n]
+                top[child] = r
+    top[1] = n + 1  # paths to false are dropped
+    best = n
+    for c in range(n - 1, -1, -1):
+        sel = (top < c) & (er >= c)
+        if float(np.sum(cnt[sel] * pow2[er[sel] - c])) > SUFFIX_LIMIT:
+            break
+        best = c
+    return best, np.flatnonzero((top < best) & (er >= best))
+
+
+def _expand_flat(rank: np.ndarray, lo_i: np.ndarray, lo_n: np.ndarray, hi_i: np.ndarray,
+                 hi_n: np.ndarray, root_idx: np.ndarray, root_neg: np.ndarray,
+                 weights: np.ndarray, total: int) -> np.ndarray:
+    """The satisfying assignments of a node table's root (as `_expand`) as flat indices, sorted:
+    the index of a path is the sum of ``weights[r]`` over its bits ``r`` (by level) that are set.
+
+    A path is a node edge (``2 * node + complemented``) and its partial index. The subfunctions
+    below a cut level (`_cut`) are enumerated once, each to its own list of partial indices; the
+    paths above it are walked level by level in pieces (`_walk`), and each piece that reaches the
+    cut is joined to its edge's list (a ragged gather) straight into one array of `total`
+    entries (the count of the assignments), sorted in place: no bit strings, no per-level copy
+    of every path.
+    """
+    n = len(weights)
+    out = np.empty(total, dtype=np.int64)
+    if not total:
+        return out
+    edge_dtype = np.int32 if 2 * rank.size + 2 < 2 ** 31 else np.int64
+    lo_e = ((lo_i.astype(np.int64) << 1) | lo_n).astype(edge_dtype)
+    hi_e = ((hi_i.astype(np.int64) << 1) | hi_n).astype(edge_dtype)
+    rank = rank.astype(np.int32)
+    root_e = ((root_idx.astype(np.int64) << 1) | root_neg).astype(edge_dtype)
+    cut, cand = _cut(rank, lo_e, hi_e, root_e, n)
+    pieces = list(_walk(lo_e, hi_e, rank, weights, cut, n, cand.astype(edge_dtype),
+                        np.zeros(cand.size, np.int64), np.arange(cand.size)))
+    if any(np.any(e != 0) for e, _, _ in pieces):
+        raise NcsbddError("to_indices: inconsistent node table")  # cannot happen
+    origin = np.concatenate([o for _, _, o in pieces])
+    suffix = np.concatenate([v for _, v, _ in pieces])[np.argsort(origin, kind="stable")]
+    size = np.bincount(origin, minlength=cand.size)
+    start = np.cumsum(size) - size
+    lookup = np.full(2 * rank.size, -1, dtype=np.int64)
+    lookup[cand] = np.arange(cand.size)
+    del pieces, origin
+    filled = 0
+    for edge, val, _ in _walk(lo_e, hi_e, rank, weights, 0, cut, root_e, np.zeros(root_e.size, np.int64),
+                              np.zeros(root_e.size, np.int64)):
+        o = lookup[edge]
+        if np.any(o < 0):
             raise NcsbddError("to_indices: inconsistent node table")  # cannot happen
-        if filled + val.size > total:
-            raise NcsbddError("to_indices: more assignments than counted")  # cannot happen
-        out[filled:filled + val.size] = val
-        filled += val.size
+        c = size[o]
+        ends = np.cumsum(c)
+        cuts = [0, *np.searchsorted(ends, np.arange(FLAT_CHUNK * 8, int(ends[-1]) if ends.size else 0,
+                                                    FLAT_CHUNK * 8), side="right").tolist(), o.size]
+        for a, b in zip(cuts, cuts[1:]):  # the gathers in parts of about 8 pieces' size
+            if a == b:
+                continue
+            cc = c[a:b]
+            m = int(cc.sum())
+            if filled + m > total:
+                raise NcsbddError("to_indices: more assignments than counted")  # cannot happen
+            part = out[filled:filled + m]
+            offs = np.cumsum(cc) - cc
+            np.add(np.repeat(start[o[a:b]] - offs, cc), np.arange(m), out=part)
+            np.take(suffix, part, out=part)
+            part += np.repeat(val[a:b], cc)
+            filled += m
     if filled != total:
         raise NcsbddError("to_indices: fewer assignments than counted")  # cannot happen
     out.sort()
