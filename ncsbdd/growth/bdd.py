@@ -82,11 +82,11 @@ class BddGrowthGame:
     bounded and dead nodes are collected early (`CACHE_ENTRIES`, `LOOSE_UP_TO`).
     """
 
-    #: the loops `fixpoint` runs by frontier with `touching`: none, measured on SCOTS's vehicle
-    #: (reach, 475 layers) and DC-DC (persistence, recurrence): the pre-image of the newest
-    #: layer costs as much as `cpre`'s image of `not Z`, which the frontier does not shrink
-    #: unless `restrict`, and CUDD's computed table makes the unrestricted image cheap from one
-    #: iteration to the next (benchmarks/README.md)
+    #: the loops `fixpoint` runs by frontier with `touching`: none, measured slower on SCOTS's
+    #: vehicle (reach, 475 layers: 2x) and DC-DC (safety 3x, persistence 2.2x-4.2x, recurrence
+    #: 1.2x): the pre-image of the newest layer costs as much as `cpre`'s image of `not Z`,
+    #: which the frontier does not shrink unless `restrict`, and CUDD's computed table makes
+    #: the unrestricted image cheap from one iteration to the next (benchmarks/README.md)
     frontier = ()
     #: the spec kinds (`Automaton.kind`) whose `cpre(Z, among)` restricts its image of `not Z`
     #: to the states of `among` (`_image`; the instance's `restrict`), measured: persistence

@@ -340,9 +340,10 @@ class BddGame:
         self._layers.append((z, out, self._pairs(z, out)))
         return out
 
-    #: the loops `fixpoint` runs by frontier with `touching`: none, measured (coarse loops a and
-    #: b, the pendulum's reach and Buchi games): its pre-image costs more than the smaller
-    #: `among` saves, `cpre`'s pieces at the tube point being the images of all of `z` either way
+    #: the loops `fixpoint` runs by frontier with `touching`: none, measured slower on the coarse
+    #: loops a and b's safety games (1.3x-2.2x) and the pendulum's reach (1.1x-1.4x) and Buchi
+    #: (1.0x-1.1x) games: its pre-image costs more than the smaller `among` saves, `cpre`'s
+    #: pieces at the tube point being the images of all of `z` either way
     frontier = ()
 
     def touching(self, s: BDD) -> BDD:
