@@ -135,13 +135,21 @@ class ConciseController(Controller):
         return int(hits[0])
 
     @property
+    def _per_hold_count(self) -> int:
+        """Keys per hold count: `N` is a key's leading field (`encode_entry`)."""
+        return self.grid_x.size * self.grid_u.size ** 2 * self.n_paths
+
+    @property
     def in_range(self) -> np.ndarray:
-        return self.holds.contains(self.decode(self.key)[0])
+        return self.holds.contains(self.key // self._per_hold_count)
 
     @property
     def winning(self) -> int:
-        """Winning product states with `N` in `[N_min..N_max]`."""
-        return int(self.in_range.sum())
+        """Winning product states with `N` in `[N_min..N_max]`: the sorted keys between two
+        bounds (no key decoded: 31.7 M keys of loop b at mu_u 0.05 took 2.4 GB that way)."""
+        stride = self._per_hold_count
+        lo, hi = np.searchsorted(self.key, [self.holds.lo * stride, (self.holds.hi + 1) * stride])
+        return int(hi - lo)
 
     @property
     def initial_winning(self) -> int:

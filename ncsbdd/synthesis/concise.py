@@ -80,7 +80,7 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
                   fingerprint=fingerprint(model.problem), spec=automaton, **representation)
     ctrl = (BddController if model.backend == "bdd" else TableController)(**fields)
     ctrl.info.update({"synthesis_seconds": seconds, "iterations": iterations,
-                      "product_states": product_states, "winning": _winning(ctrl),
+                      "product_states": product_states, "winning": ctrl.winning,
                       "initial_winning": ctrl.initial_winning})
     return ctrl
 
@@ -140,12 +140,6 @@ def _per_entry(product, key: np.ndarray):
             *decode_entry(key[lo:hi], arr.n_x, arr.n_u, product.paths.size))
         initial.append(lo + np.flatnonzero(init))
     return xi_next, tube_end, np.concatenate(initial) if initial else np.zeros(0, np.int64)
-
-
-def _winning(ctrl: ConciseController) -> int:
-    """`ctrl.winning` (`in_range.sum()`), decoded `ENTRY_CHUNK` keys at a time."""
-    return sum(int(ctrl.holds.contains(ctrl.decode(ctrl.key[lo:lo + ENTRY_CHUNK])[0]).sum())
-               for lo in range(0, ctrl.key.size, ENTRY_CHUNK))
 
 
 def _unique_inverse(values: np.ndarray, bound: int):
