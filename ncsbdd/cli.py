@@ -107,7 +107,7 @@ def cmd_abstract(args) -> int:
 def cmd_synth(args) -> int:
     from .api import synthesize
     from .problem import load
-    from .simulate.report import GUARANTEE_KINDS
+    from .symbolic import GUARANTEE_KINDS
     problem = load(args.file)
     out = Path(args.out)
     _refuse_overwrite(out / "controller.json", args.force, "controller")

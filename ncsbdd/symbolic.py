@@ -18,10 +18,13 @@ from pathlib import Path
 from . import store
 from .errors import StoreError
 
-__all__ = ["SymbolicModel", "MODEL_FILE"]
+__all__ = ["SymbolicModel", "MODEL_FILE", "GUARANTEE_KINDS"]
 
 #: the file of a saved model that names its kind (and holds its manifest)
 MODEL_FILE = "model.json"
+
+#: what a model's guarantee is, by its abstraction (the `guarantee_kind` of reports and of synth)
+GUARANTEE_KINDS = {"delta_gas": "theta + theta_s (Thm 5.4)", "growth_bound": "exact (alternating simulation)"}
 
 #: the module that defines each kind, imported by `load` when a folder holds that kind
 KIND_MODULES = {"delta_gas": "ncsbdd.model", "growth_bound": "ncsbdd.growth.model"}

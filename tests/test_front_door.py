@@ -191,7 +191,8 @@ def test_synthesis_on_a_growth_plant_loads_none_of_the_concise_models_machinery(
             "'--quiet']); "
             "concise = ('ncsbdd.model', 'ncsbdd.abstraction', 'ncsbdd.controller.concise', 'ncsbdd.simulate.closed_loop', "
             "'ncsbdd.simulate.driver', 'ncsbdd.synthesis.lazy', 'ncsbdd.synthesis.bdd', 'ncsbdd.synthesis.explicit', "
-            "'ncsbdd.bdd', 'ncsbdd.stability.certificate', 'dd', 'scipy'); "
+            "'ncsbdd.bdd', 'ncsbdd.stability.certificate', 'ncsbdd.simulate', 'ncsbdd.synthesis.linear.concise', "
+            "'ncsbdd.synthesis.product', 'dd', 'scipy'); "
             "print(rc, ','.join(m for m in concise if m in sys.modules))")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                           cwd=Path(__file__).resolve().parents[1])

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..network import Network
+from ..symbolic import GUARANTEE_KINDS
 from ..tolerance import REPORT_TOL
 from .network import Bounds
 
@@ -34,8 +35,6 @@ __all__ = ["Report", "RunResult", "SimulationReport", "SharedReport", "Simulatio
 
 #: absolute slack of every bound check (`tolerance.REPORT_TOL`)
 TOLERANCE = REPORT_TOL
-#: what a model's guarantee is, by its abstraction (the `guarantee_kind` of reports and of synth)
-GUARANTEE_KINDS = {"delta_gas": "theta + theta_s (Thm 5.4)", "growth_bound": "exact (alternating simulation)"}
 #: how a run can end (`RunResult.end`), in the order the summaries count them
 ENDS = ("horizon", "reached", "no_input", "lost", "outside_model")
 

@@ -31,13 +31,15 @@ from typing import Callable
 import numpy as np
 
 from ...errors import ParameterError
+from ...exports import lazy_exports
 from . import frontier
 from .common import _noop
-from .concise import ConciseSolver
 from .growth import GrowthIdealSolver, GrowthNcsSolver
 
 __all__ = ["GrowthIdealSolver", "GrowthNcsSolver", "ConciseSolver", "solve_growth", "solve_concise", "SOLVERS",
            "LINEAR_KINDS", "CONCISE_KINDS"]
+
+__getattr__, _ = lazy_exports(__name__, {"ConciseSolver": "concise"}, globals())
 
 #: `solver=` of the explicit backends: "linear" (this module) or "sweep" (`fixpoint.py`)
 SOLVERS = ("linear", "sweep")
@@ -56,6 +58,7 @@ def solve_concise(game, kind: str, step: Callable[[], None] = _noop):
         Each entry's rank (-1: not winning; for "accept" the layers of the last attractor),
         the `(M, n_u)` enabled inputs of `fixpoint.strategy` and its iteration count.
     """
+    from .concise import ConciseSolver  # the concise model's: a growth-bound synthesis never loads it
     solver = ConciseSolver(game)
     m = solver.m
     close = np.ones(m, dtype=bool)  # the product holds only entries that satisfy Close
