@@ -219,7 +219,8 @@ def same_readback(problem, spec, theta_s, chunk=None, explicit=False):
         concise.ENTRY_CHUNK = saved
     ends, one_row = concise._unique_inverse(tube_end, model.arrays.n_x)
     for got, want in zip((key, rank, xi_next, tube_end, initial, ends, one_row), old_readback(game, layers)):
-        assert got.dtype == want.dtype and np.array_equal(got, want)
+        assert np.array_equal(got, want)
+    assert key.dtype == np.int64 and all(c.dtype == concise.INDEX for c in (rank, xi_next, tube_end, one_row))
     if not explicit:
         return len(layers), key.size
     c = [nb.synthesize(nb.abstract(problem, backend=b), spec, theta_s) for b in ("explicit", "bdd")]

@@ -60,14 +60,14 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
             for k, layer in enumerate(layers):
                 rank_all[layer.bits] = k
             bits = enabled.bits
-        key, rank = product.key[win_bits], rank_all[win_bits]
+        key, rank = product.key[win_bits], rank_all[win_bits].astype(INDEX)
         representation = {"table": bits[win_bits]}
         idx = product.lookup(key)
-        xi_next, tube_end = product.xi_next[idx], product.tube_end[idx]
+        xi_next, tube_end = product.xi_next[idx].astype(INDEX), product.tube_end[idx].astype(INDEX)
         initial_entries = np.flatnonzero(np.isin(key, product.key[product.initial]))
         product_states = int(product.in_range.sum())
     seconds = time.perf_counter() - t0
-    one_row, one_rows = np.zeros(0, np.int64), np.zeros((0, product.arrays.n_u), np.int32)
+    one_row, one_rows = np.zeros(0, INDEX), np.zeros((0, product.arrays.n_u), np.int32)
     if 1 in model.holds:  # the successor with N' = 1 starts at F(x_N, u): keep the rows F(x_N, .)
         ends, one_row = _unique_inverse(tube_end, product.arrays.n_x)
         one_rows = product.arrays.step[ends]
@@ -98,6 +98,9 @@ def synthesize_lazy(problem, automaton, theta_s: float, quiet: bool = True, x0=N
 
 #: winning entries decoded at a time for their per-entry data (`_per_entry`)
 ENTRY_CHUNK = 1 << 21
+#: the controller's per-entry indices (ranks, next grid points, rows of the N' = 1 table): every
+#: one is below 2**31, and 31.7 M entries (loop b at mu_u 0.05) hold 0.5 GB less than as int64
+INDEX = np.int32
 
 
 def _bdd_entries(game: BddGame, layers, enabled):
@@ -119,7 +122,7 @@ def _bdd_entries(game: BddGame, layers, enabled):
     else:
         key = np.concatenate(per_layer) if per_layer else np.zeros(0, np.int64)
     del per_layer
-    rank = np.repeat(np.arange(len(sizes), dtype=np.int64), sizes)
+    rank = np.repeat(np.arange(len(sizes), dtype=INDEX), sizes)
     if len(sizes) > 1:  # layers are disjoint, each sorted: a stable sort merges the runs
         order = np.argsort(key, kind="stable")
         key, rank = key[order], rank[order]
@@ -132,7 +135,7 @@ def _per_entry(product, key: np.ndarray):
     """`(xi_next, tube_end, initial_entries)` of the winning entries `key`, decoded
     `ENTRY_CHUNK` at a time (a few columns of that size in memory, not five of the whole)."""
     arr = product.arrays
-    xi_next, tube_end = np.empty(key.size, np.int64), np.empty(key.size, np.int64)
+    xi_next, tube_end = np.empty(key.size, INDEX), np.empty(key.size, INDEX)
     initial = []
     for lo in range(0, key.size, ENTRY_CHUNK):
         hi = min(lo + ENTRY_CHUNK, key.size)
@@ -146,10 +149,11 @@ def _unique_inverse(values: np.ndarray, bound: int):
     """`numpy.unique(values, return_inverse=True)` of values in `[0, bound)` by a table of
     `bound` entries (no sort); other values by `numpy.unique`."""
     if not values.size or values.min() < 0 or values.max() >= bound:
-        return np.unique(values, return_inverse=True)
+        uniq, inverse = np.unique(values, return_inverse=True)
+        return uniq, inverse.astype(INDEX)
     present = np.zeros(bound, dtype=bool)
     present[values] = True
     uniq = np.flatnonzero(present)
-    local = np.zeros(bound, dtype=np.intp)
+    local = np.zeros(bound, dtype=INDEX)
     local[uniq] = np.arange(uniq.size)
     return uniq, local[values]
