@@ -17,6 +17,8 @@ import sys
 import types
 from typing import TYPE_CHECKING
 
+from .exports import lazy_exports
+
 __version__ = "0.1.0"
 
 #: public name -> the module that defines it
@@ -75,18 +77,7 @@ if TYPE_CHECKING:  # what a type checker and an editor see; at run time `__getat
     from .symbolic import SymbolicModel
 
 
-def __getattr__(name: str):
-    module = _EXPORTS.get(name)
-    if module is None:  # a submodule, e.g. `ncsbdd.problem` after `import ncsbdd`
-        try:
-            return importlib.import_module(f".{name}", __name__)
-        except ModuleNotFoundError as exc:
-            if exc.name != f"{__name__}.{name}":  # a dependency of the submodule is missing: say so
-                raise
-            raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
-    value = getattr(importlib.import_module(f".{module}", __name__), name)
-    globals()[name] = value  # once: the next lookup does not come here
-    return value
+__getattr__, _ = lazy_exports(__name__, _EXPORTS, globals())
 
 
 def __dir__() -> list[str]:

@@ -31,12 +31,18 @@ def lazy_exports(package: str, table: dict[str, str], namespace: dict) -> tuple[
     -------
     tuple of callable
         `(__getattr__, __dir__)`, to assign at the package's top level. A name outside `table`
-        raises `AttributeError`, so `from package import submodule` still imports the submodule.
+        is a submodule (`package.name` works without importing it first), else an
+        `AttributeError`.
     """
     def __getattr__(name: str):
         module = table.get(name)
-        if module is None:
-            raise AttributeError(f"module {package!r} has no attribute {name!r}")
+        if module is None:  # a submodule, e.g. `ncsbdd.problem` after `import ncsbdd`
+            try:
+                return importlib.import_module(f".{name}", package)
+            except ModuleNotFoundError as exc:
+                if exc.name != f"{package}.{name}":  # a dependency of the submodule is missing: say so
+                    raise
+                raise AttributeError(f"module {package!r} has no attribute {name!r}") from None
         value = getattr(importlib.import_module(f".{module}", package), name)
         namespace[name] = value
         return value
