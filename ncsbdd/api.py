@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from .controller.base import Controller
 from .errors import ParameterError
-from .plant import ABSTRACTIONS
+from .plant import ABSTRACTIONS, refuse_periodic
 from .spec import resolve_precision, resolve_spec
 from .symbolic import SymbolicModel
 
@@ -28,14 +28,6 @@ def _refuse(call: str, model: str, **given) -> None:
     for name, value in given.items():
         if value is not None:
             raise ParameterError(call, name, f"does not apply to the {model} model")
-
-
-def _refuse_periodic(problem, call: str) -> None:
-    """The concise model has no periodic coordinates (DESIGN.md Sec. 4c): refused by name."""
-    periodic = getattr(problem.plant, "periodic", None)
-    if periodic:
-        raise ParameterError(call, "periodic", f"periodic coordinates ({', '.join(periodic)}) are supported "
-                             "by the growth-bound model only (abstraction = growth_bound, ideal network)")
 
 
 def _kind(problem, abstraction: str | None) -> str:
@@ -88,7 +80,7 @@ def abstract(problem, backend: str | None = None, order: str | None = None,
                 scheduler=scheduler, dask_local=dask_local)
         from .growth.model import abstract_growth
         return abstract_growth(problem, "explicit" if backend is None else backend, quiet)
-    _refuse_periodic(problem, "abstract")
+    refuse_periodic(problem, "abstract")
     from .model import ORDERS, abstract_concise
     return abstract_concise(problem, "bdd" if backend is None else backend, order or ORDERS[0],
                             bool(reordering), quiet, workers, scheduler, dask_local)
@@ -142,7 +134,7 @@ def synthesize(model, spec=None, spec_precision: float | None = None, quiet: boo
             raise ParameterError("synthesize", "lazy", "the growth-bound model is not decided on the fly; "
                                  "build it (ncsbdd.abstract) and synthesize on it")
         _refuse("synthesize", "on-the-fly", order=order)
-        _refuse_periodic(problem, "synthesize")
+        refuse_periodic(problem, "synthesize")
         from .synthesis import synthesize_lazy
         return synthesize_lazy(problem, automaton, theta_s, quiet, x0, time_limit)
     _refuse("synthesize", "whole", x0=x0, time_limit=time_limit)  # both say where to start a search

@@ -12,7 +12,7 @@ from .errors import ParameterError, require_finite
 from .expr import Expr, Num
 from .grid import Box
 
-__all__ = ["Plant", "FlowAccuracy", "check_growth", "PeriodicAxis", "periodic_axes"]
+__all__ = ["Plant", "FlowAccuracy", "check_growth", "PeriodicAxis", "periodic_axes", "refuse_periodic"]
 
 VectorField = Callable[[np.ndarray, np.ndarray], np.ndarray]
 #: the symbolic models a plant may ask for (DESIGN.md Sec. 4 and Sec. 4b)
@@ -320,6 +320,15 @@ class PeriodicAxis(NamedTuple):
     high: float
     first: int
     last: int
+
+
+def refuse_periodic(problem, what: str) -> None:
+    """`ParameterError` naming `periodic` when the plant has a periodic coordinate and `what`
+    (a call, a model or a network) cannot honour it (DESIGN.md Sec. 4c)."""
+    periodic = getattr(problem.plant, "periodic", None)
+    if periodic:
+        raise ParameterError(what, "periodic", f"periodic coordinates ({', '.join(periodic)}) are supported by "
+                             "the growth-bound model on the ideal network only (abstraction = growth_bound)")
 
 
 def periodic_axes(periodic: Mapping, state_names: Sequence[str], grid) -> tuple[PeriodicAxis, ...]:

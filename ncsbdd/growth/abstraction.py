@@ -30,10 +30,11 @@ from ..tolerance import MEET_TOL
 from ..errors import ParameterError
 from ..grid import Grid
 from ..memory import guard
+from ..plant import refuse_periodic
 from ..progress import progress
 from .affine import affine_deltas, affine_flow, read_axes, read_points
 from .bound import flow_error, growth_matrix, radii
-from .periodic import apply_periodic, refuse_periodic
+from .periodic import apply_periodic
 
 __all__ = ["GrowthArrays", "compute_growth_arrays", "free_coordinates", "box_table", "growth_parameters",
            "estimate_bytes"]

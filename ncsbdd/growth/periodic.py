@@ -27,11 +27,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
-from ..plant import periodic_axes
+from ..plant import periodic_axes, refuse_periodic
 from ..tolerance import MEET_TOL
 
-__all__ = ["axes", "fold_axis", "apply_periodic", "refuse_periodic"]
+__all__ = ["axes", "fold_axis", "apply_periodic"]
 
 #: the corners of a pair that is not admissible (as a flow that is not finite: far off the grid)
 BIG = np.iinfo(np.int32).max // 4
@@ -44,15 +43,6 @@ def axes(problem) -> tuple:
     if not periodic:
         return ()
     return periodic_axes(periodic, plant.state_names, problem.grid_x)
-
-
-def refuse_periodic(problem, what: str) -> None:
-    """`ParameterError` naming `periodic` when the plant has a periodic coordinate and `what`
-    (a model or a network) cannot honour it."""
-    periodic = getattr(problem.plant, "periodic", None)
-    if periodic:
-        raise ParameterError(what, "periodic", f"periodic coordinates ({', '.join(periodic)}) are supported by "
-                             "the growth-bound model on the ideal network only")
 
 
 def fold_axis(ax, k: np.ndarray, k_lo: int, mu: float, delta: np.ndarray, r: np.ndarray):
