@@ -314,21 +314,12 @@ class GrowthCellSolver(GrowthIdealSolver):
     def _clear(self, lost: np.ndarray, good: dict, rank: np.ndarray, close: np.ndarray) -> np.ndarray:
         """Clear the flags of the moves whose box holds a cell of `lost` (entries that left `Z`)
         at its spec state; the entries still in `Z` to evaluate again (sources of a cleared move)."""
-        q, xi = np.divmod(lost, self.n_s)
-        out = []
-        for qc in self.counted:
-            cells = xi[q == qc]
-            if not cells.size:
-                continue
-            moves = self.preimage(cells)
-            flat = good[qc].reshape(-1)
+        def clear(flat: np.ndarray, moves: np.ndarray) -> np.ndarray:
             hit = moves[flat[moves]]
-            if hit.size:
-                flat[hit] = False
-                out.append(self._sources(hit, qc))
-        if not out:
-            return np.zeros(0, np.int64)
-        e = self._distinct(np.concatenate(out), rank.size)
+            flat[hit] = False
+            return hit
+
+        e = self._touched(lost, good, clear, rank.size)
         return e[close[e] & (rank[e] == 0)]
 
     def _distinct(self, idx: np.ndarray, size: int) -> np.ndarray:

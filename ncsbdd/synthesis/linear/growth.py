@@ -249,28 +249,31 @@ class GrowthIdealSolver:
         """Step the counters for the entries `changed` (joined `Y`, or left `Z`) and return the
         entries to evaluate again: sources of a move whose count reached (left) 0, in `Close`,
         not yet won (attractor) or still in `Z` (safety)."""
+        def step(flat: np.ndarray, moves: np.ndarray) -> np.ndarray:
+            if attract:
+                np.subtract.at(flat, moves, self._one(moves.size))
+                return moves[flat[moves] == 0]
+            before = flat[moves]
+            np.add.at(flat, moves, self._one(moves.size))
+            return moves[before == 0]
+
+        e = self._touched(changed, counts, step, rank.size)
+        return e[close[e] & ((rank[e] < 0) if attract else (rank[e] == 0))]
+
+    def _touched(self, changed: np.ndarray, tables: dict, update: Callable, size: int) -> np.ndarray:
+        """The distinct sources of the moves `update(table, moves)` returns, over the pre-images
+        of the entries `changed` at each counted spec state (`update` steps the spec state's
+        flat table of moves and returns the moves whose status changed)."""
         q, xi = np.divmod(changed, self.n_s)
         out = []
         for qc in self.counted:
             cells = xi[q == qc]
             if not cells.size:
                 continue
-            moves = self.preimage(cells)
-            flat = counts[qc].reshape(-1)
-            if attract:
-                np.subtract.at(flat, moves, self._one(moves.size))
-                hit = moves[flat[moves] == 0]
-            else:
-                before = flat[moves]
-                np.add.at(flat, moves, self._one(moves.size))
-                hit = moves[before == 0]
+            hit = update(tables[qc].reshape(-1), self.preimage(cells))
             if hit.size:
                 out.append(self._sources(hit, qc))
-        if not out:
-            return np.zeros(0, np.int64)
-        e = self._distinct(np.concatenate(out), rank.size)
-        keep = close[e] & ((rank[e] < 0) if attract else (rank[e] == 0))
-        return e[keep]
+        return self._distinct(np.concatenate(out), size) if out else np.zeros(0, np.int64)
 
     def safety(self, close: np.ndarray, step: Callable[[], None] = _noop):
         """`nu Z. Close and CPre(Z)`: `(rank, words, iterations)`, rank 0 on `Z`, -1 elsewhere;
