@@ -228,8 +228,6 @@ def same_readback(problem, spec, theta_s, chunk=None, explicit=False):
         x, y = getattr(c[0], name), getattr(c[1], name)
         assert x.dtype == y.dtype and np.array_equal(x, y), name
     assert c[0].info["winning"] == c[0].winning == c[1].winning == c[1].info["winning"]
-    # the count between two sorted bounds is the decoded one
-    assert c[0].winning == int(c[0].holds.contains(c[0].decode(c[0].key)[0]).sum())
     return len(layers), key.size
 
 

@@ -315,3 +315,20 @@ def test_input_memo_answers_the_entries_it_kept_and_forgets_the_oldest_set():
     assert memo.get(z1, np.array([], dtype=np.int64)).shape == (0, 1)
     memo.keep(z2, np.array([1, 2, 3]), np.ones((3, 1), dtype=np.uint64))  # 6 entries > 5: z1 goes
     assert memo.get(z1, np.array([0])) is None and memo.get(z2, np.array([2])) is not None
+
+
+def test_winning_counts_the_keys_whose_hold_count_is_in_range():
+    """`ConciseController.winning` counts between two sorted bounds on the keys (N leads a key):
+    with keys of hold counts below and above the range added, it is still the decoded count."""
+    from ncsbdd.entries import encode_entry
+    problem = nb.load("specs/borri2012_loop_b_coarse.ncs").with_quantization(mu_x=0.2, mu_u=0.5)
+    ctrl = nb.synthesize(nb.abstract(problem, backend="explicit"))
+    lo, hi = ctrl.holds.lo, ctrl.holds.hi
+    assert lo > 1  # so that N = lo - 1 is a hold count outside the range
+    n_x, n_u = ctrl.grid_x.size, ctrl.grid_u.size
+    extra = encode_entry(np.array([lo - 1, lo - 1, hi + 1]), np.array([0, n_x - 1, 3]), np.array([0, 1, 0]),
+                         np.array([1, 0, 0]), np.array([0, 0, 0]), n_x, n_u, ctrl.n_paths)
+    moved = dataclasses.replace(ctrl, key=np.union1d(ctrl.key, extra))
+    decoded = int(moved.holds.contains(moved.decode(moved.key)[0]).sum())
+    assert moved.key.size == ctrl.key.size + 3 and moved.winning == decoded == ctrl.winning
+    assert np.array_equal(moved.in_range, moved.holds.contains(moved.decode(moved.key)[0]))
