@@ -33,7 +33,6 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     from ncsbdd.growth.bdd import BddGrowthGame
     from ncsbdd.growth.game import GrowthGame
     from ncsbdd.synthesis import fixpoint
-    from ncsbdd.synthesis.product import game_kind
 
     base = rss_mib()
     problem = nb.load(ROOT / "specs/scots_vehicle.ncs")
@@ -44,7 +43,7 @@ def vehicle_case(backend: str, order: str = "interleaved") -> dict:
     game = (BddGrowthGame(arrays, problem, spec, problem.theta_s, order) if backend == "bdd"
             else GrowthGame(arrays, problem, spec, problem.theta_s))
     t2 = time.perf_counter()
-    kind = game_kind(spec)
+    kind = spec.kind
     win, layers = fixpoint.solve(game, kind)
     t3 = time.perf_counter()
     if backend == "bdd":
@@ -70,7 +69,6 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     from ncsbdd.growth.bdd import BddGrowthGame
     from ncsbdd.growth.game import GrowthGame
     from ncsbdd.synthesis import fixpoint
-    from ncsbdd.synthesis.product import game_kind
 
     base = rss_mib()
     problem = nb.load(ROOT / GRID)
@@ -86,7 +84,7 @@ def grid_case(spec: str, backend: str, stage: str) -> dict:
     else:
         automaton = problem.specs[spec]
         game = (BddGrowthGame if backend == "bdd" else GrowthGame)(model.arrays, problem, automaton, problem.theta_s)
-        kind = game_kind(automaton)
+        kind = automaton.kind
         win, layers = fixpoint.solve(game, kind)
         if backend == "bdd":
             game.strategy(fixpoint.rules(layers, kind))

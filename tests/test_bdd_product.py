@@ -152,9 +152,8 @@ def frontier_and_full(problem, spec, theta_s):
     and with the full `among`, on the same game: the same winning set, layers and controller;
     each attractor layer from the second on touches the one before."""
     from ncsbdd.synthesis import fixpoint
-    from ncsbdd.synthesis.product import game_kind
 
-    game, kind = BddGame.build(nb.abstract(problem, backend="bdd"), spec, theta_s), game_kind(spec)
+    game, kind = BddGame.build(nb.abstract(problem, backend="bdd"), spec, theta_s), spec.kind
     out = []
     for frontier in ((), fixpoint.LOOPS):
         game.frontier = frontier
@@ -205,11 +204,10 @@ def same_readback(problem, spec, theta_s, chunk=None, explicit=False):
     """The read-back by keys (`_bdd_entries`, `_per_entry` in pieces of `chunk`) against the old
     one by rows, and (`explicit`) the BDD controller's arrays against the explicit one's."""
     from ncsbdd.synthesis import concise, fixpoint
-    from ncsbdd.synthesis.product import game_kind
 
     model = nb.abstract(problem, backend="bdd")
     game = BddGame.build(model, spec, theta_s)
-    win, layers, enabled, _ = fixpoint.run(game, game_kind(spec), "", True)
+    win, layers, enabled, _ = fixpoint.run(game, spec.kind, "", True)
     key, rank, _ = concise._bdd_entries(game, layers, enabled)
     saved = concise.ENTRY_CHUNK
     try:

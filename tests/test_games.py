@@ -19,7 +19,6 @@ from ncsbdd.growth.bdd import BddGrowthGame
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.spec import Automaton, BoxLabel, persist
 from ncsbdd.synthesis import fixpoint
-from ncsbdd.synthesis.product import game_kind
 from test_growth import tiny
 
 INF = math.inf
@@ -311,7 +310,7 @@ def test_growth_buchi_and_persist_bdd_equals_explicit(a, network, spec):
     """Layer by layer the same sets, and the same controller, on both backends."""
     p = tiny(a, network)
     arrays = compute_growth_arrays(p)
-    kind = game_kind(spec)
+    kind = spec.kind
     explicit = GrowthGame(arrays, p, spec, p.theta_s)
     bdd = BddGrowthGame(arrays, p, spec, p.theta_s, "interleaved")
     win_e, layers_e = fixpoint.solve(explicit, kind)
@@ -405,7 +404,7 @@ def test_growth_buchi_and_persist_match_a_brute_force_game(a, network, spec):
         unmarked = {v for v in succ if not ctrl(v)} - marked
         region = set(succ) - _buchi(succ, lambda v: not ctrl(v), unmarked)
     game = GrowthGame(compute_growth_arrays(p), p, spec, p.theta_s)
-    win, _ = fixpoint.solve(game, game_kind(spec))
+    win, _ = fixpoint.solve(game, spec.kind)
     expected = sorted(q * game.n_s + xi for q, xi in (v for v in region if ctrl(v)))
     assert np.array_equal(np.flatnonzero(win.bits), expected) and expected
 

@@ -16,7 +16,6 @@ from ncsbdd.growth.bdd import ORDERS, BddGrowthGame
 from ncsbdd.growth.game import GrowthGame
 from ncsbdd.spec.parser import parse_problem
 from ncsbdd.synthesis import fixpoint
-from ncsbdd.synthesis.product import game_kind
 from test_growth import tiny
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -25,7 +24,7 @@ NCS = "network {\n    sampling = 0.3; bandwidth = 1e6; compute = [0, 0]\n    del
 
 def same_game(problem, spec, order="interleaved"):
     arrays = compute_growth_arrays(problem)
-    kind = game_kind(spec)
+    kind = spec.kind
     explicit = GrowthGame(arrays, problem, spec, problem.theta_s)
     bdd = BddGrowthGame(arrays, problem, spec, problem.theta_s, order)
     win_e, layers_e = fixpoint.solve(explicit, kind)
@@ -55,7 +54,7 @@ def frontier_and_full(problem, spec, order="factored"):
     and with the full `among` (no `touching`, no restriction): the same winning set, layers
     and controller pairs; each layer from the second on touches the one before."""
     arrays = compute_growth_arrays(problem)
-    kind = game_kind(spec)
+    kind = spec.kind
     out = []
     for frontier in (True, False):
         game = BddGrowthGame(arrays, problem, spec, problem.theta_s, order)

@@ -12,7 +12,7 @@ from ..exports import lazy_exports
 _EXPORTS = {
     **dict.fromkeys(("synthesize_concise", "synthesize_lazy"), "concise"),
     "synthesize_growth": "growth",
-    **dict.fromkeys(("Product", "build_product", "game_kind"), "product"),
+    **dict.fromkeys(("Product", "build_product"), "product"),
     "BddGame": "bdd",
     "ExplicitGame": "explicit",
 }
@@ -25,6 +25,6 @@ if TYPE_CHECKING:
     from .concise import synthesize_concise, synthesize_lazy
     from .explicit import ExplicitGame
     from .growth import synthesize_growth
-    from .product import Product, build_product, game_kind
+    from .product import Product, build_product
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

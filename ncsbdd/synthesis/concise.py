@@ -17,7 +17,7 @@ from .bdd import BddGame
 from .explicit import ExplicitGame
 from .lazy import solve_lazy
 from .linear import CONCISE_KINDS, SOLVERS, solve_concise
-from .product import build_product, game_kind
+from .product import build_product
 
 __all__ = ["synthesize_concise", "synthesize_lazy"]
 
@@ -33,7 +33,7 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
     once; safety, reach and Buchi games)."""
     if solver not in SOLVERS:
         raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
-    kind = game_kind(automaton)
+    kind = automaton.kind
     t0 = time.perf_counter()
     if model.backend == "bdd":  # the product as BDDs, never enumerated
         game = BddGame.build(model, automaton, theta_s)

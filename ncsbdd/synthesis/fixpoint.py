@@ -41,7 +41,7 @@ from ..progress import progress
 __all__ = ["LOOPS", "safety", "attractor", "reach", "buchi", "persist", "solve", "rules", "strategy", "run",
            "KINDS", "EntryMarks"]
 
-#: the game of each spec kind (`synthesis.product.game_kind`)
+#: the game of each spec kind (`Automaton.kind`)
 KINDS = ("safety", "final", "accept", "persist")
 
 

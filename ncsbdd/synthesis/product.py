@@ -19,14 +19,7 @@ from ..problem import Problem
 from ..spec.paths import PathTable, path_table
 from ..spec.resolve import spec_columns
 
-__all__ = ["Product", "build_product", "game_kind"]
-
-
-def game_kind(automaton) -> str:
-    """`"safety"`, `"final"` (reach a final state), `"accept"` (Buchi) or `"persist"` (co-Buchi:
-    end in persist states), the games of `fixpoint.KINDS`: `Automaton.kind` (its constructor
-    refuses more than one kind)."""
-    return automaton.kind
+__all__ = ["Product", "build_product"]
 
 
 def label_masks(problem: Problem, automaton, theta_s: float) -> np.ndarray:

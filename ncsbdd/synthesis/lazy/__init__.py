@@ -40,7 +40,6 @@ from ...errors import ParameterError, SpecError
 from ...fingerprint import fingerprint
 from ...memory import peak_memory_mb
 from ...progress import progress
-from ..product import game_kind
 from .games import reach, safety
 from .search import OPEN, WON, Search
 
@@ -90,7 +89,7 @@ def solve_lazy(problem, automaton, theta_s: float, x0=None, kind: str | None = N
         else "losing" (complete: no controller exists from the losing ones).
     """
 
-    kind = game_kind(automaton) if kind is None else kind
+    kind = automaton.kind if kind is None else kind
     if kind in ("accept", "persist"):
         what = "accept states (a Buchi game)" if kind == "accept" else "persist states (a co-Buchi game)"
         raise SpecError(f"spec {automaton.name!r} has {what}: on-the-fly synthesis "
