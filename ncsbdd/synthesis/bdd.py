@@ -32,15 +32,20 @@ to the states of `among` before that product. The strategy's pairs keep `b'` (`_
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
 (`labels.py`: interval predicates), `P_i(xi, a, x')` the tube point `x_i = F^{i-1}(xi, a)`
-(the model's prefix tables) and `F(x, b, x')` the one-step map::
+(the model's prefix tables) and `F(y, b, x')` the one-step map::
 
     Pos_i(p, xi, a)     = exists q. R_i(p, q) and exists x'. P_i(xi, a, x') and L(q, x')
-    End_N(p, xi, a, b)  = exists q. R_N(p, q) and exists x'. P_{N-1}(xi, a, x') and
-                          exists x''. F(x', b, x'') and L(q, x'')
-    Close(s, p)         = OR_N [N] and [|p| = N] and Pos_1 and ... and Pos_{N-1} and End_N
+    Last_N(p, y, b)     = (exists q. R_{N-1}(p, q) and L(q, y)) and
+                          (exists q. R_N(p, q) and exists x'. F(y, b, x') and L(q, x'))
+    Close_N(s, p)       = exists y. P_N(xi, a, y) and Pos_1 and ... and Pos_{N-2} and Last_N
 
-(`x_1 = xi`: `Pos_1` is `exists q. R_1 and L(q, xi)`, and `End_1` likewise.) A label holds
-only at an existing tube point, so `Close` holds only at states, every tube point in X.
+for `N >= 3`: the last two labels are read at the tube point `y = x_{N-1}` and the one step
+from it, over `n_x * n_u` rows per path, and composed through the model's factor `P_N` once
+(as `cpre` is, `BddModel.compose`), the earlier positions restricting `P_N` first. `N = 2` reads
+`Last_2` at `y := xi`, and `N = 1` is `Pos_1` (`x_1 = xi`). `Close` is the union of
+`[N] and [|p| = N] and Close_N`. A label holds only at an existing tube point, so `Close` holds
+only at states, every tube point in X. (Composing the tube end's labels over `(xi, a, b, q)`
+first and the paths after was 3.5x slower on the coarse loop b: that set is the larger.)
 """
 
 from __future__ import annotations
@@ -88,17 +93,17 @@ class SymbolicProduct:
 
 def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, p: BitVector):
     """`(close, final, accept, marked)` over the model's state vectors and `p`, by BDD operations
-    (`marked`: the entries whose block the spec marks, `Automaton.marked`)."""
+    (the module docstring; `marked`: the entries whose block the spec marks, `Automaton.marked`)."""
     mgr, v, arr = model.manager, model.vars, model.arrays
     problem = model.problem
     gx = problem.grid_x
     cols = label_columns(problem, automaton)
     n_q = len(automaton.states)
     (q,) = mgr.declare([[(f"q{len(mgr.vectors)}", max(n_q, 1))]])
-    labels_next = mgr.false  # L(q, x')
+    labels_y = mgr.false  # L(q, y)
     for k, label in enumerate(automaton.labels):
-        labels_next |= mgr.equal_const(q, k) & label_bdd(mgr, v.x_next, gx, cols, label, theta_s)
-    labels_here = mgr.swap(labels_next, dict(zip(v.x_next, v.x)))  # L(q, x)
+        labels_y |= mgr.equal_const(q, k) & label_bdd(mgr, v.y, gx, cols, label, theta_s)
+    labels_next = mgr.swap(labels_y, dict(zip(v.y, v.x_next)))  # L(q, x')
     x_rows = gx.unflat(np.arange(arr.n_x)) - gx.k_lo
 
     def table(values: np.ndarray, vectors) -> BDD:
@@ -118,14 +123,19 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
         rows = np.flatnonzero(paths.length >= i)
         return mgr.from_tuples((p, q), np.stack([rows, paths.states[rows, i - 1]], axis=1))
 
-    one_step = mgr.swap(model.maps[1], dict(zip(v.y, v.x)))  # F(x, b, x')
-    step_label = mgr.and_exists(one_step, labels_next, list(v.x_next))  # M(q, x, b)
-    pos = {1: mgr.and_exists(at(1), labels_here, [q])}
+    def position(i: int) -> BDD:
+        """`Pos_i(p, xi, a)`, kept: the paths whose `i`-th label holds at the tube point `x_i`."""
+        if i not in pos:
+            lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
+            pos[i] = mgr.and_exists(at(i), lab, [q])
+        return pos[i]
+
+    step_label = mgr.and_exists(model.maps[1], labels_next, list(v.x_next))  # L(q, F(y, b))
+    pos = {1: mgr.and_exists(at(1), mgr.swap(labels_y, dict(zip(v.y, v.x))), [q])}
     domain = domain_bdd(mgr, v.x, gx) & mgr.valid(v.a) & mgr.valid(v.b)
     x0 = initial_bdd(mgr, v.x, problem)
-    n_values = sorted(set(arr.n_range) | {1})
     close = mgr.false
-    for n in n_values:
+    for n in sorted(set(arr.n_range) | {1}):
         length = mgr.from_tuples([p], np.flatnonzero(paths.length == n))
         if length == mgr.false:
             continue
@@ -134,16 +144,15 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
             if arr.n_min > 1:  # initial blocks only: (x0, a0, a0, 1)
                 block &= x0 & mgr.equal_const(v.a, model.problem.a0) & mgr.equal_const(v.b, model.problem.a0)
         else:
-            for i in range(2, n):
-                if i not in pos:
-                    lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
-                    pos[i] = mgr.and_exists(at(i), lab, [q])
-            end = step_label if n == 2 else mgr.and_exists(
-                tube_point(n - 1), mgr.swap(step_label, dict(zip(v.x, v.x_next))),
-                list(v.x_next))
-            block = mgr.and_exists(at(n), end, [q])
-            for i in range(1, n):
-                block &= pos[i]
+            last = mgr.and_exists(at(n), step_label, [q])  # Last_N at y: its label p_N one step on
+            if n == 2:  # y = xi, whose label is Pos_1
+                block = pos[1] & mgr.swap(last, dict(zip(v.y, v.x)))
+            else:
+                last &= length & mgr.and_exists(at(n - 1), labels_y, [q])
+                earlier = length & pos[1]
+                for i in range(2, n - 1):
+                    earlier &= position(i)
+                block = mgr.and_exists(model.before_last[n] & earlier, last, list(v.y))
         close |= mgr.equal_const(v.n, n) & length & block & domain
     final = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.final)))
     accept = mgr.from_tuples([p], np.flatnonzero(paths.contains_state(automaton.accept)))
