@@ -77,12 +77,15 @@ class ModelVars:
 def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelVars:
     shape, n_u, n_max = problem.grid_x.shape, problem.grid_u.size, problem.n_max
     names = [f"x{d}" for d in range(len(shape))]
+    # the hold count and the inputs on top, the states below (a game's spec path between them,
+    # `BddGame.build`): the factors are then per input a function of the states, and the
+    # coarse loops' games ran 1.9x (loop a) and 1.8x (loop b) faster than with them at the bottom
+    groups = [[("N", n_max + 1), ("N'", n_max + 1)], [("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)]]
     if order == "interleaved":  # y beside x and x': the factors' products meet there
-        groups = [[(nm, s), (nm + "'", s), ("y" + nm[1:], s)] for nm, s in zip(names, shape)]
+        groups += [[(nm, s), (nm + "'", s), ("y" + nm[1:], s)] for nm, s in zip(names, shape)]
     else:
-        groups = [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
+        groups += [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
         groups += [[("y" + nm[1:], s)] for nm, s in zip(names, shape)]
-    groups += [[("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)], [("N", n_max + 1), ("N'", n_max + 1)]]
     manager.declare(groups)
     v = manager.vector
     return ModelVars(tuple(v(nm) for nm in names), tuple(v(nm + "'") for nm in names), v("a"), v("a'"),
@@ -216,7 +219,15 @@ class BddModel(ConciseModel):
         self.maps = {1: self._table(arr.step, v.y, v.b), 2: self._table(arr.step2, v.y, v.b)}
         self.before_last = {n: self._table(arr.prefix[n - 2], v.x, v.a, v.y) for n in self.holds if n >= 3}
         self.valid = self._states()
-        self._relation, self._end, self._step = None, None, None
+        self._relation, self._end, self._step, self._from_x = None, None, None, {}
+
+    def map_from_x(self, k: int):
+        """The map `k` (`F` for 1, `F2` for 2) from `x` rather than the tube point `y`:
+        `F(x, b, x')`, the successors of the blocks of one sample; swapped on first use."""
+        if k not in self._from_x:
+            v = self.vars
+            self._from_x[k] = self.manager.swap(self.maps[k], dict(zip(v.y, v.x)))
+        return self._from_x[k]
 
     @property
     def step(self):
@@ -265,10 +276,10 @@ class BddModel(ConciseModel):
             for x, x_next in zip(v.x, v.x_next):
                 part &= mgr.equal(x, x_next) & mgr.valid(x)
             return part & mgr.valid(v.a)
-        table = self.maps[1 if column == "tube_end" or n == 1 else 2]
+        k = 1 if column == "tube_end" or n == 1 else 2
         if n <= 2:
-            return mgr.swap(table, dict(zip(v.y, v.x))) & mgr.valid(v.a)
-        return mgr.and_exists(self.before_last[n], table, list(v.y))
+            return self.map_from_x(k) & mgr.valid(v.a)
+        return mgr.and_exists(self.before_last[n], self.maps[k], list(v.y))
 
     def _composed(self, column: str):
         mgr, v = self.manager, self.vars
@@ -513,7 +524,7 @@ class BddModel(ConciseModel):
         self.valid = roots["valid"]
         self.maps = {1: roots["map1"], 2: roots["map2"]}
         self.before_last = {n: roots[f"before_last{n}"] for n in lasts}
-        self._relation, self._end, self._step = None, None, None
+        self._relation, self._end, self._step, self._from_x = None, None, None, {}
 
 
 def abstract_concise(problem: Problem, backend: str = "bdd", order: str = "interleaved",

@@ -169,8 +169,8 @@ class Manager(Predicates, Statistics):
 
     # ---- declaring ---------------------------------------------------------------------------
 
-    def declare(self, groups: Sequence[Sequence[tuple[str, int]]]) -> list[BitVector]:
-        """Declare bit vectors, below all variables declared so far.
+    def declare(self, groups: Sequence[Sequence[tuple[str, int]]], above: BitVector | None = None) -> list[BitVector]:
+        """Declare bit vectors, below all variables declared so far (or right above `above`).
 
         Parameters
         ----------
@@ -178,6 +178,10 @@ class Manager(Predicates, Statistics):
             Groups are laid out one after the other, in order.  Inside a group the bits are
             interleaved round-robin from the most significant bit (``a_0, b_0, a_1, b_1, ...``);
             a vector with fewer bits drops out once its bits are used up (MSB alignment).
+        above : BitVector, optional
+            A declared vector: the new bits go right above its topmost bit, the BDDs made so
+            far unchanged (CUDD inserts the levels; ``dd.autoref`` declares at the bottom and
+            moves them).
 
         Returns
         -------
@@ -190,6 +194,7 @@ class Manager(Predicates, Statistics):
             On a malformed group, a size below 1, or a name already declared.
         """
         owner = "Manager.declare"
+        level = None if above is None else min(self._bdd.level_of_var(b) for b in self._vecs(owner, "above", above)[0].bits)
         if isinstance(groups, (str, bytes)) or not isinstance(groups, Iterable):
             raise ParameterError(owner, "groups", "must be a list of groups of (name, size) pairs")
         planned: list[list[BitVector]] = []
@@ -217,16 +222,26 @@ class Manager(Predicates, Statistics):
         for vecs in planned:
             order = [v.bits[k] for k in range(max((v.width for v in vecs), default=0))
                      for v in vecs if k < v.width]
-            self._declare_bits(order)
+            self._declare_bits(order, level)
+            if level is not None:
+                level += len(order)
             for v in vecs:
                 self._register(v)
                 out.append(v)
         return out
 
-    def _declare_bits(self, bits: Sequence[str]) -> None:
-        # dd appends each new variable at the bottom level, so the order given is the order kept.
-        for b in bits:
+    def _declare_bits(self, bits: Sequence[str], level: int | None = None) -> None:
+        """New variables `bits`, in this order, at the bottom or from `level` down."""
+        if level is not None and self._backend == "cudd":
+            for k, b in enumerate(bits):
+                self._bdd.insert_var(b, level + k)
+            return
+        before = self.var_order()
+        for b in bits:  # dd appends each new variable at the bottom level
             self._bdd.add_var(b)
+        if level is not None:
+            order = before[:level] + list(bits) + before[level:]
+            self._bdd.reorder({b: k for k, b in enumerate(order)})
 
     def _register(self, vec: BitVector) -> None:
         self._vectors[vec.name] = vec

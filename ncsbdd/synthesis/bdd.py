@@ -194,7 +194,9 @@ class BddGame:
         mgr, v = model.manager, model.vars
         paths = path_table(automaton, model.n_min, model.n_max)
         name = f"p{len(mgr.vectors)}"  # fresh names: a model may host several games
-        p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]])
+        # the spec path right above the states: the labels tie it to them (at the bottom, the
+        # coarse loops' games ran 1.1x-1.2x slower)
+        p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]], above=v.x[0])
         product = SymbolicProduct(model.arrays, paths, theta_s, model.problem.a0, model.problem.initial_mask())
         post = mgr.from_tuples((p, p_next), paths.post)
         close, final, accept, marked = _product_bdds(model, automaton, paths, theta_s, p)
@@ -291,7 +293,7 @@ class BddGame:
         if self.model.n_max < 2:
             two = mgr.true if at is None else at
         else:
-            one_step = mgr.swap(self.model.maps[1], dict(zip(v.y, v.x)))  # F(x, b, x')
+            one_step = self.model.map_from_x(1)  # F(x, b, x')
             h = self._piece(z, "h" if pairs or self.step is not None else "h_e")
             two = mgr.and_exists(one_step if at is None else one_step & at, h, list(v.x_next))
         if self.step is None:
@@ -367,7 +369,7 @@ class BddGame:
         if self.model.n_max >= 2:  # A: a successor with N' >= 2 (H with exists N')
             h = mgr.exist([v.b_next], mgr.swap(mgr.exist([v.n_next], self.hold_range & k), {v.a_next: v.b}))
             c = mgr.and_exists(maps[2], h, x_next)
-            c1 = mgr.and_exists(mgr.swap(maps[1], dict(zip(v.y, v.x))), h, x_next)
+            c1 = mgr.and_exists(self.model.map_from_x(1), h, x_next)
         if self.step is not None:  # B: the successor with N' = 1, from the tube end
             k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
             m = mgr.swap(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
