@@ -126,7 +126,10 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
     def position(i: int) -> BDD:
         """`Pos_i(p, xi, a)`, kept: the paths whose `i`-th label holds at the tube point `x_i`."""
         if i not in pos:
-            lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
+            if i == 2:  # x_2 = F(xi, a): the one-step labels, y := xi and b := a
+                lab = mgr.swap(step_label, {**dict(zip(v.y, v.x)), v.b: v.a})
+            else:
+                lab = mgr.and_exists(tube_point(i), labels_next, list(v.x_next))
             pos[i] = mgr.and_exists(at(i), lab, [q])
         return pos[i]
 
