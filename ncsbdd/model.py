@@ -32,7 +32,8 @@ from .network import HeldCounts, HoldRange
 from .problem import Problem
 from .symbolic import SymbolicModel
 
-__all__ = ["ConciseModel", "ExplicitModel", "BddModel", "abstract_concise", "ORDERS", "MODEL_FORMAT_VERSION"]
+__all__ = ["ConciseModel", "ExplicitModel", "BddModel", "abstract_concise", "inputs_first", "ORDERS",
+           "MODEL_FORMAT_VERSION"]
 
 BACKENDS = ("bdd", "explicit")
 #: "interleaved": each state dimension's current and next bits alternate; "blocked": all
@@ -74,19 +75,32 @@ class ModelVars:
         return dict(zip(self.state, self.state_next))
 
 
+def inputs_first(problem: Problem) -> bool:
+    """Whether the model declares the hold count and the inputs above the states: when the
+    pairs of held inputs `(a, b)` are fewer than the grid's cells.
+
+    Every BDD of the game then splits first on `(N, a, b)` into `n_u**2` functions of the
+    states, rather than ending each of the grid's paths in a function of the inputs. Measured
+    (`benchmarks/README.md`): on top, the coarse loops' games (11 and 21 inputs, 2,650 and
+    2,500 cells) ran 1.5x-2x faster; at 201 inputs on 1,600 cells, 3x slower.
+    """
+    return problem.grid_u.size ** 2 < problem.grid_x.size
+
+
 def declare_model_vars(manager: Manager, problem: Problem, order: str) -> ModelVars:
     shape, n_u, n_max = problem.grid_x.shape, problem.grid_u.size, problem.n_max
     names = [f"x{d}" for d in range(len(shape))]
-    # the hold count and the inputs on top, the states below (a game's spec path between them,
-    # `BddGame.build`): the factors are then per input a function of the states, and the
-    # coarse loops' games ran 1.9x (loop a) and 1.8x (loop b) faster than with them at the bottom
-    groups = [[("N", n_max + 1), ("N'", n_max + 1)], [("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)]]
     if order == "interleaved":  # y beside x and x': the factors' products meet there
-        groups += [[(nm, s), (nm + "'", s), ("y" + nm[1:], s)] for nm, s in zip(names, shape)]
+        states = [[(nm, s), (nm + "'", s), ("y" + nm[1:], s)] for nm, s in zip(names, shape)]
     else:
-        groups += [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
-        groups += [[("y" + nm[1:], s)] for nm, s in zip(names, shape)]
-    manager.declare(groups)
+        states = [[(nm, s)] for nm, s in zip(names, shape)] + [[(nm + "'", s)] for nm, s in zip(names, shape)]
+        states += [[("y" + nm[1:], s)] for nm, s in zip(names, shape)]
+    inputs = [("a", n_u), ("a'", n_u), ("b", n_u), ("b'", n_u)]
+    holds = [("N", n_max + 1), ("N'", n_max + 1)]
+    if inputs_first(problem):
+        manager.declare([holds, inputs, *states])
+    else:
+        manager.declare([*states, inputs, holds])
     v = manager.vector
     return ModelVars(tuple(v(nm) for nm in names), tuple(v(nm + "'") for nm in names), v("a"), v("a'"),
                      v("b"), v("b'"), v("N"), v("N'"), tuple(v("y" + nm[1:]) for nm in names))
@@ -220,6 +234,16 @@ class BddModel(ConciseModel):
         self.before_last = {n: self._table(arr.prefix[n - 2], v.x, v.a, v.y) for n in self.holds if n >= 3}
         self.valid = self._states()
         self._relation, self._end, self._step, self._from_x = None, None, None, {}
+
+    @property
+    def path_above(self):
+        """Where a game declares its spec path (`Manager.declare`'s `above`): right below the
+        inputs and the hold count, so above the states when those are on top (`inputs_first`),
+        and at the bottom otherwise; read from the manager's order (a loaded model keeps its
+        saved one). At the bottom below inputs on top, or among the states, the coarse loops'
+        games ran 1.1x-3x slower."""
+        v, level = self.vars, self.manager.level_of
+        return v.x[0] if level(v.n.bits[0]) < level(v.x[0].bits[0]) else None
 
     def map_from_x(self, k: int):
         """The map `k` (`F` for 1, `F2` for 2) from `x` rather than the tube point `y`:

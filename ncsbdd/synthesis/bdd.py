@@ -197,9 +197,8 @@ class BddGame:
         mgr, v = model.manager, model.vars
         paths = path_table(automaton, model.n_min, model.n_max)
         name = f"p{len(mgr.vectors)}"  # fresh names: a model may host several games
-        # the spec path right above the states: the labels tie it to them (at the bottom, the
-        # coarse loops' games ran 1.1x-1.2x slower)
-        p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]], above=v.x[0])
+        p, p_next = mgr.declare([[(name, max(paths.size, 1)), (name + "'", max(paths.size, 1))]],
+                                above=model.path_above)
         product = SymbolicProduct(model.arrays, paths, theta_s, model.problem.a0, model.problem.initial_mask())
         post = mgr.from_tuples((p, p_next), paths.post)
         close, final, accept, marked = _product_bdds(model, automaton, paths, theta_s, p)
