@@ -295,7 +295,11 @@ class BddGame:
         if self.model.n_max < 2:
             two = mgr.true if at is None else at
         else:
-            one_step = self.model.map_from_x(1)  # F(x, b, x')
+            if at is None or self.step is not None:
+                one_step = self.model.map_from_x(1)  # F(x, b, x')
+            else:  # N_min > 1: `at` is the initial blocks, few: restricted at y before the swap
+                y_at = mgr.swap(mgr.exist([v.a], at), dict(zip(v.x, v.y)))
+                one_step = mgr.swap(self.model.maps[1] & y_at, dict(zip(v.y, v.x)))
             h = self._piece(z, "h" if pairs or self.step is not None else "h_e")
             two = mgr.and_exists(one_step if at is None else one_step & at, h, list(v.x_next))
         if self.step is None:
