@@ -112,6 +112,14 @@ class ConciseArrays(HeldCounts):
                 np.shape(xi), np.shape(a), np.shape(b))), b)
         return self._apply(self.step2, self._before_last(n, xi, a), b)
 
+    def successor_and_end_at(self, n: int, xi, a, b) -> tuple[np.ndarray, np.ndarray]:
+        """`(successor_at, tube_end_at)` of the states `(xi, a, b, n)` (1-d index arrays of one
+        length), the tube point before the last gathered once."""
+        if n == 1:
+            return self._apply(self.step, xi, b), np.asarray(xi)
+        y = xi if n == 2 else self._before_last(n, xi, a)
+        return self._apply(self.step2, y, b), self._apply(self.step, y, b)
+
     def step_at(self, x, u) -> np.ndarray:
         """`F(x, u)` on broadcast index arrays, -1 in and -1 out."""
         return self._apply(self.step, x, u)

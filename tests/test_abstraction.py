@@ -31,6 +31,9 @@ def check_against_naive(problem):
         xi, a, b = (np.array([key[j] for key in keys]) for j in range(3))
         ends = gx.unflat(arrays.tube_end_at(n, gx.flat(xi), gu.flat(a), gu.flat(b)))
         assert list(map(tuple, ends.tolist())) == [states[key][-1] for key in keys]
+        both = arrays.successor_and_end_at(n, gx.flat(xi), gu.flat(a), gu.flat(b))
+        assert np.array_equal(gx.unflat(both[1]), ends)
+        assert np.array_equal(both[0], arrays.successor_at(n, gx.flat(xi), gu.flat(a), gu.flat(b)))
     for backend in ("explicit", "bdd"):
         model = nb.abstract(problem, backend=backend)
         assert (model.states, model.transitions) == (len(states), len(transitions))

@@ -83,11 +83,14 @@ class SymbolicProduct:
         """`(xi_next, tube_end, initial)` of entries given as columns (each an int array)."""
         arr = self.arrays
         xi_next, tube_end = np.empty(n.size, np.int64), np.empty(n.size, np.int64)
-        for hold in np.unique(n):
-            sel = n == hold
-            xi_next[sel] = arr.successor_at(int(hold), xi[sel], a[sel], b[sel])
-            tube_end[sel] = arr.tube_end_at(int(hold), xi[sel], a[sel], b[sel])
-        initial = (n == 1) & np.isin(p, self.paths.initial) & (a == self.a0) & (b == self.a0) & self.x0_ok[xi]
+        for hold in range(arr.n_max + 1):
+            sel = np.flatnonzero(n == hold)
+            if sel.size:
+                xi_next[sel], tube_end[sel] = arr.successor_and_end_at(hold, xi[sel], a[sel], b[sel])
+        initial = np.zeros(n.size, bool)
+        one = np.flatnonzero(n == 1)
+        initial[one] = (np.isin(p[one], self.paths.initial) & (a[one] == self.a0) & (b[one] == self.a0)
+                        & self.x0_ok[xi[one]])
         return xi_next, tube_end, initial
 
 
