@@ -4,6 +4,7 @@ the controllers of `ncsbdd.synthesize` for a concise plant."""
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -13,11 +14,10 @@ from ..errors import ParameterError
 from ..fingerprint import fingerprint
 from ..progress import progress
 from . import fixpoint
-from .bdd import BddGame
-from .explicit import ExplicitGame
-from .lazy import solve_lazy
 from .linear import CONCISE_KINDS, SOLVERS, solve_concise
-from .product import build_product
+
+if TYPE_CHECKING:
+    from .bdd import BddGame
 
 __all__ = ["synthesize_concise", "synthesize_lazy"]
 
@@ -35,10 +35,16 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
         raise ParameterError("synthesize", "solver", f"expected one of {', '.join(SOLVERS)}, got {solver!r}")
     kind = automaton.kind
     t0 = time.perf_counter()
+    # each backend's game loads where it is chosen: one synthesis loads the other's machinery not
     if model.backend == "bdd":  # the product as BDDs, never enumerated
+        from .bdd import BddGame
+
         game = BddGame.build(model, automaton, theta_s)
         product = game.product
     else:
+        from .explicit import ExplicitGame
+        from .product import build_product
+
         product = build_product(model.problem, model.arrays, automaton, theta_s)
         game = ExplicitGame.build(product)
     if model.backend == "explicit" and solver == "linear" and kind in CONCISE_KINDS:
@@ -88,6 +94,8 @@ def synthesize_concise(model, automaton, theta_s: float, quiet: bool = True,
 def synthesize_lazy(problem, automaton, theta_s: float, quiet: bool = True, x0=None,
                     time_limit: float | None = None) -> ChoiceController:
     """On-the-fly synthesis of the concise game from `x0` only (`synthesis.lazy`)."""
+    from .lazy import solve_lazy
+
     result = solve_lazy(problem, automaton, theta_s, x0=x0, quiet=quiet, time_limit=time_limit)
     ctrl = result.controller
     ctrl.info.update(result.summary())

@@ -32,14 +32,14 @@ import numpy as np
 
 from ...errors import ParameterError
 from ...exports import lazy_exports
-from . import frontier
 from .common import _noop
-from .growth import GrowthIdealSolver, GrowthNcsSolver
 
 __all__ = ["GrowthIdealSolver", "GrowthNcsSolver", "ConciseSolver", "solve_growth", "solve_concise", "SOLVERS",
            "LINEAR_KINDS", "CONCISE_KINDS"]
 
-__getattr__, _ = lazy_exports(__name__, {"ConciseSolver": "concise"}, globals())
+# each model's solvers load where they are used: a concise synthesis loads no growth solver
+__getattr__, _ = lazy_exports(__name__, {"ConciseSolver": "concise", "GrowthIdealSolver": "growth",
+                                         "GrowthNcsSolver": "growth"}, globals())
 
 #: `solver=` of the explicit backends: "linear" (this module) or "sweep" (`fixpoint.py`)
 SOLVERS = ("linear", "sweep")
@@ -104,6 +104,9 @@ def solve_growth(game, kind: str, step: Callable[[], None] = _noop):
         of the winning entries (`(win.sum(), W)`, in entry order: `fixpoint.strategy`'s) and
         the sweeping fixed point's iteration count.
     """
+    from . import frontier
+    from .growth import GrowthIdealSolver, GrowthNcsSolver
+
     if frontier.takes(game):  # every coordinate read: pre-images by first cell (frontier.py)
         solver = frontier.GrowthCellSolver(game)
     else:
