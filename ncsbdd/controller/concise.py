@@ -154,7 +154,8 @@ class ConciseController(Controller):
     @property
     def initial_winning(self) -> int:
         """Winning initial grid points `x0`."""
-        return int(np.unique(self.decode(self.key[self.initial_entries])[1]).size)
+        xi = self.decode(self.key[self.initial_entries])[1]
+        return int(np.count_nonzero(np.bincount(xi, minlength=1)))  # distinct points, no sort (nor numpy.ma)
 
     def initial_points(self) -> np.ndarray:
         """Grid integers `k` (K, n) of the winning `x0`."""
