@@ -4,7 +4,7 @@ in the same run, alternating.
 Per round and case: SCOTS's binary in an empty temporary folder (when `../shared/anchors/scots/`
 holds it; it exits 1 when done), its "Elapsed time" lines (abstraction, synthesis), wall and
 peak RSS from `/usr/bin/time -v`; then `ncsbdd synth FILE --out DIR` as a whole process (the
-same measure); then, in a fresh process, abstraction + synthesis in-process with the default
+same measure); then, in a fresh process (the same bytecode cache), abstraction + synthesis in-process with the default
 (linear-time) solver and with the sweeping reference (`solver="sweep"`, the same controller
 asserted), and the bare vectorized RK4 pass over the abstraction's own pairs (the flow floor).
 The start-up baselines `python -c pass` and `python -c "import ncsbdd, numpy"` run in the same rounds:
@@ -120,6 +120,20 @@ def synth_run(spec: str, cached: bool = True) -> dict:
     return {"wall": r["wall"], "peak_mb": r["peak_mb"]}
 
 
+def inprocess_run(spec: str) -> dict:
+    """`inprocess_case` in a fresh process with the bytecode cache of the `synth` runs (`_env`):
+    its clock then holds no compilation of ncsbdd's modules from source, which an installed
+    package never pays (SCOTS's "Elapsed time" lines hold no loading of its binary either)."""
+    saved = dict(os.environ)
+    os.environ.clear()
+    os.environ.update(_env(True))
+    try:
+        return isolated(inprocess_case, spec)
+    finally:
+        os.environ.clear()
+        os.environ.update(saved)
+
+
 def startup_run(code: str, cached: bool = True) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         return _timed([sys.executable, "-c", code], tmp, _env(cached))
@@ -223,7 +237,7 @@ def run(rounds: int = 3, sense: bool = True) -> dict:
                 data[name]["scots"].append(scots_run(binary))
             data[name]["synth"].append(synth_run(spec))
             data[name]["synth_cold"].append(synth_run(spec, cached=False))
-            data[name]["inprocess"].append(isolated(inprocess_case, spec))
+            data[name]["inprocess"].append(inprocess_run(spec))
         loads.append(os.getloadavg())
     out = {"rounds": rounds, "scots_present": (SCOTS / "vehicle").is_file(),
            "load_average": [round(x[0], 2) for x in loads],  # 1-minute, before and after each round
