@@ -102,6 +102,35 @@ def test_symbolic_product_is_the_enumerated_one_on_coarse_loops(make, spec, thet
     assert same_product(make(mu_x=0.1, mu_u=2.5), spec, theta) > 0
 
 
+@pytest.mark.parametrize("first", [True, False])
+def test_both_placements_of_the_inputs_give_the_enumerated_product_and_controller(first, monkeypatch):
+    """`model.inputs_first` chooses where the hold count and inputs go (on top, the spec path
+    right below them; else below the states, the spec path at the bottom): the product, the
+    winning set and the strategy are the explicit backend's either way."""
+    import ncsbdd.model
+
+    monkeypatch.setattr(ncsbdd.model, "inputs_first", lambda problem: first)
+    problem = loop_a_problem(mu_x=0.1, mu_u=2.5)
+    spec = trajectory("x1", [0.5, 0.4, 0.3, 0.2, 0.1, 0, -0.2])
+    assert same_product(problem, spec, 0.1) > 0
+    model = nb.abstract(problem, backend="bdd")
+    v, level = model.vars, model.manager.level_of
+    assert (level(v.n.bits[0]) < level(v.x[0].bits[0])) == first
+    assert (model.path_above is not None) == first
+    bdd = nb.synthesize(model, spec, 0.1)
+    table = nb.synthesize(nb.abstract(problem, backend="explicit"), spec, 0.1)
+    assert np.array_equal(bdd.key, table.key) and bdd.winning > 0
+    rows = np.arange(0, bdd.winning, max(1, bdd.winning // 300))
+    assert all(np.array_equal(bdd.enabled_inputs(int(i)), table.enabled_inputs(int(i))) for i in rows)
+
+
+def test_inputs_go_on_top_when_their_pairs_are_fewer_than_the_cells():
+    from ncsbdd.model import inputs_first
+
+    assert inputs_first(loop_a_problem(mu_x=0.04, mu_u=1.0))  # 11**2 < 53 * 50
+    assert not inputs_first(loop_b_problem(mu_x=0.05, mu_u=0.05))  # 201**2 > 40 * 40
+
+
 @settings(max_examples=16, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(small_games())
 def test_symbolic_product_is_the_enumerated_one_on_random_games(game):
