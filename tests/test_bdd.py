@@ -76,6 +76,20 @@ def test_bitvector_bits_and_width():
         BitVector("x", 4, ("a", "b"))
 
 
+@pytest.mark.parametrize("backend", ["cudd", "autoref"])
+def test_declare_above_inserts_the_levels_and_keeps_every_bdd(backend):
+    mgr = Manager(backend=backend)
+    x, y = mgr.declare([[("x", 8)], [("y", 4)]])
+    u = mgr.equal_const(x, 5) | (mgr.equal_const(y, 2) & ~mgr.equal_const(x, 1))
+    rows = mgr.to_tuples(u, [x, y])
+    p, r = mgr.declare([[("p", 4)], [("r", 2)]], above=y)
+    assert mgr.var_order() == ["x_0", "x_1", "x_2", "p_0", "p_1", "r_0", "y_0", "y_1"]
+    assert np.array_equal(mgr.to_tuples(u, [x, y]), rows)  # the same function after the move
+    assert mgr.count(u & mgr.equal_const(p, 3), [x, y, p, r]) == 2 * len(rows)
+    with pytest.raises(ParameterError):
+        mgr.declare([[("s", 2)]], above="nope")
+
+
 def test_declare_interleaves_groups_in_order():
     mgr = Manager()
     a, b, c = mgr.declare([[("a", 8), ("b", 3)], [("c", 4)]])

@@ -169,7 +169,8 @@ class Manager(Predicates, Statistics):
 
     # ---- declaring ---------------------------------------------------------------------------
 
-    def declare(self, groups: Sequence[Sequence[tuple[str, int]]], above: BitVector | None = None) -> list[BitVector]:
+    def declare(self, groups: Sequence[Sequence[tuple[str, int]]],
+                above: BitVector | None = None) -> list[BitVector]:
         """Declare bit vectors, below all variables declared so far (or right above `above`).
 
         Parameters
@@ -194,7 +195,7 @@ class Manager(Predicates, Statistics):
             On a malformed group, a size below 1, or a name already declared.
         """
         owner = "Manager.declare"
-        level = None if above is None else min(self._bdd.level_of_var(b) for b in self._vecs(owner, "above", above)[0].bits)
+        level = None if above is None else min(map(self._bdd.level_of_var, self._vecs(owner, "above", above)[0].bits))
         if isinstance(groups, (str, bytes)) or not isinstance(groups, Iterable):
             raise ParameterError(owner, "groups", "must be a list of groups of (name, size) pairs")
         planned: list[list[BitVector]] = []
@@ -236,10 +237,10 @@ class Manager(Predicates, Statistics):
             for k, b in enumerate(bits):
                 self._bdd.insert_var(b, level + k)
             return
-        before = self.var_order()
+        before = None if level is None else self.var_order()
         for b in bits:  # dd appends each new variable at the bottom level
             self._bdd.add_var(b)
-        if level is not None:
+        if before is not None:
             order = before[:level] + list(bits) + before[level:]
             self._bdd.reorder({b: k for k, b in enumerate(order)})
 
