@@ -292,3 +292,27 @@ def test_transition_count_with_free_coordinates():
     arr = compute_growth_arrays(p)
     assert arr.free.tolist() == [True, True, False] and arr.n_min == 4
     assert arr.counts()[1] == _counts_by_cells(arr) > 0
+
+
+_box_labels = st.builds(
+    lambda lo, w, av: nb.spec.BoxLabel(tuple(lo), tuple(l + x for l, x in zip(lo, w)),
+                                       avoid=((tuple(av), tuple(v + 0.3 for v in av)),)),
+    st.lists(st.floats(-1.2, 1.0), min_size=2, max_size=2), st.lists(st.floats(0.0, 2.0), min_size=2, max_size=2),
+    st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=2))
+_point_labels = st.builds(lambda p: nb.spec.PointLabel(tuple(p)), st.lists(st.floats(-1, 1), min_size=2, max_size=2))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.one_of(_box_labels, _point_labels), st.sampled_from([0.05, 0.1, 0.25]), st.sampled_from([0.0, 0.1]),
+       st.sampled_from([[0, 1], [1, 0], [1, 2]]))
+def test_cells_inside_is_inside_label_at_every_cell(label, mu, theta_s, cols):
+    """`cells_inside` (decided on the grid's axes) is `inside_label` at every cell's box."""
+    from ncsbdd.growth.labels import cells_inside, inside_label
+
+    grid = nb.Grid(nb.Box([-1, -0.7, 0.0], [1, 0.9, 0.5]), mu)
+    cols = np.asarray(cols)
+    r = np.array([mu / 2, mu / 3])
+    c = grid.points(grid.all_k())[:, cols]
+    want = inside_label(label, c, np.broadcast_to(r, c.shape), theta_s)
+    got = cells_inside(label, grid, cols, r, theta_s)
+    assert got is not None and np.array_equal(got, want)

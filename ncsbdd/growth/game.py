@@ -36,7 +36,7 @@ from ..entries import InputMemo, set_digest
 from ..errors import SpecError
 from ..spec.resolve import spec_columns
 from .abstraction import GrowthArrays
-from .labels import inside_label
+from .labels import cells_inside, inside_label
 from .sets import EntrySet, LazyPairs, PairSet, SparsePairs
 
 __all__ = ["EntrySet", "PairSet", "LazyPairs", "SparsePairs", "GrowthGame", "spec_paths"]
@@ -150,16 +150,22 @@ class GrowthGame:
         per = 1 if a.ideal else self.n_u  # states per cell: s = xi * n_u + b
         step = max(1, CHUNK // per)
         shape, d = np.asarray(a.grid_x.shape), a.grid_x.dim
+        # the cell itself (B_1, the same for every b): decided on the grid's axes where it can be
+        cell_ok = {q: cells_inside(labels[q], a.grid_x, self.cols, a.radius[0, 0][self.cols], self.theta_s)
+                   for q in set(paths[:, 0].tolist())}
+        points = n > 1 or any(m is None for m in cell_ok.values())
         for first in range(0, a.n_x, step):  # a block of cells and all their states, by (cell, b)
             xi = np.arange(first, min(first + step, a.n_x))
             span = slice(first * per, (first + xi.size) * per)
-            point, k, rr = a.centres(1, xi, 0), a.k_cells[xi], a.r_index[xi]
+            point = a.centres(1, xi, 0) if points else None
+            k, rr = (a.k_cells[xi], a.r_index[xi]) if n > 1 else (None, None)  # B_2 on: offsets
             for i in range(n):  # tube box B_{i+1}
-                if i == 0:  # the cell itself: the same for every b
-                    c = np.asfortranarray(point[:, self.cols])
-                    r = np.broadcast_to(a.radius[0, 0][self.cols], (xi.size, self.cols.size))
-                    ok = {q: np.repeat(inside_label(labels[q], c, r, self.theta_s), per)
-                          for q in set(paths[:, i].tolist())}
+                if i == 0:
+                    if points:
+                        c = np.asfortranarray(point[:, self.cols])
+                        r = np.broadcast_to(a.radius[0, 0][self.cols], (xi.size, self.cols.size))
+                    ok = {q: np.repeat(inside_label(labels[q], c, r, self.theta_s) if m is None else m[xi], per)
+                          for q, m in cell_ok.items()}
                 else:
                     # column-major: the label tests reduce over the coordinates, as whole columns
                     c = np.asfortranarray((point[:, None, :] + a.delta[rr, :, i - 1]).reshape(-1, d)[:, self.cols])

@@ -17,7 +17,7 @@ import numpy as np
 from ..spec.labels import TOLERANCE
 from ..stability.interval import interval_eval
 
-__all__ = ["inside_label", "where_holds"]
+__all__ = ["inside_label", "cells_inside", "where_holds"]
 
 
 def where_holds(label, c: np.ndarray, r: np.ndarray) -> np.ndarray:
@@ -55,3 +55,35 @@ def inside_label(label, c: np.ndarray, r: np.ndarray, theta_s: float) -> np.ndar
     if not label.is_point and label.where:
         ok &= where_holds(label, c, r)
     return ok
+
+
+def cells_inside(label, grid, cols, r: np.ndarray, theta_s: float) -> np.ndarray | None:
+    """`inside_label` of every cell of `grid` as a box of radius `r` (on `cols`) around its
+    point: `(grid.size,)` bool, by flat index. The test is a product of per-coordinate
+    conditions (an avoid box's is the complement of one), so it is decided on the grid's axes,
+    the same float products `Grid.points` forms, and broadcast: no (cells, d) array. None when
+    the label has where conditions (not a product: `inside_label` decides them per box)."""
+    if not label.is_point and getattr(label, "where", ()):
+        return None
+    if label.is_point:
+        p = np.asarray(label.point, dtype=float)
+        lo, hi, avoid = p - theta_s, p + theta_s, ()
+    else:
+        lo, hi, avoid = np.asarray(label.lo, dtype=float), np.asarray(label.hi, dtype=float), label.avoid
+    shape = tuple(int(n) for n in grid.shape)
+
+    def axis(d: int, condition) -> np.ndarray:
+        """`condition(points along axis d)`, shaped to broadcast over the grid."""
+        pts = (np.arange(shape[d], dtype=np.int64) + grid.k_lo[d]).astype(float) * grid.mu[d]
+        out = np.ones([1] * len(shape), dtype=bool) if condition is None else condition(pts)
+        return out.reshape([shape[d] if e == d else 1 for e in range(len(shape))])
+
+    ok = np.ones(shape, dtype=bool)
+    for i, d in enumerate(cols):
+        ok = ok & axis(d, lambda x: (x - r[i] >= lo[i] - TOLERANCE) & (x + r[i] <= hi[i] + TOLERANCE))
+    for a_lo, a_hi in avoid:
+        meets = np.ones(shape, dtype=bool)
+        for i, d in enumerate(cols):
+            meets = meets & axis(d, lambda x: (x - r[i] <= a_hi[i] + TOLERANCE) & (x + r[i] >= a_lo[i] - TOLERANCE))
+        ok &= ~meets
+    return ok.ravel()
