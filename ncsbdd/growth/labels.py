@@ -40,14 +40,19 @@ def where_holds(label, c: np.ndarray, r: np.ndarray) -> np.ndarray:
     return ok
 
 
+def _bounds(label, theta_s: float):
+    """`(lo, hi, avoid)` a box must lie within (and meet none of): a point label's `theta_s`
+    box, or the box label's own."""
+    if label.is_point:
+        p = np.asarray(label.point, dtype=float)
+        return p - theta_s, p + theta_s, ()
+    return np.asarray(label.lo, dtype=float), np.asarray(label.hi, dtype=float), label.avoid
+
+
 def inside_label(label, c: np.ndarray, r: np.ndarray, theta_s: float) -> np.ndarray:
     """Boxes `(c, r)` (..., d) inside `label` (the module's rule)."""
     c, r = np.broadcast_arrays(np.asarray(c, dtype=float), np.asarray(r, dtype=float))
-    if label.is_point:
-        p = np.asarray(label.point)
-        lo, hi, avoid = p - theta_s, p + theta_s, ()
-    else:
-        lo, hi, avoid = np.asarray(label.lo), np.asarray(label.hi), label.avoid
+    lo, hi, avoid = _bounds(label, theta_s)
     ok = np.all((c - r >= lo - TOLERANCE) & (c + r <= hi + TOLERANCE), axis=-1)
     for a_lo, a_hi in avoid:
         ok &= ~np.all((c - r <= np.asarray(a_hi) + TOLERANCE) & (c + r >= np.asarray(a_lo) - TOLERANCE),
@@ -65,11 +70,7 @@ def cells_inside(label, grid, cols, r: np.ndarray, theta_s: float) -> np.ndarray
     the label has where conditions (not a product: `inside_label` decides them per box)."""
     if not label.is_point and getattr(label, "where", ()):
         return None
-    if label.is_point:
-        p = np.asarray(label.point, dtype=float)
-        lo, hi, avoid = p - theta_s, p + theta_s, ()
-    else:
-        lo, hi, avoid = np.asarray(label.lo, dtype=float), np.asarray(label.hi, dtype=float), label.avoid
+    lo, hi, avoid = _bounds(label, theta_s)
     shape = tuple(int(n) for n in grid.shape)
 
     def axis(d: int, condition) -> np.ndarray:
