@@ -9,7 +9,7 @@ give the successors with `N' = 1` (`xi' = F(x_N, u)`, DESIGN.md Sec. 4).
 The relation is held partitioned (`BddModel.factors`): with `y = x_{N-1}` the tube point
 before the last, `G(s) = F2(y, b)` and `x_N = F(y, b)`, `y = F^{N-2}(xi, a)`: three kinds of
 BDD over `n_x * n_u` rows each, built in bulk, where the relation whole has one row per
-`(xi, a, b, N)`. The solver takes its pre-images through them (`BddModel.preimage`); the
+`(xi, a, b, N)`. The solver takes its pre-images through them (`BddModel.compose`); the
 relation and the tube ends are composed whole only when asked (`relation`, `end`).
 """
 
@@ -316,7 +316,7 @@ class BddModel(ConciseModel):
     def relation(self):
         """`G(s, x')`: the successors' first sample for `N' >= 2`, one BDD over
         `(x, a, b, N, x')`, composed from the factors on first use (the solver never needs it
-        whole: `preimage`)."""
+        whole: `compose`)."""
         if self._relation is None:
             self._relation = self._composed("successor")
         return self._relation
@@ -336,30 +336,20 @@ class BddModel(ConciseModel):
 
         Taken through the factors, never the relation whole: with `T` the map of `column`
         (`F2`, or `F` for the tube end and for `N = 1`), `M(y, ...) = exists x'. T(y, b, x')
-        and w` once, then per hold count `exists y. P_N(xi, a, y) and M` (`y := xi` for
-        `N <= 2`). `w` must not depend on `x`, `y`, `a` or `N`; the result is over `x, a, b, N`
+        and w` once, read back at the states by `compose`. `w` must not depend on `x`, `y`, `a` or `N`; the result is over `x, a, b, N`
         and `w`'s other vectors, with `a` left free for `N <= 2` unless `within` (a set over
         the states and any other vectors) is given: each hold count's part is then restricted
         to it before the parts are joined.
         """
         mgr, v = self.manager, self.vars
         n_values = self.holds if n_values is None else n_values
-        through: dict = {}
-        out = mgr.false
-        for n in n_values:
-            at = None if within is None else mgr.cofactor(within, {v.n: n})
-            if at is not None and at == mgr.false:
-                continue
-            if column == "tube_end" and n == 1:  # x_N = xi
-                part = mgr.swap(w, dict(zip(v.x_next, v.x)))
-            else:
-                k = 1 if column == "tube_end" or n == 1 else 2
-                if k not in through:
-                    through[k] = mgr.and_exists(self.maps[k], w, list(v.x_next))
-                part = (mgr.swap(through[k], dict(zip(v.y, v.x))) if n <= 2
-                        else mgr.and_exists(self.before_last[n], through[k], list(v.y)))
-            out |= mgr.equal_const(v.n, n) & (part if at is None else part & at)
-        return out
+        x_next = list(v.x_next)
+        c = mgr.and_exists(self.maps[1 if column == "tube_end" else 2], w, x_next)
+        one = None
+        if 1 in n_values:  # N = 1: the tube end is xi itself, and G = F(xi, b)
+            one = (mgr.swap(w, dict(zip(v.x_next, v.x))) if column == "tube_end"
+                   else mgr.swap(mgr.and_exists(self.maps[1], w, x_next), dict(zip(v.y, v.x))))
+        return self.compose(c, n_values, within, one)
 
     def compose(self, c, n_values=None, within=None, at_one=None):
         """`OR_N [N] and exists y. P_N(xi, a, y) and c(y, ...)`: a set `c` over the tube point
