@@ -276,8 +276,7 @@ class BddGame:
         elif name == "h":
             out = mgr.swap(self._h(self._piece(z, "k")), {v.a_next: v.b})  # H reads no b
         elif name == "m":
-            k1 = mgr.exist([v.n_next], self._piece(z, "k") & mgr.equal_const(v.n_next, 1))
-            out = mgr.swap(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
+            out = self._m(self._piece(z, "k"))
         elif name == "h_e":  # exists b' first: nothing else depends on it (N_min >= 2)
             out = mgr.exist([v.b_next], self._piece(z, "h"))
         elif name in ("two", "two_e"):
@@ -289,6 +288,13 @@ class BddGame:
             out = mgr.swap(self._piece(z, "m"), dict(zip(v.x_next, v.x)))
         kept[name] = out
         return out
+
+    def _m(self, k: BDD) -> BDD:
+        """`M(x', b, b', p)` of `K`: the successor with `N' = 1` under `b'` (`F(x_N, b')`, the
+        tube end `x_N` as `x'`) has `K`."""
+        mgr, v = self.manager, self.model.vars
+        k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
+        return mgr.swap(mgr.and_exists(self.step, k1, list(v.x_next)), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
 
     def _one_block(self, z: BDD, at: BDD | None, pairs: bool) -> BDD:
         """`A and B` at the blocks of one sample `at` (over `x, a, b`; all when None), `b'` kept
@@ -380,9 +386,7 @@ class BddGame:
             c = mgr.and_exists(maps[2], h, x_next)
             c1 = mgr.and_exists(self.model.map_from_x(1), h, x_next)
         if self.step is not None:  # B: the successor with N' = 1, from the tube end
-            k1 = mgr.exist([v.n_next], k & mgr.equal_const(v.n_next, 1))
-            m = mgr.swap(mgr.and_exists(self.step, k1, x_next), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
-            m = mgr.exist([v.b_next], m)
+            m = mgr.exist([v.b_next], self._m(k))
             c |= mgr.and_exists(maps[1], m, x_next)
             c1 |= mgr.swap(m, dict(zip(v.x_next, v.x)))
         return self.model.compose(c, self.n_values, None, c1) & self.close
