@@ -76,8 +76,7 @@ def cells_inside(label, grid, cols, r: np.ndarray, theta_s: float) -> np.ndarray
     def axis(d: int, condition) -> np.ndarray:
         """`condition(points along axis d)`, shaped to broadcast over the grid."""
         pts = (np.arange(shape[d], dtype=np.int64) + grid.k_lo[d]).astype(float) * grid.mu[d]
-        out = np.ones([1] * len(shape), dtype=bool) if condition is None else condition(pts)
-        return out.reshape([shape[d] if e == d else 1 for e in range(len(shape))])
+        return condition(pts).reshape([shape[d] if e == d else 1 for e in range(len(shape))])
 
     ok = np.ones(shape, dtype=bool)
     for i, d in enumerate(cols):
