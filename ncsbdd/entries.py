@@ -33,12 +33,19 @@ def encode_entry(n, xi, a, b, p, n_x: int, n_u: int, n_paths: int) -> np.ndarray
 
 def decode_entry(key, n_x: int, n_u: int, n_paths: int):
     """`(n, xi, a, b, p)` of keys made by `encode_entry` (int64 arrays)."""
-    key = np.asarray(key, _dtype(n_x, n_u, n_paths))
-    key, p = key // n_paths, key % n_paths  # np.divmod has no object loop
-    key, b = key // n_u, key % n_u
-    key, a = key // n_u, key % n_u
-    n, xi = key // n_x, key % n_x
-    return tuple(np.asarray(v).astype(np.int64) for v in (n, xi, a, b, p))
+    dtype = _dtype(n_x, n_u, n_paths)
+    key = np.asarray(key, dtype)
+    if dtype is object:  # np.divmod has no object loop
+        key, p = key // n_paths, key % n_paths
+        key, b = key // n_u, key % n_u
+        key, a = key // n_u, key % n_u
+        n, xi = key // n_x, key % n_x
+        return tuple(np.asarray(v).astype(np.int64) for v in (n, xi, a, b, p))
+    key, p = np.divmod(key, n_paths)  # one pass for both, and no copies after
+    key, b = np.divmod(key, n_u)
+    key, a = np.divmod(key, n_u)
+    n, xi = np.divmod(key, n_x)
+    return n, xi, a, b, p
 
 
 def find_sorted(sorted_keys: np.ndarray, keys) -> np.ndarray:
