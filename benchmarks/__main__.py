@@ -17,7 +17,11 @@ from .cases import RESULTS, abstraction_case, controller_build, controller_use, 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="python -m benchmarks")
     parser.add_argument("--quick", action="store_true", help="smaller grids (about a minute)")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds of the synthesis table, explicit and BDD alternating (default 3)")
     args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f"--rounds must be at least 1, got {args.rounds}")
     loop_a, loop_b = "specs/borri2012_loop_a_coarse.ncs", "specs/borri2012_loop_b_coarse.ncs"
     grids = [(0.05, 1.0), (0.025, 0.5), (0.01, 0.5)] if not args.quick else [(0.1, 1.0), (0.05, 1.0), (0.025, 1.0)]
 
@@ -34,7 +38,9 @@ def main(argv=None) -> int:
     save_results("abstraction", abstraction)
 
     print("\nsynthesis, BDD against explicit (baseline: the explicit backend, same run)")
-    print(f"{'spec':>8} {'grid':>10} {'inputs':>6} {'explicit s':>10} {'bdd s':>8} {'bdd/expl':>8} "
+    print(f"rounds: {args.rounds}, each backend in a fresh process; seconds the least of the rounds, "
+          "bdd/expl the median of the per-round ratios, then their range")
+    print(f"{'spec':>8} {'grid':>10} {'inputs':>6} {'explicit s':>10} {'bdd s':>8} {'bdd/expl':>8} {'rounds':>11} "
           f"{'expl MiB':>8} {'bdd MiB':>8} {'winning':>9}")
     sgrids = {loop_a: [(0.1, 1.0), (0.05, 1.0), (0.04, 1.0)], loop_b: [(0.1, 0.5), (0.05, 0.5), (0.04, 0.5)]}
     if args.quick:
@@ -44,15 +50,24 @@ def main(argv=None) -> int:
     games.append(("specs/pendulum_reach.ncs", "swing", 0.1 if args.quick else 0.05, 1.0))
     synthesis = []
     for spec, name, mu_x, mu_u in games:
-        e = isolated(synthesis_case, spec, mu_x, mu_u, "explicit", name)
-        b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd", name)
-        assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
-        ratio = b["synthesis_seconds"] / e["synthesis_seconds"]
-        synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio})
+        # the backends alternate, round by round: this machine's speed drifts by up to 2x within
+        # minutes, so a ratio is taken within a round, and the row gives the median of those
+        runs = []
+        for _ in range(args.rounds):
+            e = isolated(synthesis_case, spec, mu_x, mu_u, "explicit", name)
+            b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd", name)
+            assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
+            runs.append((e, b))
+        ratios = sorted(b["synthesis_seconds"] / e["synthesis_seconds"] for e, b in runs)
+        e = min((e for e, _ in runs), key=lambda r: r["synthesis_seconds"])
+        b = min((b for _, b in runs), key=lambda r: r["synthesis_seconds"])
+        ratio = ratios[len(ratios) // 2]
+        synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio, "round_ratios": ratios,
+                          "best_over_best": b["synthesis_seconds"] / e["synthesis_seconds"]})
         label = {loop_a: "a", loop_b: "b"}.get(spec, name)
         print(f"{label:>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
               f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
-              f"{e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
+              f"{ratios[0]:>5.2f}-{ratios[-1]:<5.2f} {e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
     save_results("synthesis", synthesis)
 
     print("\ncontrollers of the coarse loop b, saved and loaded in a fresh process: the BDD one answering")
