@@ -41,7 +41,8 @@ The product is formed by BDD operations, never enumerated (`build`): with `R_i(p
 
 for `N >= 3`: the last two labels are read at the tube point `y = x_{N-1}` and the one step
 from it, over `n_x * n_u` rows per path, and composed through the model's factor `P_N` once
-(as `cpre` is, `BddModel.compose`), the earlier positions restricting `P_N` first. `N = 2` reads
+(as `cpre` is, `BddModel.compose`), the earlier positions restricting `P_N` first (at `N = 3`
+`Pos_2` too when `N = 4` builds it: the label at `y` again, on `P_3`'s side). `N = 2` reads
 `Last_2` at `y := xi`, and `N = 1` is `Pos_1` (`x_1 = xi`). `Close` is the union of
 `[N] and [|p| = N] and Close_N`. A label holds only at an existing tube point, so `Close` holds
 only at states, every tube point in X. (Composing the tube end's labels over `(xi, a, b, q)`
@@ -156,7 +157,10 @@ def _product_bdds(model: BddModel, automaton, paths: PathTable, theta_s: float, 
             else:
                 last &= length & mgr.and_exists(at(n - 1), labels_y, [q])
                 earlier = length & pos[1]
-                for i in range(2, n - 1):
+                # with N = 4 present `Pos_2` is built anyway: at N = 3 it is the label at y, already
+                # in `Last_3`, but it restricts `P_3` before the product too (loop b: 0.09 -> 0.06 s)
+                upto = n if n == 3 and arr.n_max >= 4 else n - 1
+                for i in range(2, upto):
                     earlier &= position(i)
                 block = mgr.and_exists(model.before_last[n] & earlier, last, list(v.y))
         close |= mgr.equal_const(v.n, n) & length & block & domain
