@@ -373,8 +373,9 @@ class BddModel(ConciseModel):
                 part = mgr.false if at_one is None else at_one(at) if callable(at_one) else at_one
             elif n == 2:
                 part = mgr.swap(c, dict(zip(v.y, v.x)))
-            elif at is not None:  # `at` reads no y: P_N restricted to its (xi, a) first is cheaper
-                # (with `b` too, P_N grows by the inputs on top: 1.1x slower on the coarse loop b)
+            elif at is not None:  # `at` reads no y: P_N restricted to its (xi, a) and other vectors
+                # (a spec path) first is cheaper; with `b` too, P_N grows by the inputs on top (1.1x
+                # slower on the coarse loop b)
                 part = mgr.and_exists(self.before_last[n] & mgr.exist([v.b], at), c, list(v.y))
             else:
                 part = mgr.and_exists(self.before_last[n], c, list(v.y))

@@ -27,7 +27,9 @@ relation whole: with `y = x_{N-1}` the tube point before the last, `G = F2(y, b)
 (`H'`, `M'`: `a' := b`, `x := x'`; `y := xi` for `N = 2`; the blocks of one sample apart,
 `_one_block`). `exists b'` is thus taken over `(y, b, b', p)` before the states are read back
 through `P_N` once (`BddModel.compose`); `cpre(Z, among)` restricts each hold count's `P_N`
-to the states of `among` before that product. The strategy's pairs keep `b'` (`_pairs`).
+to the entries of `among`, states and spec paths, before that product: a path's labels pin the
+first points of its tubes (without `p`, 1.5x slower on the coarse loops). The strategy's pairs
+keep `b'` (`_pairs`).
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
@@ -179,8 +181,6 @@ class BddGame:
     p: BitVector
     p_next: BitVector
     close: BDD
-    #: the model states of the entries of `close` (`exists p. Close`)
-    states: BDD
     #: the hold counts the successor relation is taken at: the model's, and 1 for the initial
     #: blocks when `N_min > 1`
     n_values: tuple
@@ -209,12 +209,9 @@ class BddGame:
         product = SymbolicProduct(model.arrays, paths, theta_s, model.problem.a0, model.problem.initial_mask())
         post = mgr.from_tuples((p, p_next), paths.post)
         close, final, accept, marked = _product_bdds(model, automaton, paths, theta_s, p)
-        # CPre is always taken inside Close: its pre-images are restricted to the product states
-        # (the initial blocks (x0, a0, a0, 1) when N_min > 1 among them)
-        states = mgr.exist([p], close)
         n_values = tuple(sorted(set(model.holds) | {1}))
         hold_range = mgr.range(v.n_next, max(2, model.n_min), model.n_max) if model.n_max >= 2 else mgr.false
-        return cls(model, product, p, p_next, close, states, n_values, model.step, post, hold_range,
+        return cls(model, product, p, p_next, close, n_values, model.step, post, hold_range,
                    final, accept, marked)
 
     @property
@@ -247,12 +244,6 @@ class BddGame:
         """`H(x', a', b', p)`: input `b'` keeps the successor of every hold count `N' >= 2` in `z`."""
         v = self.model.vars
         return self.manager.forall([v.n_next], ~self.hold_range | k)
-
-    def _states(self, among: BDD | None) -> BDD:
-        """The model states `s` of the entries `(s, p)` of `among`; those of `Close` when None."""
-        if among is None or among == self.close:
-            return self.states
-        return self.manager.exist([self.p], among)
 
     def _piece(self, z: BDD, name: str) -> BDD:
         """A piece of `A and B` of `z` at the tube point, kept for the last `z` (the strategy
@@ -325,8 +316,8 @@ class BddGame:
         mm = self._piece(z, "two")
         if self.step is not None:
             mm = mm & self._piece(z, "one")
-        out = self.model.compose(mm, self.n_values, self._states(among), lambda at: self._one_block(z, at, True))
-        return out & (self.close if among is None else among)
+        within = self.close if among is None else among  # each part restricted to it (compose)
+        return self.model.compose(mm, self.n_values, within, lambda at: self._one_block(z, at, True))
 
     @cached_property
     def _marks(self) -> EntryMarks:
@@ -361,8 +352,10 @@ class BddGame:
             c = self._piece(z, "two_e")
         else:
             c = mgr.and_exists(self._piece(z, "two"), self._piece(z, "one"), [v.b_next])
-        out = self.model.compose(c, self.n_values, self._states(among), lambda at: self._one_block(z, at, False))
-        out &= self.close if among is None else among
+        # CPre is taken inside Close (the initial blocks (x0, a0, a0, 1) when N_min > 1 among it):
+        # compose restricts each hold count's part to `among`, its spec paths too
+        within = self.close if among is None else among
+        out = self.model.compose(c, self.n_values, within, lambda at: self._one_block(z, at, False))
         if among is None or out == mgr.false or (among & z) != mgr.false:
             return out
         if not (self._layers and (self._layers[-1][0] | self._layers[-1][1]) == z):
