@@ -292,7 +292,7 @@ class BddGame:
         return mgr.swap(mgr.and_exists(self.step, k1, list(v.x_next)), {**dict(zip(v.x, v.x_next)), v.a_next: v.b})
 
     def _one_block(self, z: BDD, at: BDD | None, pairs: bool) -> BDD:
-        """`A and B` at the blocks of one sample `at` (over `x, a, b`; all when None), `b'` kept
+        """`A and B` at the blocks of one sample `at` (over `x, a, b, p`; all when None), `b'` kept
         (`pairs`) or quantified: `exists x'. F(x, b, x') and H'`, restricted to `at` before the
         product (with `N_min > 1` they are the initial blocks only), and `M(x' := x)`."""
         mgr, v = self.manager, self.model.vars
