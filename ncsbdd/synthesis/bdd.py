@@ -28,8 +28,8 @@ relation whole: with `y = x_{N-1}` the tube point before the last, `G = F2(y, b)
 `_one_block`). `exists b'` is thus taken over `(y, b, b', p)` before the states are read back
 through `P_N` once (`BddModel.compose`); `cpre(Z, among)` restricts each hold count's `P_N`
 to the entries of `among`, states and spec paths, before that product: a path's labels pin the
-first points of its tubes (without `p`, 1.5x slower on the coarse loops). The strategy's pairs
-keep `b'` (`_pairs`).
+first points of its tubes (without `p` the coarse loops' syntheses took 1.2x-1.45x longer). The
+strategy's pairs keep `b'` (`_pairs`).
 
 The product is formed by BDD operations, never enumerated (`build`): with `R_i(p, q)` "the
 `i`-th state of path `p` is `q`" (the path table `Q^e` as a relation), `L(q, x)` the labels
