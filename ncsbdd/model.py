@@ -336,10 +336,10 @@ class BddModel(ConciseModel):
 
         Taken through the factors, never the relation whole: with `T` the map of `column`
         (`F2`, or `F` for the tube end and for `N = 1`), `M(y, ...) = exists x'. T(y, b, x')
-        and w` once, read back at the states by `compose`. `w` must not depend on `x`, `y`, `a` or `N`; the result is over `x, a, b, N`
-        and `w`'s other vectors, with `a` left free for `N <= 2` unless `within` (a set over
-        the states and any other vectors) is given: each hold count's part is then restricted
-        to it before the parts are joined.
+        and w` once, read back at the states by `compose`. `w` must not depend on `x`, `y`, `a`
+        or `N`; the result is over `x, a, b, N` and `w`'s other vectors, with `a` left free for
+        `N <= 2` unless `within` (a set over the states and any other vectors) is given: each
+        hold count's part is then restricted to it before the parts are joined.
         """
         mgr, v = self.manager, self.vars
         n_values = self.holds if n_values is None else n_values
