@@ -6,6 +6,7 @@ Each case runs in a fresh process so that its peak memory (`ru_maxrss`, CUDD's i
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 
 from . import bench_growth, bench_lazy, bench_parallel, bench_scots, bench_startup
@@ -67,16 +68,16 @@ def main(argv=None) -> int:
                 b = isolated(synthesis_case, spec, mu_x, mu_u, "bdd", name)
                 assert (e["winning"], e["initial_winning"]) == (b["winning"], b["initial_winning"])
                 runs.append((e, b))
-            ratios = sorted(b["synthesis_seconds"] / e["synthesis_seconds"] for e, b in runs)
-            e = min((e for e, _ in runs), key=lambda r: r["synthesis_seconds"])
-            b = min((b for _, b in runs), key=lambda r: r["synthesis_seconds"])
-            ratio = ratios[len(ratios) // 2]
+            ratios = [b["synthesis_seconds"] / e["synthesis_seconds"] for e, b in runs]  # in round order
+            ratio = statistics.median(ratios)
+            e, b = (min((run[k] for run in runs), key=lambda r: r["synthesis_seconds"]) for k in (0, 1))
             synthesis.append({"explicit": e, "bdd": b, "bdd_over_explicit": ratio, "round_ratios": ratios,
                               "best_over_best": b["synthesis_seconds"] / e["synthesis_seconds"]})
             label = {loop_a: "a", loop_b: "b"}.get(spec, name)
             print(f"{label:>8} {'x'.join(map(str, e['grid'])):>10} {e['inputs']:>6} "
                   f"{e['synthesis_seconds']:>10.2f} {b['synthesis_seconds']:>8.2f} {ratio:>8.2f} "
-                  f"{ratios[0]:>5.2f}-{ratios[-1]:<5.2f} {e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} {e['winning']:>9,}")
+                  f"{min(ratios):>5.2f}-{max(ratios):<5.2f} {e['peak_mib']:>8.0f} {b['peak_mib']:>8.0f} "
+                  f"{e['winning']:>9,}")
         save_results("synthesis", synthesis)
 
     if "controllers" in wanted:
