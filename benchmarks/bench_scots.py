@@ -4,9 +4,10 @@ in the same run, alternating.
 Per round and case: SCOTS's binary in an empty temporary folder (when `../shared/anchors/scots/`
 holds it; it exits 1 when done), its "Elapsed time" lines (abstraction, synthesis), wall and
 peak RSS from `/usr/bin/time -v`; then `ncsbdd synth FILE --out DIR` as a whole process (the
-same measure); then, in a fresh process (the same bytecode cache), abstraction + synthesis in-process with the default
-(linear-time) solver and with the sweeping reference (`solver="sweep"`, the same controller
-asserted), and the bare vectorized RK4 pass over the abstraction's own pairs (the flow floor).
+same measure); then, in a fresh process (the same bytecode cache), abstraction + synthesis
+in-process with the default (linear-time) solver and with the sweeping reference
+(`solver="sweep"`, the same controller asserted), and the bare vectorized RK4 pass over the
+abstraction's own pairs (the flow floor).
 The start-up baselines `python -c pass` and `python -c "import ncsbdd, numpy"` run in the same rounds:
 whole-process figures are reported with and net of them. Figures are the median over rounds
 (`--rounds`, default 3); every ratio is to a baseline of the same run, and the 1-minute load
